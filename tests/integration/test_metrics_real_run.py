@@ -209,6 +209,7 @@ def test_persons_and_safety_counters_match_sumo(real_runs: dict[str, RealRun], n
     stats = read_statistics(run.run_dir / "statistics.xml")
     assert m.teleports == stats.teleports == _stat(run, "teleports", "total")
     assert m.collisions == read_collision_count(run.run_dir / "collisions.xml")
+    assert 0 <= m.ped_hits_moving <= m.collisions
     assert m.emergency_stops == _stat(run, "safety", "emergencyStops")
     assert (m.shield_overrides, m.shield_violations, m.wall_s) == (3, 0, 1.5)
 

@@ -1,21 +1,27 @@
 """Build north-east Sunnyvale from its 2013 OSM export; demand follows the profile.
 
 Map data © OpenStreetMap contributors, ODbL 1.0 (../shared/data/osm/sunnyvale_NE_2013.osm).
-Documented ranges (SUMO 1.28): 15 traffic lights, 35 signalised crosswalks, 161 crossings,
-296 edges; the ranges below leave room for netconvert changes within 1.28.x.
+Documented ranges (SUMO 1.28): 15 traffic lights, 35 signalised crosswalks, 178 crossings
+(17 of them added to join the walk network), 296 edges; the ranges below leave room for
+netconvert changes within 1.28.x.
 """
 
 from __future__ import annotations
 
 import gzip
+import json
 import shutil
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from crosslight.errors import ScenarioError
+from crosslight.experiment.metrics import read_statistics
+from crosslight.experiment.runner import RunSettings, run
+from crosslight.model.build import build_network_model
 from crosslight.scenarios.base import DemandSpec, PedRate
 from crosslight.scenarios.build_report import BuildReport, render_build_report
 from crosslight.scenarios.demand import PEMS_I280, SLICE_S, DemandWindow, expected_count
@@ -74,6 +80,10 @@ def test_build_counts_are_in_the_documented_range(sunnyvale: BuildReport) -> Non
     assert 120 <= sunnyvale.crossings <= 260
     assert 220 <= sunnyvale.edges <= 400
     assert sunnyvale.dropped.ways_by_type["service"] > 300  # parking aisles and driveways
+    # Fast ramps cut the sidewalks into 8 parts; the added crosswalks leave one edge apart.
+    assert sunnyvale.walk.parts_before > 2 and sunnyvale.walk.crossings_added > 0
+    assert sunnyvale.walk.parts <= 2 and sunnyvale.walk.sidewalk_edges_cut_off <= 2
+    assert (sunnyvale.folder / "walk-links.con.xml").is_file()
     assert sunnyvale.net_file.is_file()
     lines = render_build_report(sunnyvale)
     assert any("traffic lights" in ln and str(sunnyvale.signals) in ln for ln in lines)
@@ -165,6 +175,33 @@ def test_runs_600_s_under_static_programs_without_teleports(
     assert persons.get("jammed") == "0"
     assert int(vehicles.get("waiting", "1")) <= 5  # no queue spilling back to the entries
     assert int(vehicles.get("inserted", "0")) > 300
+
+
+@needs_sunnyvale
+@pytest.mark.shared_data
+def test_full_day_under_fixed_time_at_the_default_level_has_no_gridlock(
+    source: OsmScenario, tmp_path: Path
+) -> None:
+    """The issue's "clean, runnable": 5,400 s, pedestrians 1:1, Webster fixed-time control."""
+    assert source.peak_veh_per_hour == 1500  # the rule of thumb: 100 veh/h x 15 signals
+    settings = RunSettings(scenario="sunnyvale", controller="fixed-4", ped_rate=PedRate.HIGH)
+    run_dir = run(settings, tmp_path)
+    stats = read_statistics(run_dir / "statistics.xml")
+    persons = ET.parse(run_dir / "statistics.xml").getroot().find("persons")
+    assert persons is not None
+    assert stats.teleports == 0
+    assert persons.get("jammed") == "0"
+    assert stats.veh_waiting == 0  # every vehicle due got into the network
+    assert stats.veh_running < 0.05 * stats.veh_inserted  # the last 15 min drained
+    assert stats.veh_inserted > 2000
+    frame = pd.read_parquet(run_dir / "timeseries.parquet")
+    pedestrians = frame.groupby("tls_id")[["ped_waiting", "ped_crossing"]].sum().sum(axis=1)
+    model = build_network_model(source.network())
+    with_crosswalks = [tls for tls, i in model.intersections.items() if i.crosswalks]
+    assert len(with_crosswalks) >= 6
+    unused = [tls for tls in with_crosswalks if pedestrians[tls] == 0]
+    assert not unused  # pedestrians reach every signalised crosswalk
+    assert json.loads((run_dir / "run.json").read_text())["shield"]["violations"] == 0
 
 
 @needs_sunnyvale

@@ -54,6 +54,7 @@ def _row(controller: str, rate: str, seed: int) -> RunMetrics:
         veh_never_inserted=0,
         teleports=2 if (controller, seed) == ("fixed-4", 2) else 0,
         collisions=0,
+        ped_hits_moving=0,
         emergency_stops=1,
         shield_overrides=5 if controller in LEARNING else 0,
         shield_violations=0,

@@ -43,7 +43,10 @@ Noise (Fig. 7)
 
 Safety counters (SAFETY.md)
     ``teleports``, ``collisions`` and ``emergency_stops`` are statistics.xml's totals; shield
-    counts come from ``run.json``.
+    counts come from ``run.json``. ``ped_hits_moving`` counts the records of ``collisions.xml``
+    where a vehicle moving at ≥ 0.1 m/s struck a pedestrian; the other vehicle–pedestrian
+    records are pedestrians walking through a standing vehicle after SUMO's crossing jam time
+    (``--pedestrian.striping.jamtime.crossing``, 10 s), a model artefact of a blocked crosswalk.
 """
 
 from __future__ import annotations
@@ -102,6 +105,7 @@ class RunMetrics:
     veh_never_inserted: int
     teleports: int
     collisions: int
+    ped_hits_moving: int
     emergency_stops: int
     shield_overrides: int
     shield_violations: int
@@ -170,6 +174,8 @@ def compute_run_metrics(run_dir: Path) -> RunMetrics:
     veh_queue_cum, ped_queue_cum = read_queue_totals(_required(run_dir, TIMESERIES_PARQUET))
     noise_path = run_dir / NOISE_XML
     noise_db = read_noise_db(noise_path) if noise_path.exists() else math.nan
+    collisions_path = run_dir / COLLISIONS_XML
+    ped_hits_moving = read_pedestrian_hits(collisions_path) if collisions_path.exists() else 0
 
     never_inserted = stats.veh_waiting
     never_inserted_delay_s = _never_inserted_delay(stats, vehicles)
@@ -208,6 +214,7 @@ def compute_run_metrics(run_dir: Path) -> RunMetrics:
         veh_never_inserted=never_inserted,
         teleports=stats.teleports,
         collisions=stats.collisions,
+        ped_hits_moving=ped_hits_moving,
         emergency_stops=stats.emergency_stops,
         shield_overrides=int(shield.get("overrides", 0)),
         shield_violations=int(shield.get("violations", 0)),
@@ -304,6 +311,25 @@ def read_statistics(path: Path) -> SumoStatistics:
 def read_collision_count(path: Path) -> int:
     """Number of ``collision`` records in a ``--collision-output`` file."""
     return sum(1 for _ in _iter_elements(path, {"collision"}))
+
+
+MOVING_MPS = 0.1  # SUMO's halting threshold
+
+
+def read_pedestrian_hits(path: Path) -> int:
+    """Vehicle–pedestrian records of a ``--collision-output`` file with the vehicle moving."""
+    return sum(
+        1
+        for record in _iter_elements(path, {"collision"})
+        if record.get("type") in PEDESTRIAN_COLLISION_TYPES
+        and _attr(record, "colliderSpeed") >= MOVING_MPS
+    )
+
+
+# SUMO's collision types where the collider is a vehicle and the victim a person.
+PEDESTRIAN_COLLISION_TYPES: frozenset[str | None] = frozenset(
+    {"crossing", "walkingarea", "sharedLane"}
+)
 
 
 def read_noise_db(path: Path) -> float:

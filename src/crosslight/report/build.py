@@ -280,11 +280,19 @@ def _shield_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[B
     ]
 
 
+_SAFETY_COUNTS = (
+    "teleports",
+    "collisions",
+    "ped_hits_moving",
+    "emergency_stops",
+    "veh_unfinished",
+    "veh_never_inserted",
+)
+
+
 def _safety_section(summary: pd.DataFrame) -> list[Block]:
     totals = (
-        summary.groupby(["scenario", "controller", "ped_rate"], observed=True)[
-            ["teleports", "collisions", "emergency_stops", "veh_unfinished", "veh_never_inserted"]
-        ]
+        summary.groupby(["scenario", "controller", "ped_rate"], observed=True)[list(_SAFETY_COUNTS)]
         .sum()
         .reset_index()
     )
@@ -297,11 +305,7 @@ def _safety_section(summary: pd.DataFrame) -> list[Block]:
                     str(scenario),
                     rate,
                     controller,
-                    *(
-                        str(int(r[c]))
-                        for c in ("teleports", "collisions", "emergency_stops", "veh_unfinished")
-                    ),
-                    str(int(r["veh_never_inserted"])),
+                    *(str(int(r[c])) for c in _SAFETY_COUNTS),
                 )
             )
     blocks: list[Block] = [
@@ -313,11 +317,18 @@ def _safety_section(summary: pd.DataFrame) -> list[Block]:
                 "controller",
                 "teleports",
                 "collisions",
+                "moving vehicle hit a pedestrian",
                 "emergency stops",
                 "vehicles unfinished",
                 "never inserted",
             ),
             tuple(rows),
+        ),
+        Paragraph(
+            "Collisions are SUMO's (--collision.check-junctions). A moving vehicle hitting a "
+            "pedestrian is a real conflict; most other vehicle–pedestrian records are "
+            "pedestrians walking through a vehicle that stands on a crosswalk, after SUMO's "
+            "10 s crossing jam time."
         ),
     ]
     teleported = summary[summary["teleports"] > 0]

@@ -92,7 +92,7 @@ def cache_root() -> Path:
     """Where generated scenarios live: ``$CROSSLIGHT_CACHE`` or ``~/.cache/crosslight``."""
     env = os.environ.get("CROSSLIGHT_CACHE")
     if env:
-        return Path(env)
+        return Path(env).absolute()
     xdg = os.environ.get("XDG_CACHE_HOME")
     return (Path(xdg) if xdg else Path.home() / ".cache") / "crosslight"
 

@@ -27,6 +27,16 @@ class DroppedParts:
 
 
 @dataclass(frozen=True)
+class WalkNetwork:
+    """How connected the pedestrian network is (see ``walknet.py``)."""
+
+    parts: int = 1  # connected parts of sidewalks, walking areas and crosswalks
+    crossings_added: int = 0  # crosswalks added to join parts cut off by fast ramps
+    parts_before: int = 1
+    sidewalk_edges_cut_off: int = 0  # walkable edges outside the largest part
+
+
+@dataclass(frozen=True)
 class BuildReport:
     """Counts and settings of one built scenario."""
 
@@ -43,6 +53,7 @@ class BuildReport:
     peak_rule: str  # how the peak level was chosen
     timings: SignalTimings
     dropped: DroppedParts
+    walk: WalkNetwork = field(default_factory=WalkNetwork)
     warnings: tuple[str, ...] = ()  # netconvert's warnings (first of each kind)
     warning_count: int = 0  # all of netconvert's warnings, repeats included
 
@@ -72,9 +83,24 @@ class BuildReport:
             peak_rule=str(data["peak_rule"]),
             timings=SignalTimings(**data["timings"]),
             dropped=DroppedParts(**data["dropped"]),
+            walk=WalkNetwork(**data.get("walk", {})),
             warnings=tuple(data.get("warnings", ())),
             warning_count=int(data.get("warning_count", 0)),
         )
+
+
+def _walk_line(walk: WalkNetwork) -> str:
+    joined = (
+        f"{walk.crossings_added} crosswalks added to join {walk.parts_before} parts; "
+        if walk.crossings_added
+        else ""
+    )
+    if walk.parts == 1:
+        return f"{joined}one connected part"
+    return (
+        f"{joined}{walk.parts} parts, {walk.sidewalk_edges_cut_off} walkable edges cut off from "
+        "the largest (pedestrians starting there cannot leave)"
+    )
 
 
 def render_build_report(report: BuildReport, *, max_warnings: int = 8) -> list[str]:
@@ -95,6 +121,7 @@ def render_build_report(report: BuildReport, *, max_warnings: int = 8) -> list[s
         f"  dropped         OSM ways: {dropped_types or 'none'}; outside the largest part: "
         f"{report.dropped.edges_outside_largest_part} edges, "
         f"{report.dropped.signals_outside_largest_part} traffic lights",
+        f"  walk network    {_walk_line(report.walk)}",
     ]
     if report.warning_count:
         lines.append(f"  netconvert      {report.warning_count} warnings; first of each kind:")

@@ -30,9 +30,11 @@ level. Pedestrians are inserted at the pedestrian rate's ratio of the vehicle ra
 Default peak level, a rule of thumb: ``PEAK_PER_ENTRY_LANE`` = 120 veh/h for every vehicle lane
 entering the network at its fringe (≈ 1/15 of a lane's 1,800 veh/h saturation flow: trips meet
 and turn inside the area, so interior approaches carry several entry lanes' worth), capped at
-``PEAK_PER_SIGNAL`` = 150 veh/h per traffic light so that a small area with many entries stays
-under fixed-time capacity, and at least ``PEAK_MIN`` = 200 veh/h. For north-east Sunnyvale
-this gives a level that runs under the network's own static programs without gridlock.
+``PEAK_PER_SIGNAL`` = 100 veh/h per traffic light so that a small area with many entries stays
+under fixed-time capacity with pedestrians at 1:1, and at least ``PEAK_MIN`` = 200 veh/h. For
+north-east Sunnyvale (39 entry lanes, 15 signals) this gives 1,500 veh/h, which runs a full
+5,400 s day at 1:1 pedestrians under fixed-time control without gridlock (docs/scenarios.md);
+at 150 veh/h per signal (2,250 veh/h) some seeds jam.
 
 Map data © OpenStreetMap contributors, ODbL 1.0: the attribution is stored with the scenario.
 """
@@ -48,7 +50,7 @@ import shutil
 import tempfile
 import xml.etree.ElementTree as ET
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -56,13 +58,26 @@ from typing import Any
 from crosslight.errors import CrosslightError, NetworkError, ScenarioError
 from crosslight.model.build import build_network_model
 from crosslight.scenarios.base import DemandSpec, Scenario, cache_root, params_key
-from crosslight.scenarios.build_report import BuildReport, DroppedParts, SignalTimings
+from crosslight.scenarios.build_report import (
+    BuildReport,
+    DroppedParts,
+    SignalTimings,
+    WalkNetwork,
+)
 from crosslight.scenarios.demand import DemandWindow, HourlyProfile, slice_rates, write_demand
+from crosslight.scenarios.walknet import (
+    crossings_at,
+    junctions_joining_parts,
+    walk_parts,
+    write_crossings,
+)
 from crosslight.sim.sumo_home import run_tool, sumo_version
 
 ATTRIBUTION = "Map data © OpenStreetMap contributors, ODbL 1.0"
 MANIFEST = "scenario.json"
 NET_NAME = "network.net.xml"
+WALK_LINKS_NAME = "walk-links.con.xml"
+_NO_SPEED_THRESHOLD_MPS = 100.0
 FORMAT_VERSION = 1
 
 # OSM highway=... kinds left out of a drive network unless asked for (``keep_types``).
@@ -76,7 +91,7 @@ _TYPEMAP_IDS: dict[str, tuple[str, ...]] = {
 }
 
 PEAK_PER_ENTRY_LANE = 120.0
-PEAK_PER_SIGNAL = 150.0
+PEAK_PER_SIGNAL = 100.0
 PEAK_MIN = 200.0
 
 # SAFETY.md figures.
@@ -121,7 +136,7 @@ def build_osm_scenario(
             f"({', '.join(sorted(DROPPED_HIGHWAY_KINDS))})"
         )
     dropped_kinds = DROPPED_HIGHWAY_KINDS - kept
-    osm = Path(osm)
+    osm = Path(osm).absolute()  # netconvert runs in the work folder
     root = scenarios_dir()
     root.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=f".{name}-", dir=root))
@@ -137,6 +152,8 @@ def build_osm_scenario(
         timings = _timings(probe_facts)
         net = work / NET_NAME
         log = _run_netconvert(plain, net, remove, timings=timings, largest_part=True, shown=osm)
+        walk = _join_walk_parts(plain, net, remove, timings, shown=osm)
+        log += walk.log
         facts = _net_facts(net)
         if not facts.tls_ids:
             raise ScenarioError(
@@ -172,6 +189,12 @@ def build_osm_scenario(
                 ways_by_type=census.dropped_ways,
                 edges_outside_largest_part=max(0, probe_facts.edges - facts.edges),
                 signals_outside_largest_part=max(0, len(probe_facts.tls_ids) - len(facts.tls_ids)),
+            ),
+            walk=WalkNetwork(
+                parts=walk.parts_after,
+                crossings_added=walk.crossings_added,
+                parts_before=walk.parts_before,
+                sidewalk_edges_cut_off=walk.sidewalks_outside_main,
             ),
             warnings=tuple(warnings),
             warning_count=warning_count,
@@ -270,7 +293,12 @@ def _osm_census(plain: Path, shown: Path, dropped_kinds: frozenset[str] | set[st
 
 
 def _netconvert_args(
-    osm: Path, out: Path, remove_types: list[str], timings: SignalTimings | None, largest_part: bool
+    osm: Path,
+    out: Path,
+    remove_types: list[str],
+    timings: SignalTimings | None,
+    largest_part: bool,
+    extra: Sequence[str] = (),
 ) -> list[str]:
     args = [
         "--osm-files", str(osm), "-o", str(out),
@@ -292,7 +320,7 @@ def _netconvert_args(
             "--tls.crossing-min.time", str(timings.crossing_walk_s),
             "--tls.crossing-clearance.time", str(timings.crossing_clearance_s),
         ]  # fmt: skip
-    return args
+    return args + list(extra)
 
 
 def _run_netconvert(
@@ -303,16 +331,69 @@ def _run_netconvert(
     timings: SignalTimings | None,
     largest_part: bool,
     shown: Path,
+    extra: Sequence[str] = (),
 ) -> str:
     try:
         return run_tool(
             "netconvert",
-            _netconvert_args(osm, out, remove_types, timings, largest_part),
+            _netconvert_args(osm, out, remove_types, timings, largest_part, extra),
             cwd=out.parent,
             what=f"converting {shown.name} to a SUMO network",
         )
     except CrosslightError as exc:
         raise ScenarioError(f"{exc}; check that {shown.name} is a complete OSM export") from None
+
+
+@dataclass(frozen=True)
+class _WalkJoin:
+    crossings_added: int
+    parts_before: int
+    parts_after: int
+    sidewalks_outside_main: int
+    log: str = ""
+
+
+def _join_walk_parts(
+    plain: Path, net: Path, remove: list[str], timings: SignalTimings, *, shown: Path
+) -> _WalkJoin:
+    """Add to ``net`` the crosswalks that join cut-off parts of its walk network.
+
+    Where parts meet at an unsignalised junction, the crosswalks netconvert guesses there with
+    no speed threshold are declared in a connection file (``walk-links.con.xml``, kept with the
+    scenario) and ``net`` is converted once more with it (``netconvert -s``: at load time of
+    the OSM pass, ramp guessing has not yet named the edges they cross).
+    """
+    root = _parse_net(net)
+    before = walk_parts(root)
+    if not before.islands:
+        return _WalkJoin(0, 1, 1, 0)
+    junctions = junctions_joining_parts(root, before)
+    unlimited = net.with_name("walk-probe.net.xml")
+    extra = ["--crossings.guess.speed-threshold", str(_NO_SPEED_THRESHOLD_MPS)]
+    _run_netconvert(plain, unlimited, remove, timings=timings, largest_part=True, shown=shown,
+                    extra=extra)  # fmt: skip
+    have = crossings_at(root, junctions)
+    wanted = [c for c in crossings_at(_parse_net(unlimited), junctions) if c not in set(have)]
+    unlimited.unlink(missing_ok=True)
+    if not wanted:
+        return _WalkJoin(0, len(before.parts), len(before.parts),
+                         before.sidewalk_edges_outside_main())  # fmt: skip
+    links = write_crossings(net.with_name(WALK_LINKS_NAME), have + wanted)
+    joined = net.with_name("walk-joined.net.xml")
+    try:
+        log = run_tool(
+            "netconvert",
+            ["-s", str(net), "--connection-files", str(links), "-o", str(joined),
+             "--output.street-names", "--no-turnarounds.except-deadend"],
+            cwd=net.parent,
+            what=f"adding {len(wanted)} crosswalks to the walk network of {shown.name}",
+        )  # fmt: skip
+    except CrosslightError as exc:
+        raise ScenarioError(f"{exc}; please report this with the OSM file") from None
+    joined.replace(net)
+    after = walk_parts(_parse_net(net))
+    return _WalkJoin(len(wanted), len(before.parts), len(after.parts),
+                     after.sidewalk_edges_outside_main(), log)  # fmt: skip
 
 
 # --------------------------------------------------------------------------- measuring

@@ -1,0 +1,34 @@
+"""`crosslight scenario build` from the command line, with paths relative to where it runs."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = [pytest.mark.integration, pytest.mark.shared_data]
+
+SUNNYVALE_OSM = Path(__file__).resolve().parents[2].parent / "shared/data/osm/sunnyvale_NE_2013.osm"
+
+
+@pytest.mark.skipif(not SUNNYVALE_OSM.is_file(), reason=f"needs {SUNNYVALE_OSM}")
+def test_relative_osm_path_and_cache_folder(tmp_path: Path) -> None:
+    work = tmp_path / "work"
+    work.mkdir()
+    relative_osm = os.path.relpath(SUNNYVALE_OSM, work)
+    assert not Path(relative_osm).is_absolute()
+    proc = subprocess.run(
+        [sys.executable, "-m", "crosslight.cli", "scenario", "build",
+         "--osm", relative_osm, "--name", "sv-rel"],
+        capture_output=True, text=True, cwd=work, check=False,
+        env={**os.environ, "CROSSLIGHT_CACHE": "cache"},
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "walk network" in proc.stdout
+    manifest = json.loads((work / "cache/scenarios/sv-rel/scenario.json").read_text())
+    assert Path(manifest["report"]["net_file"]).is_absolute()
+    assert (work / "cache/scenarios/sv-rel/network.net.xml").is_file()
