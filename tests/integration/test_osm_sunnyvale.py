@@ -174,7 +174,7 @@ def test_runs_600_s_under_static_programs_without_teleports(
     assert teleports.get("total") == "0"
     assert persons.get("jammed") == "0"
     assert int(vehicles.get("waiting", "1")) <= 5  # no queue spilling back to the entries
-    assert int(vehicles.get("inserted", "0")) > 300
+    assert int(vehicles.get("inserted", "0")) > 200  # 1,438 veh/h in the first 10 min
 
 
 @needs_sunnyvale

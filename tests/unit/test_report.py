@@ -165,6 +165,7 @@ def test_markdown_references_existing_figures_and_reports_results(
     # maql vs marl at high: ~42 vs ~50 -> about 16 % lower
     assert 10.0 < float(re.findall(r"(-?\d+\.\d) %", marl_high)[0]) < 22.0
     assert "± " in text
+    assert "Map data © OpenStreetMap contributors, ODbL" in text  # the runs' attribution
 
 
 def test_html_is_self_contained(built: tuple[Path, Path, Path]) -> None:
@@ -190,6 +191,7 @@ def test_report_without_run_folders_or_maql_still_builds(tmp_path: Path) -> None
     md, html = build_report(tmp_path, attribution="")
     text = md.read_text()
     assert "No maql runs" in text and "not recorded" in text
+    assert "OpenStreetMap" not in text
     assert html.read_text().count("data:image/png") == 4  # bars only: no stored time series
 
 
@@ -202,3 +204,10 @@ def test_controller_order_and_colours_are_stable() -> None:
     ]
     assert controller_colour("maql") != controller_colour("marl")
     assert controller_colour("zeta") == controller_colour("zeta")
+
+
+def test_every_registered_controller_has_a_place_and_a_colour() -> None:
+    from crosslight.control.registry import controller_names
+    from crosslight.report.figures import _COLOURS, CONTROLLER_ORDER
+
+    assert set(controller_names()) == set(CONTROLLER_ORDER) == set(_COLOURS)

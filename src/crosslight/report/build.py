@@ -115,6 +115,7 @@ def build_report(results_dir: Path, *, attribution: str | None = None) -> tuple[
             "(Student's t); a single run has no interval. Definitions of every metric are in "
             "crosslight.experiment.metrics."
         ),
+        *([Paragraph(attribution)] if attribution else []),
         *_setup_section(summary, runs),
         *_results_section(summary),
         *_improvement_section(summary),
