@@ -152,8 +152,8 @@ def build_osm_scenario(
         timings = _timings(probe_facts)
         net = work / NET_NAME
         log = _run_netconvert(plain, net, remove, timings=timings, largest_part=True, shown=osm)
-        walk = _join_walk_parts(plain, net, remove, timings, shown=osm)
-        log += walk.log
+        walk, walk_log = _join_walk_parts(plain, net, remove, timings, shown=osm)
+        log += walk_log
         facts = _net_facts(net)
         if not facts.tls_ids:
             raise ScenarioError(
@@ -190,12 +190,7 @@ def build_osm_scenario(
                 edges_outside_largest_part=max(0, probe_facts.edges - facts.edges),
                 signals_outside_largest_part=max(0, len(probe_facts.tls_ids) - len(facts.tls_ids)),
             ),
-            walk=WalkNetwork(
-                parts=walk.parts_after,
-                crossings_added=walk.crossings_added,
-                parts_before=walk.parts_before,
-                sidewalk_edges_cut_off=walk.sidewalks_outside_main,
-            ),
+            walk=walk,
             warnings=tuple(warnings),
             warning_count=warning_count,
         )
@@ -344,18 +339,9 @@ def _run_netconvert(
         raise ScenarioError(f"{exc}; check that {shown.name} is a complete OSM export") from None
 
 
-@dataclass(frozen=True)
-class _WalkJoin:
-    crossings_added: int
-    parts_before: int
-    parts_after: int
-    sidewalks_outside_main: int
-    log: str = ""
-
-
 def _join_walk_parts(
     plain: Path, net: Path, remove: list[str], timings: SignalTimings, *, shown: Path
-) -> _WalkJoin:
+) -> tuple[WalkNetwork, str]:
     """Add to ``net`` the crosswalks that join cut-off parts of its walk network.
 
     Where parts meet at an unsignalised junction, the crosswalks netconvert guesses there with
@@ -366,18 +352,20 @@ def _join_walk_parts(
     root = _parse_net(net)
     before = walk_parts(root)
     if not before.islands:
-        return _WalkJoin(0, 1, 1, 0)
+        return WalkNetwork(), ""
     junctions = junctions_joining_parts(root, before)
     unlimited = net.with_name("walk-probe.net.xml")
     extra = ["--crossings.guess.speed-threshold", str(_NO_SPEED_THRESHOLD_MPS)]
     _run_netconvert(plain, unlimited, remove, timings=timings, largest_part=True, shown=shown,
                     extra=extra)  # fmt: skip
     have = crossings_at(root, junctions)
-    wanted = [c for c in crossings_at(_parse_net(unlimited), junctions) if c not in set(have)]
+    known = set(have)
+    wanted = [c for c in crossings_at(_parse_net(unlimited), junctions) if c not in known]
     unlimited.unlink(missing_ok=True)
     if not wanted:
-        return _WalkJoin(0, len(before.parts), len(before.parts),
-                         before.sidewalk_edges_outside_main())  # fmt: skip
+        parts = len(before.parts)
+        cut_off = before.sidewalk_edges_outside_main()
+        return WalkNetwork(parts, 0, parts, cut_off), ""
     links = write_crossings(net.with_name(WALK_LINKS_NAME), have + wanted)
     joined = net.with_name("walk-joined.net.xml")
     try:
@@ -392,8 +380,13 @@ def _join_walk_parts(
         raise ScenarioError(f"{exc}; please report this with the OSM file") from None
     joined.replace(net)
     after = walk_parts(_parse_net(net))
-    return _WalkJoin(len(wanted), len(before.parts), len(after.parts),
-                     after.sidewalk_edges_outside_main(), log)  # fmt: skip
+    walk = WalkNetwork(
+        parts=len(after.parts),
+        crossings_added=len(wanted),
+        parts_before=len(before.parts),
+        sidewalk_edges_cut_off=after.sidewalk_edges_outside_main(),
+    )
+    return walk, log
 
 
 # --------------------------------------------------------------------------- measuring
