@@ -6,10 +6,6 @@ run, ``RunMetrics``) and prints the mean vehicle and pedestrian waiting time per
 
     CROSSLIGHT_CACHE=/tmp/cl-base-cache .venv/bin/python benchmarks/baselines_grid.py \
         --out /tmp/cl-baselines --jobs 2
-
-Until the runner calls ``controller.prepare(network, out_dir)`` itself (SUMO's own adaptive
-programs, ``sumo-actuated`` / ``sumo-delay``, write their tlLogic file for the network there),
-this script makes that call in a wrapper of ``Day.sim_config``.
 """
 
 from __future__ import annotations
@@ -21,38 +17,15 @@ from pathlib import Path
 
 import pandas as pd
 
-CONTROLLERS = (
-    "fixed-4",
-    "actuated-4",
-    "actuated-6",
-    "actuated-8",
-    "max-pressure",
-    "sumo-actuated",
-    "sumo-delay",
-    "sumo-static",
-)
+from crosslight.control.registry import controller_names
+from crosslight.experiment.compare import controller_learns
 
-
-def _ensure_prepare() -> None:
-    from crosslight.experiment import runner
-
-    if getattr(runner.Day.sim_config, "_calls_prepare", False):
-        return
-    original = runner.Day.sim_config
-
-    def sim_config(self: runner.Day) -> runner.SimConfig:
-        prepare = getattr(self.controller, "prepare", None)
-        if callable(prepare) and self.out_dir is not None:
-            prepare(self.network, self.out_dir)
-        return original(self)
-
-    sim_config._calls_prepare = True  # type: ignore[attr-defined]
-    runner.Day.sim_config = sim_config  # type: ignore[method-assign]
+# Every registered controller that does not learn across days.
+CONTROLLERS = tuple(c for c in controller_names() if not controller_learns(c))
 
 
 def _one(args: tuple[str, int, int, str, str]) -> dict[str, object]:
     controller, seed, duration, rate, out = args
-    _ensure_prepare()
     from crosslight.experiment.metrics import compute_run_metrics
     from crosslight.experiment.runner import RunSettings, run
     from crosslight.scenarios.base import PedRate
