@@ -68,6 +68,8 @@ from crosslight.scenarios.demand import DemandWindow, HourlyProfile, slice_rates
 from crosslight.scenarios.walknet import (
     crossings_at,
     junctions_joining_parts,
+    lane_allows,
+    signal_junctions,
     walk_parts,
     write_crossings,
 )
@@ -406,11 +408,7 @@ class _NetFacts:
 
 
 def _is_vehicle_lane(lane: ET.Element) -> bool:
-    allow = lane.get("allow")
-    if allow is not None:
-        return "passenger" in allow.split()
-    disallow = (lane.get("disallow") or "").split()
-    return "passenger" not in disallow and "all" not in disallow
+    return lane_allows(lane, "passenger")
 
 
 def _net_facts(net: Path) -> _NetFacts:
@@ -427,11 +425,7 @@ def _net_facts(net: Path) -> _NetFacts:
         for c in root.iter("connection")
         if c.get("tl") is not None and c.get("to", "") in crossing_len
     }
-    signal_nodes = {
-        j.get("id", ""): j
-        for j in root.iter("junction")
-        if (j.get("type") or "").startswith("traffic_light")
-    }
+    signal_nodes = signal_junctions(root)
     speeds: dict[str, list[float]] = {}
     for edge in edges:
         to = edge.get("to", "")

@@ -34,11 +34,21 @@ class WalkParts:
         return sum(1 for part in self.islands for edge in part if not edge.startswith(":"))
 
 
-def _walkable(lane: ET.Element) -> bool:
+def lane_allows(lane: ET.Element, vclass: str) -> bool:
+    """Whether a net XML ``<lane>`` lets ``vclass`` use it (its ``allow`` / ``disallow``)."""
     allow = lane.get("allow")
     if allow is not None:
-        return PEDESTRIAN in allow.split()
-    return PEDESTRIAN not in (lane.get("disallow") or "").split()
+        return not {vclass, "all"}.isdisjoint(allow.split())
+    return {vclass, "all"}.isdisjoint((lane.get("disallow") or "").split())
+
+
+def signal_junctions(root: ET.Element) -> dict[str, ET.Element]:
+    """The net's traffic-light junctions by id."""
+    return {
+        j.get("id", ""): j
+        for j in root.iter("junction")
+        if (j.get("type") or "").startswith("traffic_light")
+    }
 
 
 def _junction_of(internal_edge: str) -> str:
@@ -54,7 +64,7 @@ def walk_parts(root: ET.Element) -> WalkParts:
         if function == "internal":
             continue
         for lane in edge.iter("lane"):
-            if function in ("crossing", "walkingarea") or _walkable(lane):
+            if function in ("crossing", "walkingarea") or lane_allows(lane, PEDESTRIAN):
                 walk_lanes.add((edge.get("id", ""), lane.get("index", "0")))
     parent: dict[str, str] = {edge: edge for edge, _ in walk_lanes}
 
@@ -78,11 +88,7 @@ def walk_parts(root: ET.Element) -> WalkParts:
 
 def junctions_joining_parts(root: ET.Element, parts: WalkParts) -> set[str]:
     """Unsignalised junctions where two or more parts of the walk network meet."""
-    signals = {
-        j.get("id", "")
-        for j in root.iter("junction")
-        if (j.get("type") or "").startswith("traffic_light")
-    }
+    signals = signal_junctions(root)
     meeting: dict[str, set[int]] = {}
     for edge in root.iter("edge"):
         edge_id = edge.get("id", "")
