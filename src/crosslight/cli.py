@@ -95,7 +95,10 @@ def run_command(
     seed: Annotated[int, typer.Option(help="Seed of demand and SUMO.")] = 1,
     duration: Annotated[int, typer.Option(help="Simulated seconds of the measured day.")] = 5400,
     train_days: Annotated[int, typer.Option(help="Training days before the measured day.")] = 0,
-    actions: Annotated[int, typer.Option(help="Action set size for + intersections: 4, 6, 8.")] = 4,
+    actions: Annotated[
+        str,
+        typer.Option(help="Action set of + intersections: 4, 6, 8 (NEMA, lane-aware) or program."),
+    ] = "4",
     exploration: Annotated[str, typer.Option(help="eps, boltzmann or ucb.")] = "eps",
     weights: Annotated[
         str, typer.Option(help="Reward weights w1,w2,w3 of eq. (1).")
@@ -122,9 +125,14 @@ def run_command(
     gui: Annotated[bool, typer.Option("--gui", help="Watch in sumo-gui (uses traci).")] = False,
     backend: Annotated[str, typer.Option(help="libsumo (fast) or traci.")] = "libsumo",
     time_to_teleport: Annotated[int, typer.Option(help="SUMO --time-to-teleport, s.")] = 300,
+    timing: Annotated[
+        str,
+        typer.Option(help="Change intervals: mutcd (ITE/MUTCD) or program (the network's own)."),
+    ] = "mutcd",
 ) -> None:
     """Run one simulation and write its outputs under OUT/runs/<run id>/."""
-    from crosslight.control.registry import ControllerOptions, controller_names
+    from crosslight.control.registry import ControllerOptions, controller_names, parse_actions
+    from crosslight.control.shield import parse_timing
     from crosslight.experiment.runner import RunSettings, StepProgress, run
     from crosslight.scenarios.base import PedRate
     from crosslight.scenarios.registry import get_source
@@ -135,14 +143,14 @@ def run_command(
         raise ConfigError(
             f"unknown controller {controller!r}: choose one of {', '.join(controller_names())}"
         )
-    if actions not in (4, 6, 8):
-        raise ConfigError(f"--actions must be 4, 6 or 8, not {actions}")
+    action_set = parse_actions(actions)
+    timing_profile = parse_timing(timing)
     try:
         backend_value = Backend(backend)
     except ValueError:
         raise ConfigError(f"unknown backend {backend!r}: use libsumo or traci") from None
     options = ControllerOptions(
-        actions=actions,
+        actions=action_set,
         exploration=exploration,
         weights=weights,
         decision_interval_s=decision_interval,
@@ -164,6 +172,7 @@ def run_command(
         backend=backend_value,
         gui=gui,
         time_to_teleport_s=time_to_teleport,
+        timing=timing_profile,
         load_policy=load_policy,
         save_policy=save_policy,
     )

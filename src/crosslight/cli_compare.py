@@ -95,8 +95,16 @@ def compare_command(
         str, typer.Option(help=f"Experiment size: {_PRESET_HELP}. Explicit options override it.")
     ] = DEFAULT_PRESET,
     actions: Annotated[
-        int, typer.Option(help="Action set size of the learning controllers: 4, 6 or 8.")
-    ] = 4,
+        str,
+        typer.Option(
+            help="Action set of + intersections for max-pressure and the learners: 4, 6, 8 "
+            "(NEMA, lane-aware) or program."
+        ),
+    ] = "4",
+    timing: Annotated[
+        str,
+        typer.Option(help="Change intervals: mutcd (ITE/MUTCD) or program (the network's own)."),
+    ] = "mutcd",
     exploration: Annotated[
         str, typer.Option(help="Exploration of the learning controllers: eps, boltzmann, ucb.")
     ] = "eps",
@@ -114,6 +122,7 @@ def compare_command(
             preset=preset,
             actions=actions,
             exploration=exploration,
+            timing=timing,
             out=out,
         )
     )

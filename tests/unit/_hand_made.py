@@ -28,11 +28,6 @@ from crosslight.model.topology import (
 )
 
 _ANGLE = {"N": 0, "E": 90, "S": 180, "W": 270}
-_TURN_EXIT = {Turn.RIGHT: -90, Turn.STRAIGHT: 180, Turn.LEFT: 90}
-
-
-def _compass(angle: float) -> str:
-    return {0: "N", 90: "E", 180: "S", 270: "W"}[int(angle % 360)]
 
 
 def _between(x: float, a: float, b: float) -> bool:
@@ -44,21 +39,45 @@ def _chords_cross(p: tuple[float, float], q: tuple[float, float]) -> bool:
     return _between(q[0], *p) != _between(q[1], *p)
 
 
+def _turn(from_angle: float, to_angle: float) -> Turn:
+    """Right-hand traffic entering at ``from_angle`` and leaving at ``to_angle``."""
+    rel = (to_angle - from_angle) % 360
+    if rel < 135:
+        return Turn.LEFT
+    if rel <= 225:
+        return Turn.STRAIGHT
+    return Turn.RIGHT
+
+
 def _build(
-    tls_id: str, legs: Sequence[str], neighbours: Sequence[str], shape: Shape
+    tls_id: str,
+    legs: Sequence[str],
+    neighbours: Sequence[str],
+    shape: Shape,
+    *,
+    angles: Mapping[str, float] | None = None,
+    incoming: Sequence[str] | None = None,
+    shared: bool = False,
 ) -> Intersection:
+    """``angles``: leg positions (default N/E/S/W); ``incoming``: legs with an approach (the
+    others are one-way out); ``shared``: one lane per approach carrying every turn."""
+    angle = dict(angles) if angles is not None else {leg: float(_ANGLE[leg]) for leg in legs}
     approaches: list[Approach] = []
     links: list[SignalLink] = []
     chords: list[tuple[tuple[float, float], str, str]] = []  # chord, start leg, exit leg
-    for a_index, leg in enumerate(legs):
+    order = {Turn.RIGHT: 0, Turn.STRAIGHT: 1, Turn.LEFT: 2}
+    for leg in incoming if incoming is not None else legs:
+        a_index = len(approaches)
         edge = f"{leg}2{tls_id}"
+        exits = sorted(
+            (e for e in legs if e != leg),
+            key=lambda e: (order[_turn(angle[leg], angle[e])], (angle[e] - angle[leg]) % 360),
+        )
         turns: list[Turn] = []
-        for turn in (Turn.RIGHT, Turn.STRAIGHT, Turn.LEFT):
-            exit_leg = _compass(_ANGLE[leg] + _TURN_EXIT[turn])
-            if exit_leg not in legs:
-                continue
+        for exit_leg in exits:
+            turn = _turn(angle[leg], angle[exit_leg])
             turns.append(turn)
-            lane = f"{edge}_1" if turn is Turn.LEFT else f"{edge}_0"
+            lane = f"{edge}_1" if turn is Turn.LEFT and not shared else f"{edge}_0"
             links.append(
                 SignalLink(
                     index=len(links),
@@ -70,15 +89,16 @@ def _build(
                     crosswalk=None,
                 )
             )
-            chord = (_ANGLE[leg] - 10.0, _ANGLE[exit_leg] + 10.0)
+            chord = (angle[leg] - 10.0, angle[exit_leg] + 10.0)
             chords.append((chord, leg, exit_leg))
+        lanes = (f"{edge}_0",) if shared else (f"{edge}_0", f"{edge}_1")
         approaches.append(
             Approach(
                 index=a_index,
                 edge=edge,
-                lanes=(f"{edge}_0", f"{edge}_1"),
-                detector_lanes=(f"{edge}_0", f"{edge}_1"),
-                heading_deg=float((_ANGLE[leg] + 180) % 360),
+                lanes=lanes,
+                detector_lanes=lanes,
+                heading_deg=float((angle[leg] + 180) % 360),
                 turns=tuple(turns),
                 upstream=neighbours[a_index] if a_index < len(neighbours) else None,
                 speed_mps=13.9,
@@ -99,13 +119,13 @@ def _build(
                 crosswalk=c_index,
             )
         )
-        chords.append(((_ANGLE[leg] - 20.0, _ANGLE[leg] + 20.0), leg, ""))
+        chords.append(((angle[leg] - 20.0, angle[leg] + 20.0), leg, ""))
         crosswalks.append(
             Crosswalk(
                 index=c_index,
                 edge=f":{tls_id}_c{c_index}",
                 crossed_edges=(f"{leg}2{tls_id}", f"{tls_id}2{leg}"),
-                approach=c_index,
+                approach=next((a.index for a in approaches if a.edge == f"{leg}2{tls_id}"), None),
                 length_m=12.8,
                 width_m=4.0,
                 left_area=f":{tls_id}_w{c_index}",
@@ -157,6 +177,25 @@ def plus_intersection(
 def t_intersection(tls_id: str = "T", neighbours: Sequence[str] = ("w", "e", "s")) -> Intersection:
     """A "T" intersection (|N_i| = 3) without a north leg: 6 vehicle links, 3 crosswalks."""
     return _build(tls_id, ("W", "E", "S"), neighbours, Shape.T)
+
+
+def shared_lane_plus(tls_id: str = "S") -> Intersection:
+    """A "+" whose approaches have one lane each, carrying right, straight and left."""
+    return _build(tls_id, ("N", "E", "S", "W"), ("n", "e", "s", "w"), Shape.PLUS, shared=True)
+
+
+def one_way_plus(tls_id: str = "O") -> Intersection:
+    """A "+" where the east-west road is one-way eastbound: approaches N, S and W only."""
+    return _build(
+        tls_id, ("N", "E", "S", "W"), ("n", "s", "w"), Shape.PLUS, incoming=("N", "S", "W")
+    )
+
+
+def five_leg(tls_id: str = "F") -> Intersection:
+    """A five-leg junction (legs every 72°, shared single lanes), as joined OSM clusters are."""
+    legs = ("A", "B", "C", "D", "E")
+    angles = {leg: 72.0 * k for k, leg in enumerate(legs)}
+    return _build(tls_id, legs, ("a", "b", "c", "d", "e"), Shape.OTHER, angles=angles, shared=True)
 
 
 def snapshot_for(

@@ -7,6 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from _hand_made import five_leg, one_way_plus, shared_lane_plus
 from _shield_fixtures import plus, tee
 
 from crosslight.control.actions import (
@@ -16,10 +17,12 @@ from crosslight.control.actions import (
     build_action_set,
     check_action_set,
     is_yellow_trap,
+    partial_lanes,
     program_action_set,
+    shared_left_lanes,
 )
 from crosslight.errors import ConfigError
-from crosslight.model.topology import ProgramPhase
+from crosslight.model.topology import Intersection, ProgramPhase, Turn
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "transitions.md"
 
@@ -148,10 +151,12 @@ def test_check_reports_conflicts_and_missing_links() -> None:
     )
     problems = check_action_set(inter, s)
     assert any("conflicting priority greens" in p for p in problems)
-    fine = ActionSet("fine", (Action("x", "rGrrrrrGrrrrrrrr"),), ((True,),))
+    fine = ActionSet("fine", (Action("x", "rrGrrrrrGrrrrrrr"),), ((True,),))
     problems = check_action_set(inter, fine)
     assert "vehicle link 0 is green in no action" in problems
     assert "crossing link 12 is green in no action" in problems
+    part = ActionSet("part", (Action("x", "rGrrrrrrrrrrrrrr"),), ((True,),))
+    assert any("greens only part of lane N2P_0" in p for p in check_action_set(inter, part))
 
 
 def test_check_reports_unreachable_actions() -> None:
@@ -173,3 +178,147 @@ def test_action_set_validation_and_helpers() -> None:
     s = build_action_set(plus(), 4)
     assert s.successors(0) == (0, 1)
     assert s.successors(3) == (0, 1, 3)
+
+
+# --- lane-aware sets on hand-made junctions -------------------------------------------------
+
+
+def _walks(inter: Intersection, state: str) -> str:
+    """``state`` with WALK on every crosswalk no priority green conflicts with."""
+    chars = list(state)
+    for cw in inter.crosswalks:
+        if all(
+            not (state[v] == "G" and inter.foes[p][v]) for p in cw.links for v in range(len(state))
+        ):
+            for p in cw.links:
+                chars[p] = "G"
+    return "".join(chars)
+
+
+def _with_program(inter: Intersection, *states: str) -> Intersection:
+    phases = []
+    for state in (_walks(inter, s) for s in states):
+        phases += [ProgramPhase(state, 30), ProgramPhase(state.replace("G", "y"), 3)]
+    return replace(inter, program=tuple(phases))
+
+
+def _assert_lane_complete(inter: Intersection, action_set: ActionSet) -> None:
+    assert check_action_set(inter, action_set) == []
+    for action in action_set.actions:
+        assert partial_lanes(inter, action.green) == [], action
+
+
+def test_exclusive_left_lanes_keep_the_protected_left_phases() -> None:
+    inter = plus()
+    assert shared_left_lanes(inter) == {}
+    for n in (4, 8):
+        action_set = build_action_set(inter, n)
+        assert "NS-lefts" in [a.name for a in action_set.actions]
+        _assert_lane_complete(inter, action_set)
+
+
+@pytest.mark.parametrize("n", [4, 6, 8])
+def test_shared_left_through_lanes_run_lefts_permissive(n: int) -> None:
+    inter = shared_lane_plus()
+    assert sorted(shared_left_lanes(inter)) == [0, 1, 2, 3]
+    action_set = build_action_set(inter, n)
+    names = [a.name for a in action_set.actions]
+    assert action_set.name == f"nema-{n}"
+    assert "NS-lefts" not in names and "EW-lefts" not in names
+    assert "NS-through" in names and "EW-through" in names
+    through = action_set.actions[action_set.index("NS-through")].green
+    lefts = [lk.index for lk in inter.links if lk.turn is Turn.LEFT]
+    ns = {"N", "S"}
+    assert all(
+        through[i] == "g"
+        for i in lefts
+        if inter.approaches[inter.links[i].approach or 0].compass in ns
+    )
+    _assert_lane_complete(inter, action_set)
+    if n == 4:
+        assert len(action_set) == 2
+        assert "share a lane" in action_set.note
+        assert action_set.successors(0) == (0, 1) and action_set.successors(1) == (0, 1)
+
+
+def test_program_left_clearance_over_a_shared_lane_is_dropped() -> None:
+    inter = shared_lane_plus()
+    through_ns = "".join(
+        ("G" if lk.turn is Turn.STRAIGHT else "g")
+        if not lk.is_pedestrian and inter.approaches[lk.approach or 0].compass in "NS"
+        else "r"
+        for lk in inter.links
+    )
+    through_ew = "".join(
+        ("G" if lk.turn is Turn.STRAIGHT else "g")
+        if not lk.is_pedestrian and inter.approaches[lk.approach or 0].compass in "EW"
+        else "r"
+        for lk in inter.links
+    )
+    # netconvert's short protected-left phase after each through: lefts only of shared lanes
+    lefts_ns = "".join(
+        "G" if lk.turn is Turn.LEFT and c != "r" else "r"
+        for lk, c in zip(inter.links, through_ns, strict=True)
+    )
+    inter = _with_program(inter, through_ns, lefts_ns, through_ew)
+    action_set = program_action_set(inter)
+    greens = [a.green for a in action_set.actions]
+    assert lefts_ns not in greens
+    _assert_lane_complete(inter, action_set)
+
+
+def test_partly_green_lane_is_completed_when_nothing_conflicts() -> None:
+    inter = shared_lane_plus()
+    north = [lk.index for lk in inter.links if not lk.is_pedestrian and lk.approach == 0]
+    # a phase for the north approach that forgot its right turn: nothing else is green
+    state = "".join("G" if i in north[1:] else "r" for i in range(inter.n_links))
+    inter = _with_program(inter, state)
+    action_set = program_action_set(inter)
+    first = action_set.actions[0].green
+    assert first[north[0]] == "g"
+    assert "lanes completed" in action_set.note
+    _assert_lane_complete(inter, action_set)
+
+
+def test_t_junction_program_set_is_lane_complete() -> None:
+    inter = tee()
+    action_set = build_action_set(inter, 4)
+    assert action_set.name == "program"
+    _assert_lane_complete(inter, action_set)
+
+
+def test_one_way_plus_falls_back_to_a_lane_complete_program_set() -> None:
+    inter = one_way_plus()
+    assert {a.compass for a in inter.approaches} == {"N", "S", "W"}
+    ns = "".join(
+        ("G" if lk.turn is Turn.STRAIGHT else "g")
+        if not lk.is_pedestrian and inter.approaches[lk.approach or 0].compass in "NS"
+        else "r"
+        for lk in inter.links
+    )
+    w = "".join(
+        "G" if not lk.is_pedestrian and inter.approaches[lk.approach or 0].compass == "W" else "r"
+        for lk in inter.links
+    )
+    inter = _with_program(inter, ns, w)
+    action_set = build_action_set(inter, 4)
+    assert action_set.name == "program"
+    assert "need N, E, S and W" in action_set.note
+    _assert_lane_complete(inter, action_set)
+
+
+def test_five_leg_cluster_gets_split_phases_for_unserved_approaches() -> None:
+    inter = five_leg()
+    first = inter.approaches[0].index
+    # a program that serves only the first approach: every other one needs a split phase
+    state = "".join(
+        "G" if not lk.is_pedestrian and lk.approach == first else "r" for lk in inter.links
+    )
+    inter = _with_program(inter, state)
+    action_set = build_action_set(inter, 4)
+    assert action_set.name == "program"
+    assert action_set.note.count("split phase added") == 4
+    # every crosswalk is crossed by some priority green of each split phase: a WALK-only phase
+    assert len(action_set) == 6
+    assert "pedestrian-only phase" in action_set.note
+    _assert_lane_complete(inter, action_set)

@@ -111,7 +111,7 @@ def test_duplicates_are_dropped_in_order() -> None:
         ({"controllers": STATIC, "jobs": 0}, ("--jobs",)),
         ({"controllers": STATIC, "duration_s": -5}, ("--duration",)),
         ({"controllers": STATIC, "train_days": -1}, ("--train-days",)),
-        ({"controllers": STATIC, "actions": 5}, ("--actions", "4, 6 or 8")),
+        ({"controllers": STATIC, "actions": 5}, ("--actions", "4, 6, 8 or program")),
         ({"controllers": STATIC, "exploration": "random"}, ("random", "eps", "ucb")),
         ({"controllers": STATIC, "preset": "huge"}, ("huge", "demo", "paper")),
         ({"controllers": []}, ("--controllers",)),

@@ -8,6 +8,16 @@ green, 'g' permissive green that must yield, 'r' red; crossing links 'G' = WALK)
   actions (numbering and transition tables in ``docs/transitions.md``).
 - Any other shape (or ``n_actions=None``) uses the green phases of the intersection's own
   SUMO program: "our solution can be applied to any shape of intersections" (section IV-C).
+
+Every set is *lane-aware*: a phase greens either all movements of an approach lane or none
+(:func:`partial_lanes`). A lane carrying left and through traffic discharges only when the
+movement of its head vehicle is green, so a protected-left phase over a shared lane moves
+nothing whenever the head vehicle goes straight. Traffic engineering runs protected-only
+lefts only from exclusive left lanes; on a shared lane the left runs permissive inside the
+through phase. So NEMA sets drop their protected-left phases on an axis with a shared left
+lane, and program phases that green part of a lane are completed (the rest of the lane made
+permissive where nothing conflicting is green) or trimmed (that lane's greens made red); an
+approach left with no full-lane green gets a split phase of its own.
 """
 
 from __future__ import annotations
@@ -136,6 +146,8 @@ def build_action_set(intersection: Intersection, n_actions: int | None) -> Actio
             note=f"nema-{n_actions} needs a '+' intersection, this is {intersection.shape.value!r}",
         )
     nema, why = _nema_action_set(intersection, n_actions)
+    if nema is not None:
+        nema = _drop_shared_lane_lefts(intersection, nema)
     if nema is None:
         return program_action_set(intersection, note=f"nema-{n_actions} not applicable: {why}")
     problems = check_action_set(intersection, nema)
@@ -186,6 +198,90 @@ def _nema_action_set(inter: Intersection, n: int) -> tuple[ActionSet | None, str
     return ActionSet(f"nema-{n}", tuple(actions), allowed), ""
 
 
+def lane_links(intersection: Intersection) -> dict[str, tuple[int, ...]]:
+    """Vehicle signal links by the approach lane they leave from, in link order."""
+    lanes: dict[str, list[int]] = {}
+    for link in intersection.links:
+        if not link.is_pedestrian:
+            lanes.setdefault(link.from_lane, []).append(link.index)
+    return {lane: tuple(links) for lane, links in lanes.items()}
+
+
+def partial_lanes(intersection: Intersection, green: str) -> list[str]:
+    """Lanes some but not all of whose movements ``green`` shows green.
+
+    Such a lane is blocked whenever its head vehicle wants a movement that is red: the phase
+    cannot be relied on to discharge it.
+    """
+    found = []
+    for lane, links in lane_links(intersection).items():
+        lit = [green[i] in GREEN for i in links]
+        if any(lit) and not all(lit):
+            found.append(lane)
+    return found
+
+
+def _is_left(turn: Turn | None) -> bool:
+    return turn in (Turn.LEFT, Turn.UTURN)
+
+
+def shared_left_lanes(intersection: Intersection) -> dict[int, list[str]]:
+    """Per approach index: its lanes carrying a left (or U) turn *and* a through or right."""
+    shared: dict[int, list[str]] = {}
+    for lane, links in lane_links(intersection).items():
+        turns = [intersection.links[i].turn for i in links]
+        if any(_is_left(t) for t in turns) and not all(_is_left(t) for t in turns):
+            approach = intersection.links[links[0]].approach
+            if approach is not None:
+                shared.setdefault(approach, []).append(lane)
+    return shared
+
+
+def _drop_shared_lane_lefts(inter: Intersection, nema: ActionSet) -> ActionSet | None:
+    """The NEMA set without its protected-left phases over shared lanes.
+
+    A removed action's place in the cycle is bridged: a transition a -> r -> b (through any
+    chain of removed actions) becomes a -> b, unless that is a yellow trap.
+    """
+    removed = [k for k, a in enumerate(nema.actions) if partial_lanes(inter, a.green)]
+    if not removed:
+        return nema
+    keep = [k for k in range(len(nema)) if k not in removed]
+    if len(keep) < 2:
+        return None
+    n = len(nema)
+
+    def reachable(a: int) -> set[int]:
+        seen: set[int] = set()
+        todo = [b for b in range(n) if nema.allowed[a][b] and b != a]
+        while todo:
+            b = todo.pop()
+            if b in seen:
+                continue
+            seen.add(b)
+            if b in removed:
+                todo.extend(c for c in range(n) if nema.allowed[b][c] and c != b)
+        return seen
+
+    greens = [nema.actions[k].green for k in keep]
+    allowed = tuple(
+        tuple(
+            a == b
+            or (keep[b] in reachable(keep[a]) and not is_yellow_trap(inter, greens[a], greens[b]))
+            for b in range(len(keep))
+        )
+        for a in range(len(keep))
+    )
+    shared = shared_left_lanes(inter)
+    sides = sorted({inter.approaches[ap].compass for ap in shared})
+    dropped = ", ".join(nema.actions[k].name for k in removed)
+    note = (
+        f"left turns share a lane with the through on {''.join(sides)}: "
+        f"{dropped} dropped, lefts permissive in the through phase"
+    )
+    return ActionSet(nema.name, tuple(nema.actions[k] for k in keep), allowed, note)
+
+
 def _add_walks(inter: Intersection, chars: list[str]) -> None:
     """WALK on every crosswalk no priority green crosses, if some through movement runs.
 
@@ -232,14 +328,37 @@ def program_action_set(intersection: Intersection, note: str = "") -> ActionSet:
                 if c == "G" and inter.links[i].is_pedestrian:
                     kept[i] = "G"
     greens: list[str] = []
+    completed: list[int] = []
+    trimmed: list[int] = []
     for key in order:
         chars = merged[key]
         demoted = _demote_conflicts(inter, chars)
         if demoted:
             notes.append(f"program priority greens made permissive: links {demoted}")
+        had_vehicle_green = _vehicle_green(inter, chars)
+        done, cut = _complete_lanes(inter, chars)
+        completed += done
+        trimmed += cut
+        if had_vehicle_green and not _vehicle_green(inter, chars):
+            continue  # a phase for part of a shared lane only (e.g. a left-turn clearance)
         state = "".join(chars)
         if state not in greens:
             greens.append(state)
+    if not any(phase.is_green for phase in inter.program):
+        raise ConfigError(
+            f"traffic light {inter.id!r} has no green phase in its program: no action set"
+        )
+    greens = _drop_redundant_walk_only(inter, greens)
+    for approach, state in _split_phases(inter, greens):
+        greens.append(state)
+        notes.append(f"split phase added for approach {approach}")
+    walk_only = _cover_crosswalks(inter, greens)
+    if walk_only:
+        notes.append(f"pedestrian-only phase added for crosswalks {walk_only}")
+    if completed:
+        notes.append(f"lanes completed: links {sorted(set(completed))} made permissive")
+    if trimmed:
+        notes.append(f"part-lane greens removed: links {sorted(set(trimmed))}")
     if not greens:
         raise ConfigError(
             f"traffic light {inter.id!r} has no green phase in its program: no action set"
@@ -250,6 +369,111 @@ def program_action_set(intersection: Intersection, note: str = "") -> ActionSet:
         for a in range(len(greens))
     )
     return ActionSet("program", actions, allowed, "; ".join(notes))
+
+
+def _vehicle_green(inter: Intersection, chars: Sequence[str]) -> bool:
+    return any(
+        c in GREEN and not link.is_pedestrian for c, link in zip(chars, inter.links, strict=True)
+    )
+
+
+def _complete_lanes(inter: Intersection, chars: list[str]) -> tuple[list[int], list[int]]:
+    """Make every lane of ``chars`` all green or all red (module docstring).
+
+    A red movement of a partly green lane turns permissive green ('g') when no green vehicle
+    movement conflicts with it (yielding to a WALK is SUMO's crossing rule); otherwise the
+    lane's greens turn red. Returns the links completed and the links trimmed.
+    """
+    completed: list[int] = []
+    trimmed: list[int] = []
+    for lane in partial_lanes(inter, "".join(chars)):
+        links = lane_links(inter)[lane]
+        red = [i for i in links if chars[i] not in GREEN]
+        ok = all(
+            not (inter.foes[i][j] and chars[j] in GREEN and not inter.links[j].is_pedestrian)
+            for i in red
+            for j in range(inter.n_links)
+        )
+        if ok:
+            for i in red:
+                chars[i] = "g"
+            completed += red
+        else:
+            for i in links:
+                if chars[i] in GREEN:
+                    chars[i] = "r"
+                    trimmed.append(i)
+    return completed, trimmed
+
+
+def _drop_redundant_walk_only(inter: Intersection, greens: list[str]) -> list[str]:
+    """Drop a phase that lost its vehicle greens to trimming when other phases serve its WALKs."""
+    kept = list(greens)
+    for state in greens:
+        if _vehicle_green(inter, state):
+            continue
+        walks = [i for i, c in enumerate(state) if c == "G"]
+        others = [g for g in kept if g != state]
+        if others and all(any(g[i] == "G" for g in others) for i in walks):
+            kept.remove(state)
+    return kept
+
+
+def _split_phases(inter: Intersection, greens: list[str]) -> list[tuple[str, str]]:
+    """A phase per approach whose links no full-lane phase serves: all its lanes green.
+    Returns (approach edge, state) pairs."""
+    added: list[str] = []
+    named: list[tuple[str, str]] = []
+    for approach in inter.approaches:
+        links = [
+            link.index
+            for link in inter.links
+            if link.approach == approach.index and not link.is_pedestrian
+        ]
+        if not links or all(any(g[i] in GREEN for g in greens + added) for i in links):
+            continue
+        chars = ["r"] * inter.n_links
+        for i in links:
+            chars[i] = "G"
+        _demote_conflicts(inter, chars)
+        _add_walks(inter, chars)
+        for i, c in enumerate(chars):  # turning vehicles yield to the WALK they cross
+            crossed = any(chars[j] == "G" and inter.foes[i][j] for j in range(inter.n_links))
+            if c == "G" and not inter.links[i].is_pedestrian and crossed:
+                chars[i] = "g"
+        added.append("".join(chars))
+        named.append((approach.edge, added[-1]))
+    return named
+
+
+def _cover_crosswalks(inter: Intersection, greens: list[str]) -> list[int]:
+    """Give every crosswalk a WALK somewhere (in place): in the first phase where no priority
+    vehicle green crosses it, else in a pedestrian-only phase. Returns the crosswalks that
+    needed the pedestrian-only phase."""
+    exclusive: list[int] = []
+    for cw in inter.crosswalks:
+        if any(g[p] == "G" for g in greens for p in cw.links):
+            continue
+        for k, g in enumerate(greens):
+            if all(
+                not (inter.foes[p][v] and g[v] == "G" and not inter.links[v].is_pedestrian)
+                for p in cw.links
+                for v in range(inter.n_links)
+            ):
+                chars = list(g)
+                for p in cw.links:
+                    chars[p] = "G"
+                greens[k] = "".join(chars)
+                break
+        else:
+            exclusive.append(cw.index)
+    if exclusive:
+        chars = ["r"] * inter.n_links
+        for c in exclusive:
+            for p in inter.crosswalks[c].links:
+                chars[p] = "G"
+        greens.append("".join(chars))
+    return exclusive
 
 
 def safe_program_phases(intersection: Intersection) -> tuple[tuple[str, float], ...]:
@@ -313,8 +537,8 @@ def check_action_set(intersection: Intersection, action_set: ActionSet) -> list[
     """Problems of an action set on an intersection; [] when it is safe and complete.
 
     Every action: the right length, no two conflicting priority greens (WALK counts as one;
-    I1). Together: every vehicle link and every crossing link green in some action; no
-    yellow-trap transition (I7); every action reachable from every other (I4: no phase with
+    I1), every lane all green or all red (lane-aware). Together: every vehicle link and every
+    crossing link green in some action; no yellow-trap transition (I7); every action reachable from every other (I4: no phase with
     demand waits forever).
     """
     inter = intersection
@@ -330,6 +554,8 @@ def check_action_set(intersection: Intersection, action_set: ActionSet) -> list[
             for j in range(i + 1, n):
                 if g[i] == "G" and g[j] == "G" and inter.foes[i][j]:
                     problems.append(f"{label}: conflicting priority greens on links {i} and {j}")
+        for lane in partial_lanes(inter, g):
+            problems.append(f"{label}: greens only part of lane {lane}'s movements")
     if problems:
         return problems
     for link in inter.links:

@@ -14,8 +14,13 @@ of the paper with unit saturation flows and, lacking turning ratios, equal share
 - A lane whose green links are all permissive ('g': yielding lefts, rights yielding to the
   parallel WALK) counts with weight ``PERMISSIVE_WEIGHT``: it discharges only in gaps.
 
-A green lasts at least ``min_phase_s`` (and the shield's minimum and pedestrian intervals);
-ties keep the current green, then follow cyclic order. Pedestrians are not in the pressure:
+Decisions follow the literature's loop (Varaiya 2013; the fixed-interval form used by RESCO
+and sumo-rl): a green runs at least ``min_green_s``, then every ``decision_interval_s`` the
+legal phase with the largest pressure is chosen, keeping the current one on a tie (ties
+between others follow cyclic order). The shield's own minimum and pedestrian intervals still
+apply. Action sets are lane-aware (:mod:`crosslight.control.actions`), so every lane a phase
+greens can discharge: a protected left over a lane shared with the through, which would count
+the lane's whole queue and move nothing, is not offered. Pedestrians are not in the pressure:
 the shield shows WALK with every green serving a crosswalk (``ped_recall``) and its maximum
 green serves a crosswalk or movement with nobody else choosing it (I4).
 """
@@ -24,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Literal
 
 from crosslight.control.actions import Action, ActionSet
 from crosslight.control.base import Observation, Stage
@@ -34,15 +40,25 @@ from crosslight.model.topology import Intersection, NetworkModel
 PERMISSIVE_WEIGHT = 0.5
 
 
+Count = Literal["halting", "present"]
+
+
 def lane_upstream_queues(
-    intersection: Intersection, snapshot: IntersectionSnapshot
+    intersection: Intersection,
+    snapshot: IntersectionSnapshot,
+    count: Count = "halting",
+    upstream: bool = True,
 ) -> dict[str, float]:
-    """Per incoming stop-line lane: its halting count plus its share of the approach queue
-    standing upstream of the stop-line lanes."""
+    """Per incoming stop-line lane: its vehicles (halting ones, or all present) plus its share
+    of the approach's vehicles upstream of the stop-line lanes."""
     inter = intersection
     n = inter.n_links
-    by_link = snapshot.veh_queue_by_link if len(snapshot.veh_queue_by_link) == n else (0,) * n
-    queues = snapshot.veh_queue
+    if count == "present":
+        by_link, queues = snapshot.veh_present_by_link, snapshot.veh_approaching
+    else:
+        by_link, queues = snapshot.veh_queue_by_link, snapshot.veh_queue
+    if len(by_link) != n:
+        by_link = (0,) * n
     result: dict[str, float] = {}
     for ap in inter.approaches:
         lanes: dict[str, float] = {}
@@ -52,19 +68,26 @@ def lane_upstream_queues(
         if not lanes:
             continue
         total = float(queues[ap.index]) if ap.index < len(queues) else 0.0
-        upstream = max(0.0, total - sum(lanes.values())) / len(lanes)
+        share = max(0.0, total - sum(lanes.values())) / len(lanes) if upstream else 0.0
         for lane, q in lanes.items():
-            result[lane] = q + upstream
+            result[lane] = q + share
     return result
 
 
-def pressure(intersection: Intersection, snapshot: IntersectionSnapshot, action: Action) -> float:
+def pressure(
+    intersection: Intersection,
+    snapshot: IntersectionSnapshot,
+    action: Action,
+    count: Count = "halting",
+    permissive_weight: float = PERMISSIVE_WEIGHT,
+    upstream_share: bool = True,
+) -> float:
     """Pressure of ``action`` on this snapshot (module docstring)."""
     inter = intersection
     green = action.green
-    upstream = lane_upstream_queues(inter, snapshot)
+    upstream = lane_upstream_queues(inter, snapshot, count, upstream_share)
     down_index = {lane: k for k, lane in enumerate(inter.outgoing_lanes)}
-    downstream = snapshot.downstream_queue
+    downstream = snapshot.downstream_present if count == "present" else snapshot.downstream_queue
     lanes: dict[str, list[int]] = {}
     for link in inter.links:
         if link.turn is not None and green[link.index] in "Gg":
@@ -75,22 +98,31 @@ def pressure(intersection: Intersection, snapshot: IntersectionSnapshot, action:
         for i in links:
             k = down_index.get(inter.links[i].to_lane)
             downs.append(float(downstream[k]) if k is not None and k < len(downstream) else 0.0)
-        weight = 1.0 if any(green[i] == "G" for i in links) else PERMISSIVE_WEIGHT
+        weight = 1.0 if any(green[i] == "G" for i in links) else permissive_weight
         total += weight * (upstream.get(lane, 0.0) - sum(downs) / len(downs))
     return total
 
 
 @dataclass(frozen=True)
 class MaxPressureSettings:
-    min_phase_s: float = 10.0
+    """``min_green_s``: the shield's minimum green (every shield-driven controller gets the
+    same); ``decision_interval_s``: time between decisions once it is over."""
+
+    min_green_s: float = 5.0
+    decision_interval_s: float = 5.0
+    count: Count = "present"
+    permissive_weight: float = PERMISSIVE_WEIGHT
+    upstream: bool = True
 
     def __post_init__(self) -> None:
-        if self.min_phase_s < 1:
-            raise ConfigError("max-pressure: min_phase_s must be at least 1 s")
+        if self.min_green_s < 1:
+            raise ConfigError("max-pressure: min_green_s must be at least 1 s")
+        if self.decision_interval_s < 1:
+            raise ConfigError("max-pressure: decision_interval_s must be at least 1 s")
 
 
 class MaxPressure:
-    """Max-pressure over the legal successors, each green at least ``min_phase_s``."""
+    """Max-pressure over the legal successors, decided at fixed intervals after a minimum green."""
 
     name = "max-pressure"
     drives_signals = True
@@ -101,33 +133,53 @@ class MaxPressure:
         self.shield_options: dict[str, object] = {}
         self._network: NetworkModel | None = None
         self._action_sets: dict[str, ActionSet] = {}
+        self._decided: dict[str, tuple[float, int]] = {}  # tls -> (green start, epoch) done
 
     def reset(self, network: NetworkModel, action_sets: Mapping[str, ActionSet], seed: int) -> None:
         del seed
         self._network = network
         self._action_sets = dict(action_sets)
+        self._decided = {}
+
+    def _due(self, tls: str, time: float, elapsed: float) -> tuple[float, int] | None:
+        """The decision epoch (green start, k) due now, or None: epochs fall at min green and
+        then every decision interval; one the shield did not allow yet stays due."""
+        cfg = self.settings
+        if elapsed < cfg.min_green_s - 1e-6:
+            return None
+        epoch = (
+            round(time - elapsed, 6),
+            int((elapsed - cfg.min_green_s) // cfg.decision_interval_s + 1e-9),
+        )
+        return None if self._decided.get(tls) == epoch else epoch
 
     def decide(self, time: float, observations: Mapping[str, Observation]) -> Mapping[str, int]:
-        del time
         proposals: dict[str, int] = {}
         if self._network is None:
             return proposals
         for tls, obs in observations.items():
             aset = self._action_sets.get(tls)
             signal = obs.signal
-            if (
-                aset is None
-                or signal.stage is not Stage.GREEN
-                or not signal.may_switch
-                or signal.green_elapsed_s < self.settings.min_phase_s - 1e-6
-            ):
+            if aset is None or signal.stage is not Stage.GREEN or not signal.may_switch:
                 continue
+            epoch = self._due(tls, time, signal.green_elapsed_s)
+            if epoch is None:
+                continue
+            self._decided[tls] = epoch
+            cfg = self.settings
             inter = self._network[tls]
             a, n = signal.action, len(aset)
             candidates = sorted(signal.legal_next, key=lambda b: (b - a) % n)  # current first
             best, best_p = a, -float("inf")
             for b in candidates:
-                p = pressure(inter, obs.snapshot, aset.actions[b])
+                p = pressure(
+                    inter,
+                    obs.snapshot,
+                    aset.actions[b],
+                    cfg.count,
+                    cfg.permissive_weight,
+                    cfg.upstream,
+                )
                 if p > best_p + 1e-9:
                     best, best_p = b, p
             if best != a:

@@ -13,7 +13,7 @@ from crosslight.errors import ConfigError
 class ControllerOptions:
     """Options shared by all controllers (each uses the ones that apply to it)."""
 
-    actions: int = 4
+    actions: int | None = 4  # NEMA 4/6/8 on "+" intersections; None: the program's phases
     exploration: str = "eps"
     weights: str = "1/3,1/3,1/3"
     decision_interval_s: int = 5
@@ -100,6 +100,18 @@ _FACTORIES: dict[str, Factory] = {
     "sumo-actuated": _sumo_actuated,
     "sumo-delay": _sumo_delay,
 }
+
+
+def parse_actions(text: str | int | None) -> int | None:
+    """``--actions``: 4, 6 or 8 (lane-aware NEMA sets) or ``program`` (the program's greens)."""
+    if text is None:
+        return None
+    value = str(text).strip().lower()
+    if value == "program":
+        return None
+    if value in ("4", "6", "8"):
+        return int(value)
+    raise ConfigError(f"--actions must be 4, 6, 8 or program, not {text!r}")
 
 
 def register(name: str, factory: Factory) -> None:

@@ -44,8 +44,33 @@ DECELERATION_MPS2 = 3.05  # ITE kinematic yellow: a (10 ft/s²)
 VEHICLE_LENGTH_M = 6.1  # ITE all-red: L (20 ft)
 MMU_MIN_YELLOW_S = 2.7  # NEMA TS2 MMU short-yellow check
 _EPS = 1e-6
+GREEN_CHARS = "GgsOo"  # SUMO state letters that let vehicles go
 
 _OFF, _WALK, _CLEAR, _REST = 0, 1, 2, 3  # a crosswalk's pedestrian interval
+
+
+class TimingProfile(StrEnum):
+    """Where the change intervals (yellow, all-red) come from.
+
+    ``mutcd``: ITE's kinematic yellow and red clearance from each approach's speed and the
+    intersection's width, within MUTCD's limits (the default for real-world use).
+    ``program``: the yellow and all-red the network's own static program shows for each link,
+    as SUMO runs it, so results compare with peers that switch the same way. Both keep every
+    invariant the shield and the monitor check except the durations themselves.
+    """
+
+    MUTCD = "mutcd"
+    PROGRAM = "program"
+
+
+def parse_timing(text: str) -> TimingProfile:
+    """``--timing``: ``mutcd`` or ``program``."""
+    try:
+        return TimingProfile(text.strip().lower())
+    except ValueError:
+        raise ConfigError(
+            f"--timing must be one of {', '.join(TimingProfile)}, not {text!r}"
+        ) from None
 
 
 class OverrideReason(StrEnum):
@@ -101,6 +126,7 @@ class ShieldConfig:
     max_ped_hold_s: float = 30.0
     illegal: Literal["repick", "penalise"] = "repick"
     step_length_s: float = 1.0
+    timing: TimingProfile = TimingProfile.MUTCD
 
     def __post_init__(self) -> None:
         def need(ok: bool, what: str) -> None:
@@ -122,6 +148,10 @@ class ShieldConfig:
         need(self.ped_request_green_s >= 0, "ped_request_green_s must be >= 0")
         need(self.max_ped_hold_s >= 0, "max_ped_hold_s must be >= 0")
         need(self.illegal in ("repick", "penalise"), "illegal must be 'repick' or 'penalise'")
+        need(
+            self.timing in tuple(TimingProfile),
+            f"timing must be one of {', '.join(TimingProfile)}, not {self.timing!r}",
+        )
 
     def steps(self, seconds: float) -> float:
         """``seconds`` rounded *up* to whole steps: a shown interval is never shorter."""
@@ -167,9 +197,56 @@ class SignalTiming:
     width_m: float
 
 
+def program_change_intervals(
+    intersection: Intersection,
+) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
+    """Per link, the yellow and the red clearance the network's own program shows.
+
+    Yellow: the longest run of phases in which the link shows 'y'. Red clearance: after such
+    a run, how long the link stays red before any conflicting link turns green. A link the
+    program never shows yellow takes the program's longest yellow. ``None`` when the program
+    has no yellow at all (then nothing can be copied).
+    """
+    inter = intersection
+    phases = [p for p in inter.program if len(p.state) == inter.n_links]
+    n, m = inter.n_links, len(phases)
+    if not phases:
+        return None
+    yellow = [0.0] * n
+    all_red = [0.0] * n
+    for i in range(n):
+        if inter.links[i].is_pedestrian:
+            continue
+        foes = [j for j in range(n) if inter.foes[i][j]]
+        for k in range(m):
+            shows = phases[k].state[i] in "yY"
+            if not shows or phases[k - 1].state[i] in "yY":
+                continue  # not the start of a yellow run
+            run, e = 0.0, k
+            while phases[e % m].state[i] in "yY" and e < k + m:
+                run += phases[e % m].duration_s
+                e += 1
+            yellow[i] = max(yellow[i], run)
+            red = 0.0
+            for f in range(e, e + m):
+                state = phases[f % m].state
+                if state[i] not in "ru" or any(state[j] in GREEN_CHARS for j in foes):
+                    break
+                red += phases[f % m].duration_s
+            all_red[i] = max(all_red[i], min(red, 6.0))
+    longest = max(yellow)
+    if longest <= 0:
+        return None
+    for i in range(n):
+        if not inter.links[i].is_pedestrian and yellow[i] <= 0:
+            yellow[i] = longest
+    return tuple(yellow), tuple(all_red)
+
+
 def signal_timing(intersection: Intersection, config: ShieldConfig) -> SignalTiming:
     inter = intersection
     width = intersection_width_m(inter)
+    copied = program_change_intervals(inter) if config.timing is TimingProfile.PROGRAM else None
     speeds = [a.speed_mps for a in inter.approaches] or [13.89]
     yellow, all_red = [], []
     for link in inter.links:
@@ -178,6 +255,10 @@ def signal_timing(intersection: Intersection, config: ShieldConfig) -> SignalTim
             all_red.append(config.step_length_s)
             continue
         v = inter.approaches[link.approach].speed_mps if link.approach is not None else max(speeds)
+        if copied is not None:  # the program's own change intervals
+            yellow.append(copied[0][link.index])
+            all_red.append(copied[1][link.index])
+            continue
         yellow.append(config.yellow_s if config.yellow_s is not None else ite_yellow_s(v))
         all_red.append(
             config.all_red_s if config.all_red_s is not None else ite_all_red_s(width, v)
@@ -297,9 +378,11 @@ class IntersectionMonitor:
             tuple(j for j in range(n) if j != i and inter.foes[i][j]) for i in range(n)
         )
         self._pairs = tuple((i, j) for i in range(n) for j in self._foes_of[i] if j > i)
+        # The MMU's short-yellow floor applies to the MUTCD profile; the program profile
+        # promises the program's own yellow and is checked against exactly that.
+        floor = MMU_MIN_YELLOW_S if cfg.timing is TimingProfile.MUTCD else 0.0
         self._min_yellow = tuple(
-            0.0 if self._ped[i] else max(MMU_MIN_YELLOW_S, self.timing.yellow_s[i]) - _EPS
-            for i in range(n)
+            0.0 if self._ped[i] else max(floor, self.timing.yellow_s[i]) - _EPS for i in range(n)
         )
         self._min_all_red = tuple(min(self.timing.all_red_s[i], 1.0) - _EPS for i in range(n))
         # per vehicle link: crosswalks it crosses, with their links

@@ -30,7 +30,13 @@ from multiprocessing.process import BaseProcess
 from pathlib import Path
 from typing import Any, Final, Protocol
 
-from crosslight.control.registry import ControllerOptions, controller_names, make_controller
+from crosslight.control.registry import (
+    ControllerOptions,
+    controller_names,
+    make_controller,
+    parse_actions,
+)
+from crosslight.control.shield import TimingProfile, parse_timing
 from crosslight.errors import ConfigError, CrosslightError
 from crosslight.experiment.metrics import RUN_JSON, RunMetrics, compute_run_metrics
 from crosslight.experiment.runner import RunSettings, StepProgress
@@ -51,7 +57,6 @@ DEFAULT_CONTROLLERS: Final[tuple[str, ...]] = (
     "sumo-actuated",
 )
 DEFAULT_PED_RATES: Final[tuple[PedRate, ...]] = (PedRate.HIGH, PedRate.MEDIUM, PedRate.LOW)
-ACTION_SET_SIZES: Final[tuple[int, ...]] = (4, 6, 8)
 
 
 @dataclass(frozen=True)
@@ -87,6 +92,7 @@ class ComparePlan:
     train_days: int
     jobs: int
     options: ControllerOptions = field(default_factory=ControllerOptions)
+    timing: TimingProfile = TimingProfile.MUTCD
     out: Path = Path("results")
 
     def __post_init__(self) -> None:
@@ -117,6 +123,7 @@ class ComparePlan:
                 duration_s=self.duration_s,
                 train_days=self.train_days if controller in learners else 0,
                 options=self.options,
+                timing=self.timing,
             )
             for rate in self.ped_rates
             for seed in self.seeds
@@ -146,8 +153,9 @@ class PlanRequest:
     train_days: int | None = None
     jobs: int | None = None
     preset: str = DEFAULT_PRESET
-    actions: int = 4
+    actions: str | int = 4
     exploration: str = "eps"
+    timing: str = "mutcd"
     out: Path = Path("results")
 
 
@@ -190,8 +198,8 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
     seeds = preset.seeds if request.seeds is None else request.seeds
     if seeds < 1:
         raise ConfigError(f"--seeds must be 1 or more, not {seeds}")
-    if request.actions not in ACTION_SET_SIZES:
-        raise ConfigError(f"--actions must be 4, 6 or 8, not {request.actions}")
+    actions = parse_actions(request.actions)
+    timing = parse_timing(request.timing)
     from crosslight.learn.exploration import EXPLORATIONS
 
     exploration = request.exploration.strip().lower()
@@ -207,7 +215,8 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
         duration_s=preset.duration_s if request.duration_s is None else request.duration_s,
         train_days=preset.train_days if request.train_days is None else request.train_days,
         jobs=default_jobs() if request.jobs is None else request.jobs,
-        options=ControllerOptions(actions=request.actions, exploration=exploration),
+        options=ControllerOptions(actions=actions, exploration=exploration),
+        timing=timing,
         out=request.out,
     )
     return ResolvedPlan(plan, unavailable)

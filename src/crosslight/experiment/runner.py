@@ -22,6 +22,7 @@ import pandas as pd
 from crosslight import __version__
 from crosslight.control.base import Controller, Observation, SignalStatus
 from crosslight.control.registry import ControllerOptions, make_controller
+from crosslight.control.shield import TimingProfile
 from crosslight.errors import ConfigError
 from crosslight.model.build import build_network_model
 from crosslight.model.observe import Observer
@@ -62,6 +63,7 @@ class RunSettings:
     backend: Backend = Backend.LIBSUMO
     gui: bool = False
     time_to_teleport_s: int = 300
+    timing: TimingProfile = TimingProfile.MUTCD
     load_policy: Path | None = None
     save_policy: Path | None = None
 
@@ -86,7 +88,7 @@ class RunSettings:
             f"t{self.train_days}",
         ]
         if self.controller in {"maql", "marl", "max-pressure"}:  # the others fix their own size
-            parts.append(f"a{o.actions}")
+            parts.append(f"a{o.actions or 'p'}")  # a4, a6, a8; ap: the program's phases
         if self.controller in {"maql", "marl"}:
             parts.append(f"{o.exploration}-i{o.decision_interval_s}")
             rest = {k: v for k, v in asdict(o).items()
@@ -96,12 +98,15 @@ class RunSettings:
                 parts.append(params_key(rest)[:8])
         if self.demand_scale != 1.0:
             parts.append(f"x{self.demand_scale:g}")
+        if self.timing is not TimingProfile.MUTCD:
+            parts.append(f"timing-{self.timing.value}")
         return "_".join(parts)
 
     def describe(self) -> dict[str, Any]:
         data = asdict(self)
         data["ped_rate"] = self.ped_rate.value
         data["backend"] = self.backend.value
+        data["timing"] = self.timing.value
         for key in ("load_policy", "save_policy"):
             data[key] = str(data[key]) if data[key] else None
         return data
@@ -288,7 +293,10 @@ class Day:
 
         # A controller may fix its own action-set size (fixed-4, actuated-8) and adjust the
         # shield (e.g. push-button pedestrians: WALK only on request) through attributes.
-        config = replace(ShieldConfig(), **dict(getattr(self.controller, "shield_options", {})))
+        config = replace(
+            ShieldConfig(timing=self.settings.timing),
+            **dict(getattr(self.controller, "shield_options", {})),
+        )
         n_actions = getattr(self.controller, "n_actions", None) or self.settings.options.actions
         action_sets = {}
         for tls_id in self.network.ids:

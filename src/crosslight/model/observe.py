@@ -93,6 +93,7 @@ class Observer:
             self._groups, weights=vehicles[self._group_lanes], minlength=self._n_groups
         ).astype(np.int64)
         padded = np.append(halting, 0)  # index -1 (crossing links) reads the trailing 0
+        padded_present = np.append(vehicles, 0)
         persons = sim.edge_persons()
         # Which crossing each standing person on a walking area waits for.
         waiting_for: dict[str, dict[str, int]] = {}
@@ -126,5 +127,7 @@ class Observer:
                 ped_crossing=tuple(len(persons.get(c, ())) for c in plan.crossings),
                 signal_state=sim.signal_state(plan.inter.id),
                 downstream_queue=tuple(halting[plan.outgoing].tolist()),
+                veh_present_by_link=tuple(padded_present[plan.link_lanes].tolist()),
+                downstream_present=tuple(vehicles[plan.outgoing].tolist()),
             )
         return result

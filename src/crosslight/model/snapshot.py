@@ -18,6 +18,8 @@ class IntersectionSnapshot:
     - ``ped_crossing``: per crosswalk, persons currently on it.
     - ``veh_approaching``: vehicles (moving or not) on each approach's detector lanes.
     - ``downstream_queue``: halting vehicles per outgoing lane (for max-pressure).
+    - ``veh_present_by_link`` / ``downstream_present``: the same two, counting every vehicle
+      on the lane, moving or not (max-pressure's queue: what is there to be served).
     """
 
     time: float
@@ -29,6 +31,8 @@ class IntersectionSnapshot:
     ped_crossing: tuple[int, ...]
     signal_state: str
     downstream_queue: tuple[int, ...] = ()
+    veh_present_by_link: tuple[int, ...] = ()
+    downstream_present: tuple[int, ...] = ()
 
     @property
     def total_veh_queue(self) -> int:
