@@ -35,16 +35,24 @@ err_console = Console(stderr=True)
 @scenario_app.command("list")
 def scenario_list() -> None:
     """List the scenarios you can pass to --scenario."""
-    from crosslight.scenarios.registry import get_source, list_sources
+    from crosslight.scenarios.registry import get_source, list_sources, shadowed_builds
 
-    table = Table("name", "description")
+    table = Table("name", "description (and licence of the map data)")
     for name in list_sources():
         try:
-            description = get_source(name).description
+            source = get_source(name)
+            description = "\n".join(filter(None, (source.description, source.attribution)))
         except CrosslightError as exc:
             description = f"(unavailable: {exc})"
         table.add_row(name, description)
     console.print(table)
+    for name in shadowed_builds():
+        console.print(
+            f"note: the scenario you stored as {name!r} is hidden by the built-in {name!r}; "
+            "build it again under another name to use it",
+            markup=False,
+            highlight=False,
+        )
 
 
 @scenario_app.command("show")

@@ -18,7 +18,9 @@ def register(scenario_app: typer.Typer) -> None:
 
 
 def scenario_build(
-    osm: Annotated[Path, typer.Option(help="OpenStreetMap XML file (.osm, .osm.gz, .osm.bz2).")],
+    osm: Annotated[
+        Path, typer.Option(help="OpenStreetMap XML file (.osm, .osm.gz, .osm.bz2, .osm.xz).")
+    ],
     name: Annotated[str, typer.Option(help="Name to store the scenario under.")],
     profile: Annotated[
         str, typer.Option(help="Hourly demand profile: pems-i280 or a CSV (hour + share/flow).")

@@ -73,11 +73,21 @@ class Scenario:
         return self.begin_s + self.duration_s
 
 
+# Scenario names the registry resolves to a built-in source before anything the user stored;
+# ``scenario build`` refuses them (a user's build under one of these names would be hidden).
+BUILTIN_NAMES: frozenset[str] = frozenset({"grid", "sunnyvale"})
+
+
 class ScenarioSource(Protocol):
     """A family of scenarios sharing one network; registered by name."""
 
     name: str
     description: str
+
+    @property
+    def attribution(self) -> str:
+        """The licence and attribution line of the map data ("" when none is needed)."""
+        ...
 
     def network(self) -> Path:
         """Build (or find in the cache) the network file and return its path."""

@@ -2,7 +2,7 @@
 
 A grid of four-way signalised intersections, two through lanes plus a left-turn lane on every
 approach, sidewalks and signalised crosswalks on every leg, 50 km/h. Signal timings follow
-SAFETY.md: yellow by the ITE formula at 50 km/h (1 + 13.9/6.1 = 3.3 s, rounded up to 4 s),
+docs/safety.md: yellow by the ITE formula at 50 km/h (1 + 13.9/6.1 = 3.3 s, rounded up to 4 s),
 all-red (W + 6.1)/v ≈ 2 s, WALK 7 s, pedestrian clearance 16 m / 1.07 m/s = 15 s.
 """
 
@@ -52,6 +52,7 @@ class GridSource:
         "per approach, sidewalks and signalised crosswalks on every leg, 50 km/h; "
         "PeMS I-280 morning-peak profile from 07:00"
     )
+    attribution = ""  # generated: no map data
 
     def __init__(self, params: GridParams | None = None) -> None:
         self.params = params or GridParams()

@@ -18,6 +18,7 @@ class NetFileSource:
         self.net_file = Path(net_file).resolve()
         self.name = str(net_file)
         self.description = f"network file {self.net_file.name} with random demand"
+        self.attribution = ""  # the user's own network: its licence is theirs to state
         self.folder = cache_root() / "netfile" / params_key({"net": str(self.net_file)})
 
     def network(self) -> Path:

@@ -1,7 +1,8 @@
 """Scenarios built from any OpenStreetMap area: the seed paper's Sunnyvale set-up, for any city.
 
-``build_osm_scenario`` turns an OSM XML export (``.osm``, ``.osm.gz``, ``.osm.bz2``) into a named
-scenario stored under ``cache_root()/scenarios/NAME/`` (network + ``scenario.json`` manifest).
+``build_osm_scenario`` turns an OSM XML export (``.osm``, ``.osm.gz``, ``.osm.bz2``, ``.osm.xz``)
+into a named scenario stored under ``cache_root()/scenarios/NAME/`` (network + ``scenario.json``
+manifest); the built-in ``sunnyvale`` (``sunnyvale.py``) is the same build of a shipped file.
 The stored scenario is a :class:`ScenarioSource`: ``materialise(DemandSpec)`` draws vehicle and
 pedestrian trips with ``randomTrips.py`` (the paper's tool), cached per demand spec.
 
@@ -11,14 +12,14 @@ Network (netconvert, two passes over the OSM file):
   every road that allows pedestrians and crosswalks guessed; signals from OSM
   ``highway=traffic_signals`` (``--tls.guess-signals`` turns the signal nodes around a junction
   into one light); clustered signals and junctions joined; ramps guessed; only the largest
-  connected part kept. The first pass measures the network, the second applies timings that
-  follow ``SAFETY.md``:
+  connected part kept. The first pass measures the network, the second applies the transition
+  times of docs/safety.md:
 
-  * yellow (I2): ITE ``Y = t + v/(2a)``, t = 1 s, a = 3.05 m/s², v = the fastest approach to any
+  * yellow: ITE ``Y = t + v/(2a)``, t = 1 s, a = 3.05 m/s², v = the fastest approach to any
     signal, rounded up and kept in MUTCD's 3-6 s;
-  * all-red (I3): ``R = (W + L)/v``, L = 6.1 m, W = the junction's width, v = its slowest
+  * all-red: ``R = (W + L)/v``, L = 6.1 m, W = the junction's width, v = its slowest
     approach, worst signal of the network, rounded up, at most MUTCD's 6 s;
-  * pedestrians (I5): WALK 7 s (MUTCD §4E.06), clearance = the longest signalised crossing /
+  * pedestrians: WALK 7 s (MUTCD §4E.06), clearance = the longest signalised crossing /
     1.07 m/s, rounded up (at least SUMO's 5 s); the ≥ 3 s buffer is the yellow + all-red that
     follows it.
 
@@ -44,6 +45,7 @@ from __future__ import annotations
 import bz2
 import gzip
 import json
+import lzma
 import math
 import re
 import shutil
@@ -57,7 +59,13 @@ from typing import Any
 
 from crosslight.errors import CrosslightError, NetworkError, ScenarioError
 from crosslight.model.build import build_network_model
-from crosslight.scenarios.base import DemandSpec, Scenario, cache_root, params_key
+from crosslight.scenarios.base import (
+    BUILTIN_NAMES,
+    DemandSpec,
+    Scenario,
+    cache_root,
+    params_key,
+)
 from crosslight.scenarios.build_report import (
     BuildReport,
     DroppedParts,
@@ -96,7 +104,7 @@ PEAK_PER_ENTRY_LANE = 120.0
 PEAK_PER_SIGNAL = 100.0
 PEAK_MIN = 200.0
 
-# SAFETY.md figures.
+# Transition-time figures (docs/safety.md): ITE yellow, all-red clearance, MUTCD pedestrians.
 _ITE_REACTION_S = 1.0
 _ITE_DECEL_MPS2 = 3.05
 _CLEARANCE_VEHICLE_M = 6.1
@@ -125,9 +133,19 @@ def build_osm_scenario(
     peak_veh_per_hour: float | None = None,
     seed: int = 1,
     keep_types: Iterable[str] = (),
+    store: Path | None = None,
 ) -> BuildReport:
-    """Build ``osm`` into the stored scenario ``name`` and report what was built."""
+    """Build ``osm`` into the stored scenario ``name`` and report what was built.
+
+    The scenario goes to ``store/name`` (default: the user's ``scenarios_dir()``, where the
+    names of built-in scenarios are refused: a build there would be hidden by the built-in).
+    """
     _check_name(name)
+    if store is None and name in BUILTIN_NAMES:
+        raise ScenarioError(
+            f"scenario name {name!r} is taken by the built-in scenario {name!r}: choose another "
+            f"name (e.g. {name}-mine)"
+        )
     if peak_veh_per_hour is not None and not peak_veh_per_hour > 0:
         raise ScenarioError(f"--peak-veh-per-hour must be positive, not {peak_veh_per_hour:g}")
     kept = {k.strip().lower() for k in keep_types}
@@ -139,7 +157,7 @@ def build_osm_scenario(
         )
     dropped_kinds = DROPPED_HIGHWAY_KINDS - kept
     osm = Path(osm).absolute()  # netconvert runs in the work folder
-    root = scenarios_dir()
+    root = scenarios_dir() if store is None else store
     root.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=f".{name}-", dir=root))
     try:
@@ -236,14 +254,14 @@ def _plain_osm(osm: Path, work: Path) -> Path:
     if not osm.is_file():
         raise ScenarioError(f"OSM file {osm} not found: check the path")
     suffix = osm.suffix.lower()
-    opener: Any = {".gz": gzip.open, ".bz2": bz2.open}.get(suffix)
+    opener: Any = {".gz": gzip.open, ".bz2": bz2.open, ".xz": lzma.open}.get(suffix)
     if opener is None:
         return osm
     target = work / "input.osm"
     try:
         with opener(osm, "rb") as src, target.open("wb") as dst:
             shutil.copyfileobj(src, dst)
-    except (OSError, EOFError) as exc:
+    except (OSError, EOFError, lzma.LZMAError) as exc:
         raise ScenarioError(f"cannot decompress {osm}: {exc}; check the file") from None
     return target
 
@@ -457,7 +475,7 @@ def _parse_net(net: Path) -> ET.Element:
 
 
 def _width_m(junction: ET.Element) -> float:
-    """The junction's widest extent: the distance a clearing vehicle must cover (SAFETY.md I3)."""
+    """The junction's widest extent: the distance a clearing vehicle must cover (all-red)."""
     points = []
     for pair in (junction.get("shape") or "").split():
         x, _, y = pair.partition(",")
@@ -466,7 +484,7 @@ def _width_m(junction: ET.Element) -> float:
 
 
 def _timings(facts: _NetFacts) -> SignalTimings:
-    """Transition times from SAFETY.md (I2, I3, I5); see the module docstring."""
+    """Yellow, all-red and pedestrian times (docs/safety.md); see the module docstring."""
     yellow = math.ceil(
         _ITE_REACTION_S + facts.fastest_signal_approach_mps / (2 * _ITE_DECEL_MPS2) - 1e-9
     )
@@ -636,10 +654,14 @@ def _read_manifest(folder: Path) -> dict[str, Any]:
 
 
 def load_built_scenario(name: str) -> OsmScenario | None:
-    """The stored scenario ``name``, or None if nothing was built under that name."""
+    """The scenario ``name`` stored by the user, or None if nothing was built under that name."""
     if not _NAME.match(name):
         return None
-    folder = scenarios_dir() / name
+    return load_stored_scenario(scenarios_dir() / name, name)
+
+
+def load_stored_scenario(folder: Path, name: str) -> OsmScenario | None:
+    """The scenario built into ``folder`` (by ``build_osm_scenario``), or None if there is none."""
     if not (folder / MANIFEST).is_file():
         return None
     data = _read_manifest(folder)

@@ -1,14 +1,16 @@
-"""Find a scenario family by name: built-in ``grid``, OSM builds, ``resco:NAME`` maps."""
+"""Find a scenario family by name: built-in ``grid`` and ``sunnyvale``, OSM builds, RESCO maps."""
 
 from __future__ import annotations
 
 from crosslight.errors import ScenarioError
-from crosslight.scenarios.base import ScenarioSource
+from crosslight.scenarios.base import BUILTIN_NAMES, ScenarioSource
 from crosslight.scenarios.grid import GridSource
+from crosslight.scenarios.sunnyvale import SunnyvaleSource
 
 
 def builtin_sources() -> dict[str, ScenarioSource]:
-    return {"grid": GridSource()}
+    """The scenarios that ship with crosslight; their names win over anything stored."""
+    return {"grid": GridSource(), "sunnyvale": SunnyvaleSource()}  # = BUILTIN_NAMES
 
 
 def _built_names() -> list[str]:
@@ -29,7 +31,14 @@ def _resco_names() -> list[str]:
 
 def list_sources() -> list[str]:
     """Every scenario name a user can pass to ``--scenario``."""
-    return [*builtin_sources(), *_built_names(), *_resco_names()]
+    stored = [name for name in _built_names() if name not in BUILTIN_NAMES]
+    return [*builtin_sources(), *stored, *_resco_names()]
+
+
+def shadowed_builds() -> list[str]:
+    """Stored scenarios that a built-in scenario of the same name hides (built before the
+    name became a built-in); ``scenario build`` refuses these names now."""
+    return [name for name in _built_names() if name in BUILTIN_NAMES]
 
 
 def get_source(name: str) -> ScenarioSource:

@@ -86,6 +86,7 @@ class RescoScenario:
     name: str
     description: str
     map_name: str
+    attribution: str = ATTRIBUTION
 
     def network(self) -> Path:
         return resco_files(self.map_name).net_file
@@ -103,7 +104,7 @@ class RescoScenario:
             duration_s=min(demand.duration_s, window),
             demand=demand,
             description=self.description,
-            attribution=ATTRIBUTION,
+            attribution=self.attribution,
             vehicles_only=True,
         )
 
