@@ -1,4 +1,4 @@
-"""Shared test set-up: a private scenario cache, and where ../shared/data lives."""
+"""Shared test set-up: a private scenario cache."""
 
 from __future__ import annotations
 
@@ -7,9 +7,6 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-
-REPO = Path(__file__).resolve().parents[1]
-SHARED_DATA = REPO.parent / "shared" / "data"
 
 
 @pytest.fixture(scope="session", autouse=True)

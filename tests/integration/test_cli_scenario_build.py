@@ -4,22 +4,25 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-pytestmark = [pytest.mark.integration, pytest.mark.shared_data]
+from crosslight.scenarios.sunnyvale import OSM_FILE
 
-SUNNYVALE_OSM = Path(__file__).resolve().parents[2].parent / "shared/data/osm/sunnyvale_NE_2013.osm"
+pytestmark = pytest.mark.integration
 
 
-@pytest.mark.skipif(not SUNNYVALE_OSM.is_file(), reason=f"needs {SUNNYVALE_OSM}")
 def test_relative_osm_path_and_cache_folder(tmp_path: Path) -> None:
     work = tmp_path / "work"
     work.mkdir()
-    relative_osm = os.path.relpath(SUNNYVALE_OSM, work)
+    mine = tmp_path / "maps" / "sunnyvale.osm.xz"  # the shipped export, as a user's own file
+    mine.parent.mkdir()
+    shutil.copyfile(OSM_FILE, mine)
+    relative_osm = os.path.relpath(mine, work)
     assert not Path(relative_osm).is_absolute()
     proc = subprocess.run(
         [sys.executable, "-m", "crosslight.cli", "scenario", "build",

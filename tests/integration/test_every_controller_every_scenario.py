@@ -1,7 +1,7 @@
 """Every registered controller runs on the three kinds of scenario: grid, OSM-built, RESCO.
 
-The OSM case uses the real Sunnyvale export (skipped without ../shared/data); its signals
-include T-shaped and irregular intersections, where the learners and baselines act on the
+The OSM case is the built-in ``sunnyvale`` (the real 2013 export shipped with crosslight); its
+signals include T-shaped and irregular intersections, where the learners and baselines act on the
 intersection's own program phases.
 """
 
@@ -16,21 +16,10 @@ import pytest
 from crosslight.control.registry import controller_names
 from crosslight.experiment.runner import RunSettings, run
 from crosslight.scenarios.base import PedRate
-from crosslight.scenarios.demand import PEMS_I280, DemandWindow
-from crosslight.scenarios.osm import build_osm_scenario
 
 pytestmark = pytest.mark.integration
 
-SUNNYVALE_OSM = Path(__file__).resolve().parents[2].parent / "shared/data/osm/sunnyvale_NE_2013.osm"
 HAS_SUMO_RL = importlib.util.find_spec("sumo_rl") is not None
-
-
-@pytest.fixture(scope="module")
-def sunnyvale(_scenario_cache: Path) -> str:
-    if not SUNNYVALE_OSM.is_file():
-        pytest.skip(f"needs the shared Sunnyvale OSM export at {SUNNYVALE_OSM}")
-    build_osm_scenario(SUNNYVALE_OSM, "sunnyvale-all", profile=PEMS_I280, window=DemandWindow())
-    return "sunnyvale-all"
 
 
 def _run_all(scenario: str, out: Path, ped_rate: PedRate, duration_s: int) -> None:
@@ -43,8 +32,8 @@ def _run_all(scenario: str, out: Path, ped_rate: PedRate, duration_s: int) -> No
         assert meta["veh_loaded"] > 0
 
 
-def test_every_controller_on_sunnyvale(sunnyvale: str, tmp_path: Path) -> None:
-    _run_all(sunnyvale, tmp_path, PedRate.HIGH, 120)
+def test_every_controller_on_sunnyvale(tmp_path: Path) -> None:
+    _run_all("sunnyvale", tmp_path, PedRate.HIGH, 120)
 
 
 @pytest.mark.skipif(not HAS_SUMO_RL, reason="needs the resco extra (pip install -e '.[resco]')")

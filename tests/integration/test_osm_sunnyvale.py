@@ -1,6 +1,7 @@
 """Build north-east Sunnyvale from its 2013 OSM export; demand follows the profile.
 
-Map data © OpenStreetMap contributors, ODbL 1.0 (../shared/data/osm/sunnyvale_NE_2013.osm).
+Map data © OpenStreetMap contributors, ODbL 1.0: the export ships with crosslight
+(``crosslight/scenarios/data/sunnyvale_NE_2013.osm.xz``) and is the built-in ``sunnyvale``.
 Documented ranges (SUMO 1.28): 15 traffic lights, 35 signalised crosswalks, 178 crossings
 (17 of them added to join the walk network), 296 edges; the ranges below leave room for
 netconvert changes within 1.28.x.
@@ -10,7 +11,11 @@ from __future__ import annotations
 
 import gzip
 import json
+import lzma
+import os
 import shutil
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from pathlib import Path
@@ -31,13 +36,10 @@ from crosslight.scenarios.osm import (
     list_built_scenarios,
     load_built_scenario,
 )
+from crosslight.scenarios.registry import get_source, list_sources, shadowed_builds
+from crosslight.scenarios.sunnyvale import OSM_FILE, SunnyvaleSource
 from crosslight.sim.sumo_home import run_tool
 
-SHARED = Path(__file__).resolve().parents[2].parent / "shared" / "data"
-SUNNYVALE_OSM = SHARED / "osm" / "sunnyvale_NE_2013.osm"
-needs_sunnyvale = pytest.mark.skipif(
-    not SUNNYVALE_OSM.is_file(), reason=f"needs the shared Sunnyvale OSM export at {SUNNYVALE_OSM}"
-)
 pytestmark = pytest.mark.integration
 
 
@@ -50,19 +52,20 @@ def cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
 
 
 @pytest.fixture(scope="module")
-def sunnyvale(cache: Path) -> BuildReport:
-    if not SUNNYVALE_OSM.is_file():
-        pytest.skip(f"needs the shared Sunnyvale OSM export at {SUNNYVALE_OSM}")
-    return build_osm_scenario(
-        SUNNYVALE_OSM, "sunnyvale", profile=PEMS_I280, window=DemandWindow(), seed=1
-    )
+def builtin(cache: Path) -> SunnyvaleSource:
+    source = get_source("sunnyvale")
+    assert isinstance(source, SunnyvaleSource)
+    return source
 
 
 @pytest.fixture(scope="module")
-def source(sunnyvale: BuildReport) -> OsmScenario:
-    found = load_built_scenario("sunnyvale")
-    assert found is not None
-    return found
+def sunnyvale(builtin: SunnyvaleSource) -> BuildReport:
+    return builtin.report()  # builds the shipped map into this module's private cache
+
+
+@pytest.fixture(scope="module")
+def source(builtin: SunnyvaleSource, sunnyvale: BuildReport) -> OsmScenario:
+    return builtin.built()
 
 
 def _departs(route_file: Path, tag: str) -> list[float]:
@@ -70,8 +73,6 @@ def _departs(route_file: Path, tag: str) -> list[float]:
     return [float(e.get("depart", "nan")) for e in root.iter(tag)]
 
 
-@needs_sunnyvale
-@pytest.mark.shared_data
 def test_build_counts_are_in_the_documented_range(sunnyvale: BuildReport) -> None:
     assert 12 <= sunnyvale.signals <= 18
     assert sunnyvale.signalised_by_shape["+"] >= 3
@@ -90,8 +91,6 @@ def test_build_counts_are_in_the_documented_range(sunnyvale: BuildReport) -> Non
     assert lines[-1].endswith("ODbL 1.0")
 
 
-@needs_sunnyvale
-@pytest.mark.shared_data
 def test_timings_follow_safety_md(sunnyvale: BuildReport) -> None:
     t = sunnyvale.timings
     assert 3 <= t.yellow_s <= 6  # MUTCD, ITE kinematic formula (I2)
@@ -109,17 +108,24 @@ def test_timings_follow_safety_md(sunnyvale: BuildReport) -> None:
     assert not [w for w in sunnyvale.warnings if "never gets WALK" in w]
 
 
-@needs_sunnyvale
-@pytest.mark.shared_data
-def test_stored_scenario_is_found_again(source: OsmScenario) -> None:
-    assert "sunnyvale" in list_built_scenarios()
-    assert source.network().is_file()
-    assert source.report().signals == load_built_scenario("sunnyvale").report().signals  # type: ignore[union-attr]
+def test_built_once_from_the_shipped_file_and_found_again(
+    builtin: SunnyvaleSource, source: OsmScenario, sunnyvale: BuildReport, cache: Path
+) -> None:
+    assert sunnyvale.osm_file == OSM_FILE.resolve()
+    assert sunnyvale.folder.is_relative_to(cache / "builtin")
+    assert sunnyvale.folder.parent.name == f"sunnyvale-{builtin.key}"
+    assert source.attribution == "Map data © OpenStreetMap contributors, ODbL 1.0"
+    built_at = source.network().stat().st_mtime_ns
+    again = SunnyvaleSource().built()  # a new process's view: found in the cache, not rebuilt
+    assert again.network() == source.network()
+    assert again.network().stat().st_mtime_ns == built_at
+    assert again.report().signals == sunnyvale.signals
+    # the built-in is not a user build: it is not listed (nor loaded) as one
+    assert "sunnyvale" not in list_built_scenarios()
+    assert load_built_scenario("sunnyvale") is None
     assert load_built_scenario("no-such-scenario") is None
 
 
-@needs_sunnyvale
-@pytest.mark.shared_data
 def test_vehicles_per_hour_follow_the_profile(source: OsmScenario) -> None:
     demand = DemandSpec(PedRate.HIGH, seed=1, duration_s=5400)
     scenario = source.materialise(demand)
@@ -140,8 +146,6 @@ def test_vehicles_per_hour_follow_the_profile(source: OsmScenario) -> None:
     assert source.materialise(demand).route_files == scenario.route_files
 
 
-@needs_sunnyvale
-@pytest.mark.shared_data
 def test_medium_pedestrian_ratio(source: OsmScenario) -> None:
     scenario = source.materialise(DemandSpec(PedRate.MEDIUM, seed=2, duration_s=3600))
     vehicles = _departs(scenario.route_files[0], "vehicle")
@@ -149,8 +153,6 @@ def test_medium_pedestrian_ratio(source: OsmScenario) -> None:
     assert len(persons) / len(vehicles) == pytest.approx(0.6, rel=0.10)
 
 
-@needs_sunnyvale
-@pytest.mark.shared_data
 def test_runs_600_s_under_static_programs_without_teleports(
     source: OsmScenario, tmp_path: Path
 ) -> None:
@@ -177,8 +179,6 @@ def test_runs_600_s_under_static_programs_without_teleports(
     assert int(vehicles.get("inserted", "0")) > 200  # 1,438 veh/h in the first 10 min
 
 
-@needs_sunnyvale
-@pytest.mark.shared_data
 def test_full_day_under_fixed_time_at_the_default_level_has_no_gridlock(
     source: OsmScenario, tmp_path: Path
 ) -> None:
@@ -204,16 +204,16 @@ def test_full_day_under_fixed_time_at_the_default_level_has_no_gridlock(
     assert json.loads((run_dir / "run.json").read_text())["shield"]["violations"] == 0
 
 
-@needs_sunnyvale
-@pytest.mark.shared_data
 def test_gzipped_export_builds_the_same_network(sunnyvale: BuildReport, tmp_path: Path) -> None:
+    """A user's own build of the same map (``scenario build``), from a .gz, is the same."""
     packed = tmp_path / "sunnyvale.osm.gz"
-    with SUNNYVALE_OSM.open("rb") as src, gzip.open(packed, "wb") as dst:
+    with lzma.open(OSM_FILE, "rb") as src, gzip.open(packed, "wb") as dst:
         shutil.copyfileobj(src, dst)
     again = build_osm_scenario(
         packed, "sunnyvale-gz", profile=PEMS_I280, window=DemandWindow(), seed=1
     )
     assert (again.edges, again.signals) == (sunnyvale.edges, sunnyvale.signals)
+    assert "sunnyvale-gz" in list_built_scenarios()
 
 
 def test_not_osm_xml_is_a_scenario_error(cache: Path, tmp_path: Path) -> None:
@@ -254,3 +254,56 @@ def test_bad_names_and_levels_are_refused(cache: Path, tmp_path: Path) -> None:
         build_osm_scenario(
             osm, "x", profile=PEMS_I280, window=DemandWindow(), keep_types=["motorway"]
         )
+
+
+def _crosslight(cache: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "CROSSLIGHT_CACHE": str(cache), "COLUMNS": "250"}
+    return subprocess.run(
+        [sys.executable, "-m", "crosslight.cli", *args],
+        capture_output=True, text=True, env=env, check=False,
+    )  # fmt: skip
+
+
+def test_scenario_list_shows_sunnyvale_with_its_licence(cache: Path) -> None:
+    """Listing does not build anything: description and licence line come without SUMO."""
+    proc = _crosslight(cache, "scenario", "list")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    at = next(i for i, ln in enumerate(lines) if ln.startswith("│ sunnyvale "))
+    row = "\n".join(lines[at : at + 4])
+    assert "north-east Sunnyvale" in row
+    assert "Map data © OpenStreetMap contributors, ODbL 1.0" in row
+    assert "note:" not in proc.stdout
+
+
+def test_built_in_names_are_refused_for_user_builds(cache: Path, tmp_path: Path) -> None:
+    osm = tmp_path / "mine.osm"
+    osm.write_text('<?xml version="1.0"?><osm version="0.6"></osm>')
+    for name in ("sunnyvale", "grid"):
+        with pytest.raises(ScenarioError, match="taken by the built-in"):
+            build_osm_scenario(osm, name, profile=PEMS_I280, window=DemandWindow())
+        proc = _crosslight(cache, "scenario", "build", "--osm", str(osm), "--name", name)
+        assert proc.returncode == 2
+        assert proc.stderr.strip().splitlines() == [
+            f"error: scenario name {name!r} is taken by the built-in scenario {name!r}: "
+            f"choose another name (e.g. {name}-mine)"
+        ]
+
+
+def test_an_older_user_build_named_sunnyvale_is_hidden_by_the_built_in(
+    source: OsmScenario, cache: Path, tmp_path: Path
+) -> None:
+    """Built with ``scenario build --name sunnyvale`` before the name was reserved."""
+    old = cache / "scenarios" / "sunnyvale"
+    shutil.copytree(source.folder, old)
+    try:
+        assert isinstance(get_source("sunnyvale"), SunnyvaleSource)
+        assert list_sources().count("sunnyvale") == 1
+        assert shadowed_builds() == ["sunnyvale"]
+        proc = _crosslight(cache, "scenario", "list")
+        assert proc.returncode == 0, proc.stderr
+        assert "note: the scenario you stored as 'sunnyvale' is hidden by the built-in" in (
+            proc.stdout.replace("\n", " ")
+        )
+    finally:
+        shutil.rmtree(old)

@@ -10,7 +10,7 @@ from crosslight.errors import ConfigError
 from crosslight.scenarios.demand import PEMS_I280, DemandWindow, slice_rates
 from crosslight.scenarios.profile import load_profile, parse_window
 
-# Two stations, as in a PeMS station export (../shared/data/demand/pems_i280_*.csv).
+# Two stations, as in a Caltrans PeMS typical-weekday station export (one row per hour).
 STATION_HEADER = (
     "year,station,route,direction,type,lanes,latitude,longitude,abs_pm,"
     "hour,median_flow,avg_flow,sd_flow,avg_speed,days_observed"
