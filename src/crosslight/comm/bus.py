@@ -3,7 +3,7 @@
 Each step intersection j broadcasts T_j = (1/|N_j|) Σ_k q_kj (its mean incoming vehicle
 queue) and its action a_j to its neighbours; their rewards use T_j in the middle term of
 equation (1). :class:`MessageBus` is the narrow interface (like an httpx transport); the
-in-process bus can delay and drop messages to study lossy networks (SAFETY.md: real
+in-process bus can delay and drop messages to study lossy networks (docs/safety.md: real
 controllers survive a lost neighbour link by falling back to local information).
 """
 

@@ -2,7 +2,7 @@
 
 An :class:`Action` is one green signal state over all links of an intersection ('G' priority
 green, 'g' permissive green that must yield, 'r' red; crossing links 'G' = WALK). An
-:class:`ActionSet` adds the transition table (SAFETY.md I7, the paper's section IV-E.1).
+:class:`ActionSet` adds the transition table (docs/safety.md I7, the paper's section IV-E.1).
 
 - ``+`` intersections get the dual-ring NEMA structure of the paper's Fig. 2 with 4, 6 or 8
   actions (numbering and transition tables in ``docs/transitions.md``).

@@ -23,7 +23,7 @@ phases follow the default sequence (the action set's state diagram, ``docs/trans
 
 A vehicle waiting on a stop-line lane is seen by the lane's halting count; when an approach's
 stop-line lanes show nothing but its detector lanes hold halting vehicles (a very short last
-lane piece, PEERS.md), the approach's queue is demand for all of its movements.
+lane piece, docs/benchmarks.md), the approach's queue is demand for all of its movements.
 """
 
 from __future__ import annotations

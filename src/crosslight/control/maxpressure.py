@@ -7,7 +7,7 @@ of the paper with unit saturation flows and, lacking turning ratios, equal share
 
 - **upstream**: per incoming stop-line lane, its halting vehicles plus an equal share of the
   approach's queue upstream of the stop-line lanes (the snapshot's approach queue counts the
-  detector lanes back to 200 m; PEERS.md: counting only the last lane piece starves
+  detector lanes back to 200 m; docs/benchmarks.md: counting only the last lane piece starves
   approaches on joined clusters). Each lane counts once per action, however many of its
   links are green, since a lane discharges at one saturation flow.
 - **downstream**: the mean halting count of the outgoing lanes its green links lead to.

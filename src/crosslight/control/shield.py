@@ -1,7 +1,7 @@
 """The safety shield between every controller and the signal, and a conflict monitor behind it.
 
 A controller only *proposes* an action; :class:`Shield` decides what is shown, one state
-string per simulated step, and guarantees SAFETY.md's invariants by construction:
+string per simulated step, and guarantees docs/safety.md's invariants by construction:
 
 - I1 only conflict-free greens (the action set is checked; changes never overlap greens);
 - I2 every green that ends goes through yellow ``Y = 1 + v/(2·3.05)`` (ITE, clamped 3–6 s);
@@ -61,7 +61,7 @@ class OverrideReason(StrEnum):
 
 
 class ViolationKind(StrEnum):
-    """What the conflict monitor found in a state actually sent (SAFETY.md numbers)."""
+    """What the conflict monitor found in a state actually sent (docs/safety.md numbers)."""
 
     CONFLICT = "conflicting_greens"  # I1: two conflicting priority greens / WALK
     YELLOW_CONFLICT = "yellow_against_green"  # I1: a clearing movement against a green

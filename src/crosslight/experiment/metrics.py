@@ -19,7 +19,7 @@ Vehicle waiting and travel time (Fig. 5)
     Travel time is tripinfo ``duration`` (elapsed time for unfinished vehicles), averaged over
     inserted vehicles only.
 
-Vehicle delay (RESCO's definition, see PEERS.md)
+Vehicle delay (RESCO's definition, see docs/benchmarks.md)
     Per vehicle ``timeLoss + departDelay``, unfinished included, never-inserted vehicles
     counted with (end − scheduled depart), divided by ``run.json``'s ``veh_loaded``.
 
@@ -41,7 +41,7 @@ Noise (Fig. 7)
     level L in dB(A) over the edges that carried traffic (``sampledSeconds`` > 0) in the one
     interval of ``noise.xml``: the level of an edge with average sound energy.
 
-Safety counters (SAFETY.md)
+Safety counters (docs/safety.md)
     ``teleports``, ``collisions`` and ``emergency_stops`` are statistics.xml's totals; shield
     counts come from ``run.json``. ``ped_hits_moving`` counts the records of ``collisions.xml``
     where a vehicle moving at ≥ 0.1 m/s struck a pedestrian; the other vehicle–pedestrian

@@ -72,7 +72,8 @@ class QAgent:
 
         With ``explore=False`` the choice is greedy; if the state was never learned and
         ``unseen_default`` is legal, that is returned instead of a random pick among the
-        all-zero row (e.g. keep the current green rather than jump at random, PEERS.md).
+        all-zero row (e.g. keep the current green rather than jump at random:
+        docs/benchmarks.md, RESCO maps).
         """
         if (
             not explore

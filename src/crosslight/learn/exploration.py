@@ -38,7 +38,7 @@ def _argmax_random_tie(
     """The legal action with the highest score; ties broken uniformly at random.
 
     Random tie-breaking matters: an all-zero row (an unseen state) would otherwise always map
-    to the lowest action index and starve the others (PEERS.md).
+    to the lowest action index and starve the others (docs/benchmarks.md, RESCO maps).
     """
     best = np.flatnonzero(scores == scores.max())
     return int(legal[best[0] if best.size == 1 else rng.choice(best)])

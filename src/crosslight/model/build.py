@@ -27,7 +27,7 @@ from crosslight.model.topology import (
     Turn,
 )
 
-DETECTION_RANGE_M = 200.0  # PEERS.md: count queues 200 m back along the approach
+DETECTION_RANGE_M = 200.0  # count queues 200 m back along the approach (docs/benchmarks.md)
 UPSTREAM_SEARCH_M = 2000.0  # how far back to look for the upstream signalised intersection
 
 _NO_TLS_HINT = (

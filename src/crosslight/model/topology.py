@@ -61,8 +61,9 @@ class Approach:
     """Incoming road from one direction, aggregated back from the stop line.
 
     ``lanes`` are the stop-line lanes; ``detector_lanes`` add the lanes that feed them back to
-    the detection range (PEERS.md: on joined OSM clusters the stop-line lane may be under a
-    metre long, so a queue must be counted along the approach, not on the last lane piece).
+    the detection range (on joined junction clusters the stop-line lane may be under a metre
+    long, so a queue must be counted along the approach, not on the last lane piece;
+    docs/benchmarks.md, RESCO maps).
     """
 
     index: int

@@ -339,7 +339,7 @@ def _safety_section(summary: pd.DataFrame) -> list[Block]:
         blocks += [
             Paragraph(
                 "Untrustworthy runs: SUMO teleported vehicles, which hides a gridlock, so their "
-                "waiting times understate the real ones (SAFETY.md)."
+                "waiting times understate the real ones (docs/safety.md)."
             ),
             Bullets(
                 tuple(

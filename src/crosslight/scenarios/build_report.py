@@ -9,7 +9,7 @@ from typing import Any
 
 @dataclass(frozen=True)
 class SignalTimings:
-    """Transition times given to netconvert, each derived from SAFETY.md (see ``osm.py``)."""
+    """Transition times given to netconvert, each from docs/safety.md (see ``osm.py``)."""
 
     yellow_s: int
     all_red_s: int

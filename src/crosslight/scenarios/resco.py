@@ -5,7 +5,7 @@ areas with their published demand, and two synthetic grids. ``sumo-rl`` carries 
 ``sumo_rl/nets/RESCO/``; nothing is copied: the files are used where the package installed
 them. Each map runs its own one-hour window (``begin``/``end`` of its ``.sumocfg``, e.g.
 cologne 25,200-28,800 s), vehicles only, with the route file as published, so results can be set
-beside RESCO's table (PEERS.md).
+beside RESCO's table (docs/benchmarks.md).
 """
 
 from __future__ import annotations

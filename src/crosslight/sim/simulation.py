@@ -1,9 +1,9 @@
 """Start, step and observe one SUMO simulation, in-process through libsumo by default.
 
-libsumo is the default because it is the fastest path here (PERFORMANCE.md: per-lane getters
-through libsumo cost ~1.4x raw SUMO time, through traci ~21x). traci is used for ``sumo-gui``
-and when several simulations must live in one process; with traci the observation calls use
-subscriptions, which win there (1.5-7x), while with libsumo plain getters win.
+libsumo is the default because it is the fastest path here (docs/benchmarks.md: per-lane
+getters through libsumo cost ~1.4x raw SUMO time, through traci ~21x). traci is used for
+``sumo-gui`` and when several simulations must live in one process; with traci the observation
+calls use subscriptions, which win there (1.5-7x), while with libsumo plain getters win.
 """
 
 from __future__ import annotations
