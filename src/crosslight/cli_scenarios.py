@@ -66,7 +66,10 @@ def scenario_fetch(
 ) -> None:
     """Download an OpenStreetMap area (Overpass API, needs internet), then build it."""
     from crosslight.scenarios.fetch import fetch_osm, parse_bbox
+    from crosslight.scenarios.osm import check_user_scenario_name
 
+    if build:  # refuse a name the build would refuse before downloading anything
+        check_user_scenario_name(name)
     path = fetch_osm(parse_bbox(bbox), name, out)
     console.print(f"downloaded {path}")
     if build:

@@ -307,3 +307,13 @@ def test_an_older_user_build_named_sunnyvale_is_hidden_by_the_built_in(
         )
     finally:
         shutil.rmtree(old)
+
+
+def test_fetch_under_a_built_in_name_fails_before_downloading(cache: Path, tmp_path: Path) -> None:
+    proc = _crosslight(
+        cache, "scenario", "fetch", "--bbox", "-122.0116,37.3779,-121.9956,37.3905",
+        "--name", "sunnyvale", "--out", str(tmp_path / "maps"),
+    )  # fmt: skip
+    assert proc.returncode == 2
+    assert "taken by the built-in scenario 'sunnyvale'" in proc.stderr
+    assert not (tmp_path / "maps").exists()

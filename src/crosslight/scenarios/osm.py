@@ -140,12 +140,10 @@ def build_osm_scenario(
     The scenario goes to ``store/name`` (default: the user's ``scenarios_dir()``, where the
     names of built-in scenarios are refused: a build there would be hidden by the built-in).
     """
-    _check_name(name)
-    if store is None and name in BUILTIN_NAMES:
-        raise ScenarioError(
-            f"scenario name {name!r} is taken by the built-in scenario {name!r}: choose another "
-            f"name (e.g. {name}-mine)"
-        )
+    if store is None:
+        check_user_scenario_name(name)
+    else:
+        _check_name(name)
     if peak_veh_per_hour is not None and not peak_veh_per_hour > 0:
         raise ScenarioError(f"--peak-veh-per-hour must be positive, not {peak_veh_per_hour:g}")
     kept = {k.strip().lower() for k in keep_types}
@@ -239,6 +237,16 @@ def build_osm_scenario(
     finally:
         if work.exists():
             shutil.rmtree(work, ignore_errors=True)
+
+
+def check_user_scenario_name(name: str) -> None:
+    """Refuse a name the user cannot store a scenario under: malformed, or a built-in's."""
+    _check_name(name)
+    if name in BUILTIN_NAMES:
+        raise ScenarioError(
+            f"scenario name {name!r} is taken by the built-in scenario {name!r}: choose another "
+            f"name (e.g. {name}-mine)"
+        )
 
 
 def _check_name(name: str) -> None:
