@@ -3,7 +3,7 @@
 Both write the same SUMO outputs (tripinfo, statistics, collisions, noise); crosslight also
 measures every intersection every step and writes its Parquet time series. Runs alternate
 between the variants, and each variant's median over ``--repeat`` runs is reported, with its
-ratio to plain SUMO measured in the same invocation (PERFORMANCE.md: ratios drift ±10 %).
+ratio to plain SUMO measured in the same invocation (docs/benchmarks.md: ratios drift ±10 %).
 
     .venv/bin/python benchmarks/bench_run.py --repeat 5 --duration 5400
 """

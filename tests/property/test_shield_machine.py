@@ -1,4 +1,4 @@
-"""Random proposals and pedestrians against a Shield, checked every step (SAFETY.md I1–I8).
+"""Random proposals and pedestrians against a Shield, checked every step (docs/safety.md I1–I8).
 
 An independent IntersectionMonitor and the checks below look only at the state strings the
 shield returns, the intersection's conflict matrix and the snapshots fed in.

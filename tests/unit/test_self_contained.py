@@ -1,4 +1,4 @@
-"""The repository stands on its own: docs and code name only files it contains, and the
+"""The repository stands on its own: docs, code and tests name only files it contains; the
 shipped Sunnyvale map is the documented export with its licence notice beside it."""
 
 from __future__ import annotations
@@ -22,8 +22,10 @@ LINK = re.compile(r"\]\(([^)#\s]+)(?:#[^)]*)?\)")
 
 def _texts() -> list[Path]:
     files = [REPO / "README.md", *sorted((REPO / "docs").rglob("*.md"))]
-    files += [p for p in sorted((REPO / "src").rglob("*")) if p.suffix in (".py", ".md")
-              and not any(part.endswith(".egg-info") for part in p.parts)]  # fmt: skip
+    for folder in ("src", "tests", "benchmarks"):
+        files += [p for p in sorted((REPO / folder).rglob("*")) if p.suffix in (".py", ".md")
+                  and not any(part.endswith(".egg-info") for part in p.parts)
+                  and p != Path(__file__).resolve()]  # fmt: skip
     return files
 
 
