@@ -18,7 +18,9 @@ def register(scenario_app: typer.Typer) -> None:
 
 
 def scenario_build(
-    osm: Annotated[Path, typer.Option(help="OpenStreetMap XML file (.osm, .osm.gz, .osm.bz2).")],
+    osm: Annotated[
+        Path, typer.Option(help="OpenStreetMap XML file (.osm, .osm.gz, .osm.bz2, .osm.xz).")
+    ],
     name: Annotated[str, typer.Option(help="Name to store the scenario under.")],
     profile: Annotated[
         str, typer.Option(help="Hourly demand profile: pems-i280 or a CSV (hour + share/flow).")
@@ -64,7 +66,10 @@ def scenario_fetch(
 ) -> None:
     """Download an OpenStreetMap area (Overpass API, needs internet), then build it."""
     from crosslight.scenarios.fetch import fetch_osm, parse_bbox
+    from crosslight.scenarios.osm import check_user_scenario_name
 
+    if build:  # refuse a name the build would refuse before downloading anything
+        check_user_scenario_name(name)
     path = fetch_osm(parse_bbox(bbox), name, out)
     console.print(f"downloaded {path}")
     if build:

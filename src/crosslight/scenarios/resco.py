@@ -5,7 +5,7 @@ areas with their published demand, and two synthetic grids. ``sumo-rl`` carries 
 ``sumo_rl/nets/RESCO/``; nothing is copied: the files are used where the package installed
 them. Each map runs its own one-hour window (``begin``/``end`` of its ``.sumocfg``, e.g.
 cologne 25,200-28,800 s), vehicles only, with the route file as published, so results can be set
-beside RESCO's table (PEERS.md).
+beside RESCO's table (docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -86,6 +86,7 @@ class RescoScenario:
     name: str
     description: str
     map_name: str
+    attribution: str = ATTRIBUTION
 
     def network(self) -> Path:
         return resco_files(self.map_name).net_file
@@ -103,7 +104,7 @@ class RescoScenario:
             duration_s=min(demand.duration_s, window),
             demand=demand,
             description=self.description,
-            attribution=ATTRIBUTION,
+            attribution=self.attribution,
             vehicles_only=True,
         )
 
