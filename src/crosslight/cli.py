@@ -56,11 +56,20 @@ def scenario_list() -> None:
 
 
 @scenario_app.command("show")
-def scenario_show(name: Annotated[str, typer.Argument(help="Scenario name, e.g. grid.")]) -> None:
-    """Show a scenario's intersections: shapes, approaches, crosswalks, neighbours."""
+def scenario_show(
+    name: Annotated[str, typer.Argument(help="Scenario name, e.g. grid.")],
+    actions: Annotated[
+        str, typer.Option(help="Action set to show: 4, 6, 8 (NEMA, lane-aware) or program.")
+    ] = "4",
+) -> None:
+    """Show a scenario's intersections (shapes, approaches, crosswalks, neighbours) and the
+    action set each one gets, with the reason where it differs from the one asked for."""
+    from crosslight.control.actions import build_action_set
+    from crosslight.control.registry import parse_actions
     from crosslight.model.build import build_network_model
     from crosslight.scenarios.registry import get_source
 
+    n_actions = parse_actions(actions)
     source = get_source(name)
     model = build_network_model(source.network())
     console.print(f"[bold]{name}[/bold]: {source.description}", soft_wrap=True)
@@ -79,6 +88,15 @@ def scenario_show(name: Annotated[str, typer.Argument(help="Scenario name, e.g. 
         table.add_row(tls_id, inter.shape.value, approaches, crosswalks,
                       ", ".join(inter.neighbours) or "-")  # fmt: skip
     console.print(table)
+    console.print(f"action sets (--actions {actions}):", soft_wrap=True)
+    for tls_id in model.ids:
+        action_set = build_action_set(model[tls_id], n_actions)
+        names = ", ".join(f"{a.name} {a.green}" for a in action_set.actions)
+        why = f"; {action_set.note}" if action_set.note else ""
+        console.print(
+            f"  {tls_id}: {action_set.name}, {len(action_set)} actions ({names}){why}",
+            soft_wrap=True, markup=False, highlight=False,
+        )  # fmt: skip
 
 
 def _register_optional_commands() -> None:

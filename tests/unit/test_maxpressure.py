@@ -12,16 +12,19 @@ from crosslight.control.base import Observation, SignalStatus, Stage
 from crosslight.control.maxpressure import (
     PERMISSIVE_WEIGHT,
     MaxPressure,
+    MaxPressureSettings,
     lane_upstream_queues,
     pressure,
 )
+from crosslight.errors import ConfigError
 from crosslight.model.topology import NetworkModel
 
 NS_LEFTS, NS_THROUGH, EW_LEFTS, EW_THROUGH = range(4)
 
 
 def _with_downstream(snap, inter, **lanes: int):  # type: ignore[no-untyped-def]
-    return replace(snap, downstream_queue=tuple(lanes.get(ln, 0) for ln in inter.outgoing_lanes))
+    down = tuple(lanes.get(ln, 0) for ln in inter.outgoing_lanes)
+    return replace(snap, downstream_queue=down, downstream_present=down)
 
 
 def test_pressure_counts_each_green_lane_once_minus_its_downstream() -> None:
@@ -49,7 +52,7 @@ def test_upstream_queue_beyond_the_stop_line_lanes_is_shared_out() -> None:
     # the approach counts 10 along its detector lanes, 4 of them on stop-line lanes
     snap = snapshot_for(inter, lane_queues={"N2C_0": 4})
     snap = replace(snap, veh_queue=(10, 0, 0, 0))
-    up = lane_upstream_queues(inter, snap)
+    up = lane_upstream_queues(inter, snap, upstream="share")
     assert up["N2C_0"] == pytest.approx(4 + 3)
     assert up["N2C_1"] == pytest.approx(3)
     assert up["E2C_0"] == 0
@@ -84,3 +87,54 @@ def test_ties_keep_the_current_green() -> None:
     empty = snapshot_for(inter)
     status = SignalStatus(NS_THROUGH, Stage.GREEN, 30.0, True, aset.successors(NS_THROUGH))
     assert ctrl.decide(30.0, {inter.id: Observation(empty, status)}) == {}
+
+
+def test_upstream_lanes_add_what_feeds_each_stop_line_lane() -> None:
+    inter = plus_intersection()
+    snap = snapshot_for(inter, lane_queues={"N2C_0": 4, "N2C_1": 1})
+    feeding = tuple(3 if lk.from_lane == "N2C_0" else 0 for lk in inter.links)
+    snap = replace(snap, veh_upstream_by_link=feeding)
+    up = lane_upstream_queues(inter, snap, count="present", upstream="lanes")
+    assert up["N2C_0"] == 4 + 3 and up["N2C_1"] == 1 and up["E2C_0"] == 0
+    # halting counts have no per-lane upstream measurement: the approach share is used
+    halting = lane_upstream_queues(inter, replace(snap, veh_queue=(9, 0, 0, 0)), upstream="lanes")
+    assert halting["N2C_0"] == pytest.approx(4 + 2)
+
+
+def test_present_vehicles_count_moving_ones_too() -> None:
+    inter = plus_intersection()
+    snap = snapshot_for(inter, lane_queues={"E2C_0": 2})
+    by_link = tuple(8 if lk.from_lane == "E2C_0" else 0 for lk in inter.links)
+    snap = replace(snap, veh_present_by_link=by_link)  # 8 on the lane, 2 of them halting
+    assert lane_upstream_queues(inter, snap, count="present")["E2C_0"] == 8
+    assert lane_upstream_queues(inter, snap, count="halting")["E2C_0"] == 2
+
+
+def test_decisions_fall_at_min_green_then_every_interval() -> None:
+    inter = plus_intersection()
+    aset = build_action_set(inter, 4)
+    ctrl = MaxPressure(MaxPressureSettings(min_green_s=10, decision_interval_s=5))
+    ctrl.reset(NetworkModel("hand", {inter.id: inter}), {inter.id: aset}, seed=0)
+    snap = snapshot_for(inter, lane_queues={"E2C_0": 9})
+    start = 100.0  # the NS-through green began here
+
+    def decide(t: float, may_switch: bool = True) -> dict[str, int]:
+        status = SignalStatus(
+            NS_THROUGH, Stage.GREEN, t - start, may_switch, aset.successors(NS_THROUGH)
+        )
+        return dict(ctrl.decide(t, {inter.id: Observation(snap, status)}))
+
+    assert decide(109.0) == {}  # before the minimum green
+    assert decide(110.0) == {inter.id: EW_THROUGH}  # epoch 0
+    assert decide(111.0) == {}  # the same epoch is not decided twice
+    assert decide(115.0, may_switch=False) == {}  # epoch 1, but the shield holds the green
+    assert decide(116.0) == {inter.id: EW_THROUGH}  # ... so it stays due
+    assert decide(117.0) == {}
+    assert decide(120.0) == {inter.id: EW_THROUGH}  # epoch 2
+
+
+def test_settings_are_validated() -> None:
+    with pytest.raises(ConfigError):
+        MaxPressureSettings(min_green_s=0.5)
+    with pytest.raises(ConfigError):
+        MaxPressureSettings(decision_interval_s=0)

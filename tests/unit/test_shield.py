@@ -15,13 +15,17 @@ from crosslight.control.shield import (
     IntersectionMonitor,
     Shield,
     ShieldConfig,
+    TimingProfile,
     ViolationKind,
     intersection_width_m,
     ite_all_red_s,
     ite_yellow_s,
+    parse_timing,
+    program_change_intervals,
+    signal_timing,
 )
 from crosslight.errors import ConfigError
-from crosslight.model.topology import Intersection
+from crosslight.model.topology import Intersection, ProgramPhase
 
 NS_LEFTS, NS_THROUGH, EW_LEFTS, EW_THROUGH = range(4)
 
@@ -321,3 +325,66 @@ def test_shield_latches_to_fallback_on_its_own_violation() -> None:
     assert shield.audit.latched and shield.audit.violations["conflicting_greens"] >= 1
     shield.step(11.0, 1, snapshot(inter, 11))
     assert shield.audit.overrides["fallback"] == 1
+
+
+# --- timing profiles ------------------------------------------------------------------------
+
+
+def _program_with(inter: Intersection, yellow_s: float, all_red_s: float) -> Intersection:
+    """The fixture's program with its yellows set to ``yellow_s`` and an all-red after each."""
+    phases = []
+    for phase in inter.program:
+        if "y" in phase.state:
+            phases.append(replace(phase, duration_s=yellow_s))
+            if all_red_s:
+                phases.append(ProgramPhase("r" * inter.n_links, all_red_s))
+        else:
+            phases.append(phase)
+    return replace(inter, program=tuple(phases))
+
+
+def test_program_profile_copies_the_programs_yellow_and_all_red() -> None:
+    inter = _program_with(plus(), yellow_s=4.0, all_red_s=2.0)
+    copied = program_change_intervals(inter)
+    assert copied is not None
+    yellow, all_red = copied
+    vehicle = [lk.index for lk in inter.links if not lk.is_pedestrian]
+    assert {yellow[i] for i in vehicle} == {4.0}
+    assert {all_red[i] for i in vehicle} == {2.0}
+    program = signal_timing(inter, ShieldConfig(timing=TimingProfile.PROGRAM))
+    mutcd = signal_timing(inter, ShieldConfig())
+    assert program.yellow_s[vehicle[0]] == 4.0 and program.all_red_s[vehicle[0]] == 2.0
+    assert mutcd.yellow_s[vehicle[0]] == pytest.approx(ite_yellow_s(13.9))
+    # a program without yellow has nothing to copy: the profile falls back to ITE/MUTCD
+    no_yellow = replace(inter, program=tuple(p for p in inter.program if "y" not in p.state))
+    assert program_change_intervals(no_yellow) is None
+    fallback = signal_timing(no_yellow, ShieldConfig(timing=TimingProfile.PROGRAM))
+    assert fallback.yellow_s == mutcd.yellow_s
+
+
+def test_program_profile_switches_with_the_programs_short_yellow_and_the_monitor_agrees() -> None:
+    inter = _program_with(plus(), yellow_s=2.0, all_red_s=0.0)
+    config = ShieldConfig(timing=TimingProfile.PROGRAM)
+    shield = Shield(inter, build_action_set(inter, 4), config, initial_action=NS_THROUGH)
+    monitor = IntersectionMonitor(inter, config)
+    strict = IntersectionMonitor(inter)  # the MUTCD profile's monitor: 2.7 s MMU floor
+    shown = []
+    for t in range(60):
+        proposal = EW_THROUGH if t >= 30 else None
+        state = shield.step(float(t), proposal, snapshot(inter, t))
+        shown.append(state)
+        monitor.check(float(t), state)
+        strict.check(float(t), state)
+    change = [t for t in range(1, 60) if "y" in shown[t] and "y" not in shown[t - 1]]
+    assert change, "no change happened"
+    first = change[-1]
+    assert "y" in shown[first + 1] and "y" not in shown[first + 2]  # 2 s of yellow
+    assert "G" in shown[first + 2]  # no all-red: the new green at once
+    assert monitor.total == 0
+    assert strict.counts.get(ViolationKind.SHORT_YELLOW.value, 0) > 0
+
+
+def test_timing_profile_parses_and_rejects() -> None:
+    assert parse_timing(" Program ") is TimingProfile.PROGRAM
+    with pytest.raises(ConfigError, match="--timing must be one of mutcd, program"):
+        parse_timing("fast")

@@ -41,18 +41,32 @@ PERMISSIVE_WEIGHT = 0.5
 
 
 Count = Literal["halting", "present"]
+Upstream = Literal["lanes", "share", "none"]
 
 
 def lane_upstream_queues(
     intersection: Intersection,
     snapshot: IntersectionSnapshot,
     count: Count = "halting",
-    upstream: bool = True,
+    upstream: Upstream | bool = "share",
 ) -> dict[str, float]:
-    """Per incoming stop-line lane: its vehicles (halting ones, or all present) plus its share
-    of the approach's vehicles upstream of the stop-line lanes."""
+    """Per incoming stop-line lane: its vehicles (halting ones, or all present) plus those
+    upstream of it: ``lanes`` the vehicles on the lanes feeding it back to the detection range
+    (present vehicles only), ``share`` an equal share of the approach's vehicles upstream of
+    its stop-line lanes, ``none`` nothing."""
     inter = intersection
     n = inter.n_links
+    mode = upstream if not isinstance(upstream, bool) else ("share" if upstream else "none")
+    feeding = snapshot.veh_upstream_by_link
+    if mode == "lanes" and count == "present" and len(feeding) == n:
+        by_lane: dict[str, float] = {}
+        for link in inter.links:
+            if link.turn is not None and link.index < len(snapshot.veh_present_by_link):
+                by_lane[link.from_lane] = float(
+                    snapshot.veh_present_by_link[link.index] + feeding[link.index]
+                )
+        return by_lane
+    upstream = mode != "none"
     if count == "present":
         by_link, queues = snapshot.veh_present_by_link, snapshot.veh_approaching
     else:
@@ -80,7 +94,7 @@ def pressure(
     action: Action,
     count: Count = "halting",
     permissive_weight: float = PERMISSIVE_WEIGHT,
-    upstream_share: bool = True,
+    upstream_share: Upstream | bool = "share",
 ) -> float:
     """Pressure of ``action`` on this snapshot (module docstring)."""
     inter = intersection
@@ -105,14 +119,21 @@ def pressure(
 
 @dataclass(frozen=True)
 class MaxPressureSettings:
-    """``min_green_s``: the shield's minimum green (every shield-driven controller gets the
-    same); ``decision_interval_s``: time between decisions once it is over."""
+    """How max-pressure decides (defaults chosen on validation seeds, docs/results.md).
 
-    min_green_s: float = 5.0
+    ``min_green_s``: the first decision falls this long into a green (10 s: with 5 s, greens
+    on single-lane approaches with permissive lefts end before a left turner at the head of
+    the lane finds a gap); ``decision_interval_s``: then one decision every so often;
+    ``count``: the queue is every vehicle on the lane (``present``, Varaiya's x(l)) or only the
+    halting ones; ``upstream``: add the vehicles on the lanes feeding each stop-line lane back
+    to the detection range (``lanes``), an equal share of the approach's (``share``) or none;
+    ``permissive_weight``: weight of a lane all of whose green movements must yield."""
+
+    min_green_s: float = 10.0
     decision_interval_s: float = 5.0
     count: Count = "present"
     permissive_weight: float = PERMISSIVE_WEIGHT
-    upstream: bool = True
+    upstream: Upstream = "lanes"
 
     def __post_init__(self) -> None:
         if self.min_green_s < 1:

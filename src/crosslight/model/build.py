@@ -232,6 +232,10 @@ def _build_approach(
         edge=edge_id,
         lanes=lanes,
         detector_lanes=_detector_lanes(net, edge, detection_range_m, node_tls),
+        feeders=tuple(
+            _detector_lanes(net, edge, detection_range_m, node_tls, start=[lane])[1:]
+            for lane in (net.getLane(lane_id) for lane_id in lanes)
+        ),
         heading_deg=_heading_deg(edge.getLanes()[0].getShape()),
         turns=turns,
         upstream=_upstream_tls(net, edge, node_tls, tls_id),
@@ -245,15 +249,21 @@ def _vehicle_lanes(edge: Any) -> list[Any]:
 
 
 def _detector_lanes(
-    net: Any, edge: Any, range_m: float, node_tls: dict[str, str]
+    net: Any,
+    edge: Any,
+    range_m: float,
+    node_tls: dict[str, str],
+    start: list[Any] | None = None,
 ) -> tuple[str, ...]:
-    """Lanes of ``edge`` plus the lanes feeding it back to ``range_m`` from the stop line.
+    """Lanes of ``edge`` (or just ``start``) plus the lanes feeding them back to ``range_m``
+    from the stop line.
 
     The walk stops at signalised junctions: their queues belong to that intersection.
     """
     result: list[str] = []
     seen: set[str] = set()
-    queue: deque[tuple[Any, float]] = deque((lane, 0.0) for lane in _vehicle_lanes(edge))
+    first = start if start is not None else _vehicle_lanes(edge)
+    queue: deque[tuple[Any, float]] = deque((lane, 0.0) for lane in first)
     while queue:
         lane, covered = queue.popleft()
         if lane.getID() in seen:

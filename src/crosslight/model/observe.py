@@ -27,6 +27,8 @@ class _Plan:
     inter: Intersection
     approaches: slice  # its rows in the per-step approach-queue array
     link_lanes: npt.NDArray[np.int64]  # lane index per signal link, -1 for crossing links
+    feeder_links: npt.NDArray[np.int64]  # (link, feeder lane) pairs: the link's position
+    feeder_lanes: npt.NDArray[np.int64]  # ... and the feeder's lane index
     outgoing: npt.NDArray[np.int64]
     crossings: tuple[str, ...]
     ends: tuple[tuple[str, str], ...]  # (left area, right area) per crosswalk
@@ -56,6 +58,17 @@ class Observer:
         edges: list[str] = []
         group = 0
         for inter in (network[i] for i in network.ids):
+            feeders_of = {
+                lane: feeders
+                for approach in inter.approaches
+                for lane, feeders in zip(approach.lanes, approach.feeders, strict=False)
+            }
+            pairs = [
+                (link.index, index(feeder))
+                for link in inter.links
+                if link.turn is not None
+                for feeder in feeders_of.get(link.from_lane, ())
+            ]
             first = group
             for approach in inter.approaches:
                 for lane in approach.detector_lanes:
@@ -67,6 +80,8 @@ class Observer:
                     inter=inter,
                     approaches=slice(first, group),
                     link_lanes=np.array([_link_lane(lk, index) for lk in inter.links], np.int64),
+                    feeder_links=np.array([p[0] for p in pairs], dtype=np.int64),
+                    feeder_lanes=np.array([p[1] for p in pairs], dtype=np.int64),
                     outgoing=np.array([index(ln) for ln in inter.outgoing_lanes], dtype=np.int64),
                     crossings=tuple(c.edge for c in inter.crosswalks),
                     ends=tuple((c.left_area, c.right_area) for c in inter.crosswalks),
@@ -128,6 +143,15 @@ class Observer:
                 signal_state=sim.signal_state(plan.inter.id),
                 downstream_queue=tuple(halting[plan.outgoing].tolist()),
                 veh_present_by_link=tuple(padded_present[plan.link_lanes].tolist()),
+                veh_upstream_by_link=tuple(
+                    np.bincount(
+                        plan.feeder_links,
+                        weights=vehicles[plan.feeder_lanes],
+                        minlength=len(plan.link_lanes),
+                    )
+                    .astype(np.int64)
+                    .tolist()
+                ),
                 downstream_present=tuple(vehicles[plan.outgoing].tolist()),
             )
         return result

@@ -20,6 +20,8 @@ class IntersectionSnapshot:
     - ``downstream_queue``: halting vehicles per outgoing lane (for max-pressure).
     - ``veh_present_by_link`` / ``downstream_present``: the same two, counting every vehicle
       on the lane, moving or not (max-pressure's queue: what is there to be served).
+    - ``veh_upstream_by_link``: vehicles on the lanes feeding each vehicle link's from-lane,
+      back to the detection range (``Approach.feeders``).
     """
 
     time: float
@@ -33,6 +35,7 @@ class IntersectionSnapshot:
     downstream_queue: tuple[int, ...] = ()
     veh_present_by_link: tuple[int, ...] = ()
     downstream_present: tuple[int, ...] = ()
+    veh_upstream_by_link: tuple[int, ...] = ()
 
     @property
     def total_veh_queue(self) -> int:

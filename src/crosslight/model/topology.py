@@ -75,6 +75,9 @@ class Approach:
     upstream: str | None  # the nearest signalised intersection upstream, None at the border
     speed_mps: float
     width_m: float
+    # per stop-line lane (same order as ``lanes``): the lanes feeding it back to the detection
+    # range, itself excluded; a lane feeding two stop-line lanes is listed for both
+    feeders: tuple[tuple[str, ...], ...] = ()
 
     @property
     def compass(self) -> str:
