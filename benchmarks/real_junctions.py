@@ -8,7 +8,8 @@ run ``--duration`` seconds at the ``--ped-rate``.
 
 A controller is a registered name (``sumo-static``, ``max-pressure``, ``maql`` ...) or a
 max-pressure variant ``max-pressure[mg=10,di=5,actions=program]`` (mg: minimum green s,
-di: decision interval s, actions: 4|6|8|program, count: present|halting). Learners get
+di: decision interval s, actions: 4|6|8|program, count: present|halting, up:
+lanes|share|none, pm: 1|0 per-movement pressure). Learners get
 ``--train-days`` training days first. Writes ``runs.csv`` (one row per run) and
 ``table.csv`` (mean and 95 % interval per map, controller and profile) under ``--out`` and
 prints the table beside the best peer max-pressure measured for RESCO's maps.
@@ -62,6 +63,8 @@ def _register_variant(name: str) -> tuple[str, int | None]:
         min_green_s=float(args.get("mg", MaxPressureSettings.min_green_s)),
         decision_interval_s=float(args.get("di", MaxPressureSettings.decision_interval_s)),
         count=args.get("count", MaxPressureSettings.count),  # type: ignore[arg-type]
+        upstream=args.get("up", MaxPressureSettings.upstream),  # type: ignore[arg-type]
+        per_movement=args.get("pm", str(int(MaxPressureSettings.per_movement))) == "1",
     )
     actions = parse_actions(args.get("actions", "4"))
 

@@ -138,3 +138,18 @@ def test_settings_are_validated() -> None:
         MaxPressureSettings(min_green_s=0.5)
     with pytest.raises(ConfigError):
         MaxPressureSettings(decision_interval_s=0)
+
+
+def test_per_movement_pressure_counts_a_lane_once_per_green_movement() -> None:
+    inter = plus_intersection()
+    aset = build_action_set(inter, 4)
+    snap = snapshot_for(inter, lane_queues={"N2C_0": 6})
+    snap = _with_downstream(snap, inter, C2S_0=4)
+    through = aset.actions[NS_THROUGH]
+    per_lane = pressure(inter, snap, through, count="present", upstream_share="none")
+    per_move = pressure(
+        inter, snap, through, count="present", upstream_share="none", per_movement=True
+    )
+    # N2C_0 carries right (to W, 0 downstream) and straight (to S, 4 downstream)
+    assert per_lane == pytest.approx(6 - (0 + 4) / 2)
+    assert per_move == pytest.approx((6 - 0) + (6 - 4))

@@ -95,8 +95,11 @@ def pressure(
     count: Count = "halting",
     permissive_weight: float = PERMISSIVE_WEIGHT,
     upstream_share: Upstream | bool = "share",
+    per_movement: bool = False,
 ) -> float:
-    """Pressure of ``action`` on this snapshot (module docstring)."""
+    """Pressure of ``action`` on this snapshot (module docstring). ``per_movement``: sum over
+    green movements (Varaiya's (l, m) pairs, a lane counted once per green movement)
+    instead of once per lane."""
     inter = intersection
     green = action.green
     upstream = lane_upstream_queues(inter, snapshot, count, upstream_share)
@@ -113,7 +116,10 @@ def pressure(
             k = down_index.get(inter.links[i].to_lane)
             downs.append(float(downstream[k]) if k is not None and k < len(downstream) else 0.0)
         weight = 1.0 if any(green[i] == "G" for i in links) else permissive_weight
-        total += weight * (upstream.get(lane, 0.0) - sum(downs) / len(downs))
+        if per_movement:
+            total += weight * sum(upstream.get(lane, 0.0) - d for d in downs)
+        else:
+            total += weight * (upstream.get(lane, 0.0) - sum(downs) / len(downs))
     return total
 
 
@@ -121,19 +127,22 @@ def pressure(
 class MaxPressureSettings:
     """How max-pressure decides (defaults chosen on validation seeds, docs/results.md).
 
-    ``min_green_s``: the first decision falls this long into a green (10 s: with 5 s, greens
+    ``min_green_s``: the first decision falls this long into a green (8 s: with 5 s, greens
     on single-lane approaches with permissive lefts end before a left turner at the head of
     the lane finds a gap); ``decision_interval_s``: then one decision every so often;
     ``count``: the queue is every vehicle on the lane (``present``, Varaiya's x(l)) or only the
     halting ones; ``upstream``: add the vehicles on the lanes feeding each stop-line lane back
     to the detection range (``lanes``), an equal share of the approach's (``share``) or none;
-    ``permissive_weight``: weight of a lane all of whose green movements must yield."""
+    ``permissive_weight``: weight of a lane all of whose green movements must yield;
+    ``per_movement``: a lane counts once per green movement it feeds (Varaiya's pressure
+    sums over movements (l, m)) rather than once."""
 
-    min_green_s: float = 10.0
+    min_green_s: float = 8.0
     decision_interval_s: float = 5.0
     count: Count = "present"
     permissive_weight: float = PERMISSIVE_WEIGHT
     upstream: Upstream = "lanes"
+    per_movement: bool = True
 
     def __post_init__(self) -> None:
         if self.min_green_s < 1:
@@ -200,6 +209,7 @@ class MaxPressure:
                     cfg.count,
                     cfg.permissive_weight,
                     cfg.upstream,
+                    cfg.per_movement,
                 )
                 if p > best_p + 1e-9:
                     best, best_p = b, p
