@@ -23,6 +23,7 @@ from crosslight import __version__
 from crosslight.control.base import Controller, Observation, SignalStatus
 from crosslight.control.registry import ControllerOptions, make_controller
 from crosslight.errors import ConfigError
+from crosslight.experiment.intersections import write_detectors
 from crosslight.model.build import build_network_model
 from crosslight.model.observe import Observer
 from crosslight.model.topology import NetworkModel
@@ -210,6 +211,9 @@ class Day:
             extra.extend(program.additional)
         if self.out_dir is not None:
             extra.append(_noise_additional(self.out_dir, self.scenario))
+            # per-intersection counts for the report's delay and level of service
+            sc = self.scenario
+            extra.append(write_detectors(self.out_dir, self.network, sc.begin_s, sc.end_s))
         return SimConfig(
             net_file=self.scenario.net_file,
             route_files=self.scenario.route_files,
@@ -383,6 +387,8 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
             "ped_rate": settings.ped_rate.value,
             "seed": settings.seed,
             "begin_s": scenario.begin_s,
+            "clock_start_s": scenario.clock_start_s,
+            "net_file": str(scenario.net_file),
             "duration_s": scenario.duration_s,
             "train_days": settings.train_days,
             "settings": settings.describe(),

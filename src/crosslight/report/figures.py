@@ -19,7 +19,8 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.layout_engine import ConstrainedLayoutEngine
-from matplotlib.ticker import MaxNLocator
+from matplotlib.lines import Line2D
+from matplotlib.ticker import FuncFormatter, MaxNLocator, MultipleLocator
 
 CONTROLLER_ORDER: Final[tuple[str, ...]] = (
     "fixed-4",
@@ -37,19 +38,58 @@ PED_RATE_ORDER: Final[tuple[str, ...]] = ("high", "medium", "low", "none")
 DPI: Final = 150
 ROLLING_WINDOW_S: Final = 60.0
 
+# Okabe & Ito's colour-blind-safe palette (plus grey and brown for the last two), each
+# controller also with its own marker (lines) and hatch (bars), so no pair depends on colour
+# alone. Related controllers get unrelated colours on purpose: they are the ones compared.
 _COLOURS: Final[dict[str, str]] = {
-    "fixed-4": "#7f7f7f",
-    "actuated-4": "#9ecae1",
-    "actuated-6": "#4292c6",
-    "actuated-8": "#08519c",
-    "max-pressure": "#9467bd",
-    "sumo-actuated": "#8c564b",
-    "sumo-delay": "#c49c94",
-    "sumo-static": "#bcbd22",
-    "marl": "#ff7f0e",
-    "maql": "#d62728",
+    "fixed-4": "#999999",
+    "actuated-4": "#56B4E9",
+    "actuated-6": "#0072B2",
+    "actuated-8": "#009E73",
+    "max-pressure": "#CC79A7",
+    "sumo-actuated": "#F0E442",
+    "sumo-delay": "#000000",
+    "sumo-static": "#8C510A",
+    "marl": "#E69F00",
+    "maql": "#D55E00",
+}
+_MARKERS: Final[dict[str, str]] = {
+    "fixed-4": "s",
+    "actuated-4": "v",
+    "actuated-6": "^",
+    "actuated-8": "<",
+    "max-pressure": "P",
+    "sumo-actuated": "X",
+    "sumo-delay": "D",
+    "sumo-static": "h",
+    "marl": "o",
+    "maql": "*",
+}
+_HATCHES: Final[dict[str, str]] = {
+    "fixed-4": "",
+    "actuated-4": "//",
+    "actuated-6": "\\\\",
+    "actuated-8": "xx",
+    "max-pressure": "..",
+    "sumo-actuated": "--",
+    "sumo-delay": "++",
+    "sumo-static": "||",
+    "marl": "oo",
+    "maql": "",
 }
 _SPARE_COLOURS: Final = ("#17becf", "#e377c2", "#2ca02c", "#393b79", "#637939", "#843c39")
+_SPARE_MARKERS: Final = ("p", "d", "8", "H", "1", "2")
+# Level of service A..F: ColorBrewer's colour-blind-safe RdYlBu ramp, blue (good) to red;
+# the grade's letter is also written in every marker.
+LOS_COLOURS: Final[dict[str, str]] = {
+    "A": "#4575b4",
+    "B": "#91bfdb",
+    "C": "#e0f3f8",
+    "D": "#fee090",
+    "E": "#fc8d59",
+    "F": "#d73027",
+    "–": "#ffffff",
+}
 _STYLE: Final[dict[Any, Any]] = {
     "font.size": 11,
     "axes.titlesize": 12,
@@ -74,8 +114,8 @@ BAR_FIGURES: Final[dict[str, tuple[str, tuple[BarPanel, ...]]]] = {
     "queues": (
         "Total cumulated queue length",
         (
-            BarPanel("veh_queue_cum", "Vehicles", "cumulated queue (vehicles × steps)"),
-            BarPanel("ped_queue_cum", "Pedestrians", "cumulated queue (persons × steps)"),
+            BarPanel("veh_queue_cum", "Vehicles", "cumulated queue (veh·s)"),
+            BarPanel("ped_queue_cum", "Pedestrians", "cumulated queue (person·s)"),
         ),
     ),
     "times": (
@@ -83,8 +123,8 @@ BAR_FIGURES: Final[dict[str, tuple[str, tuple[BarPanel, ...]]]] = {
         (
             BarPanel("veh_wait_mean_s", "Vehicle waiting time", "mean per vehicle (s)"),
             BarPanel("veh_travel_mean_s", "Vehicle travel time", "mean per vehicle (s)"),
-            BarPanel("ped_wait_mean_s", "Pedestrian waiting time", "mean per person (s)"),
-            BarPanel("ped_travel_mean_s", "Pedestrian travel time", "mean per person (s)"),
+            BarPanel("ped_wait_mean_s", "Pedestrian waiting time", "mean per pedestrian (s)"),
+            BarPanel("ped_travel_mean_s", "Pedestrian travel time", "mean per pedestrian (s)"),
         ),
     ),
     "emissions": (
@@ -123,6 +163,17 @@ def controller_colour(controller: str) -> str:
     return _SPARE_COLOURS[sum(map(ord, controller)) % len(_SPARE_COLOURS)]
 
 
+def controller_marker(controller: str) -> str:
+    """The controller's line marker, the same in every figure."""
+    if controller in _MARKERS:
+        return _MARKERS[controller]
+    return _SPARE_MARKERS[sum(map(ord, controller)) % len(_SPARE_MARKERS)]
+
+
+def controller_hatch(controller: str) -> str:
+    return _HATCHES.get(controller, "")
+
+
 def bar_figure(
     aggregated: pd.DataFrame, kind: str, path: Path, title: str, attribution: str = ""
 ) -> Path:
@@ -148,40 +199,71 @@ def bar_figure(
         return _save(fig, path, attribution)
 
 
+CLOCK_AXIS_LABEL: Final = "time of day (hh:mm)"
+SIM_TIME_AXIS_LABEL: Final = "simulation time (s)"
+
+
+def clock_text(second_of_day: float) -> str:
+    """``hh:mm`` of a second of the day (past midnight wraps)."""
+    minutes = round(second_of_day / 60)
+    return f"{minutes // 60 % 24:02d}:{minutes % 60:02d}"
+
+
+def _time_axis(ax: Axes, times: Sequence[float], clock_start_s: int | None) -> None:
+    """Clock times (hh:mm) on the x axis when the scenario has them, else seconds."""
+    if clock_start_s is None:
+        ax.set_xlabel(SIM_TIME_AXIS_LABEL)
+        return
+    span = (max(times) - min(times)) if len(times) else 0.0
+    step = next((s for s in (60, 120, 300, 600, 900, 1800, 3600) if span / s <= 8), 7200)
+    ax.xaxis.set_major_locator(MultipleLocator(step))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _pos: clock_text(v)))
+    ax.set_xlabel(CLOCK_AXIS_LABEL)
+
+
 def queue_curve_figure(
     curves: Mapping[str, pd.DataFrame],
     path: Path,
     title: str,
     attribution: str = "",
     window_s: float = ROLLING_WINDOW_S,
+    clock_start_s: int | None = None,
 ) -> Path:
     """Network-total vehicle queue and waiting pedestrians over time, one line per controller.
 
-    Each curve has columns ``time`` (s), ``veh_queue`` and ``ped_waiting`` (network totals per
-    step, e.g. from :func:`network_queue_curve`); lines show a ``window_s`` rolling mean.
+    Each curve has columns ``time`` (simulation s), ``veh_queue`` and ``ped_waiting`` (network
+    totals per step, e.g. from :func:`network_queue_curve`); lines show a ``window_s`` rolling
+    mean. With ``clock_start_s`` (the clock time of simulation time 0) the axis shows hh:mm.
     """
     panels = (
-        ("veh_queue", "Vehicles halting at signalised approaches", "queued vehicles"),
-        ("ped_waiting", "Pedestrians waiting at crosswalks", "waiting persons"),
+        ("veh_queue", "Vehicles halting at signalised approaches", "halting vehicles (veh)"),
+        ("ped_waiting", "Pedestrians waiting at crosswalks", "waiting pedestrians"),
     )
+    offset = float(clock_start_s or 0)
     with mpl.rc_context(_STYLE):
         fig = Figure(figsize=(10, 4.2), layout="constrained")
         axes = fig.subplots(1, 2, squeeze=False).ravel()
         for ax, (column, subtitle, ylabel) in zip(axes, panels, strict=True):
+            all_times: list[float] = []
             for controller in ordered_controllers(curves):
                 curve = curves[controller].sort_values("time")
                 window = _rolling_steps(curve["time"], window_s)
                 smooth = curve[column].rolling(window, min_periods=1).mean()
+                times = curve["time"].to_numpy(dtype=float) + offset
+                all_times += [float(times[0]), float(times[-1])] if times.size else []
                 ax.plot(
-                    curve["time"].to_numpy(),
+                    times,
                     smooth.to_numpy(),
                     color=controller_colour(controller),
+                    marker=controller_marker(controller),
+                    markevery=max(1, len(times) // 8),
+                    markersize=6,
                     label=controller,
                     linewidth=1.6,
                 )
             ax.set_title(subtitle)
-            ax.set_xlabel("simulation time (s)")
-            ax.set_ylabel(f"{ylabel} (network total)")
+            _time_axis(ax, all_times, clock_start_s)
+            ax.set_ylabel(f"{ylabel}, network total")
             ax.set_ylim(bottom=0)
             ax.grid(alpha=0.3)
         _figure_legend(fig, axes[0])
@@ -192,21 +274,38 @@ def queue_curve_figure(
 def learning_curve_figure(
     curves: Mapping[str, pd.DataFrame], path: Path, title: str, attribution: str = ""
 ) -> Path:
-    """Per training day: mean reward and the day's cumulated vehicle / pedestrian queues.
+    """Per training day: each learner's mean reward, and the day's cumulated queues.
 
     Each curve has columns ``day``, ``mean_reward``, ``veh_queue_cum``, ``ped_queue_cum``
     (``training.csv``, averaged over seeds); the last day is the measured one. (Training days
-    write no SUMO trip outputs, so queues, not trip waiting times, show the progress.)
+    write no SUMO trip outputs, so queues, not trip waiting times, show the progress.) The
+    learners' rewards are defined differently (maql's includes pedestrians and neighbours),
+    so each has its own panel and axis; the queues are comparable and share one.
     """
-    panels = (
-        ("mean_reward", "Mean reward", "reward per intersection and step (-)"),
-        ("veh_queue_cum", "Cumulated vehicle queue", "vehicles halting, summed (veh·s)"),
-        ("ped_queue_cum", "Cumulated pedestrian queue", "persons waiting, summed (person·s)"),
+    learners = [c for c in ordered_controllers(curves) if "mean_reward" in curves[c]]
+    queue_panels = (
+        ("veh_queue_cum", "Cumulated vehicle queue", "halting vehicles, summed (veh·s)"),
+        ("ped_queue_cum", "Cumulated pedestrian queue", "waiting pedestrians, summed (person·s)"),
     )
+    ncols = max(2, len(learners))
     with mpl.rc_context(_STYLE):
-        fig = Figure(figsize=(13, 4.2), layout="constrained")
-        axes = fig.subplots(1, 3, squeeze=False).ravel()
-        for ax, (column, subtitle, ylabel) in zip(axes, panels, strict=True):
+        fig = Figure(figsize=(5 * ncols, 8.4), layout="constrained")
+        grid = fig.add_gridspec(2, 2 * ncols)
+        top = [fig.add_subplot(grid[0, 2 * k : 2 * k + 2]) for k in range(len(learners))]
+        half = ncols  # the bottom row: two panels, each half the width
+        bottom = [fig.add_subplot(grid[1, :half]), fig.add_subplot(grid[1, half:])]
+        for ax, controller in zip(top, learners, strict=True):
+            curve = curves[controller].sort_values("day")
+            ax.plot(
+                curve["day"].to_numpy(),
+                curve["mean_reward"].to_numpy(),
+                marker=controller_marker(controller),
+                color=controller_colour(controller),
+                label=controller,
+            )
+            ax.set_title(f"Mean reward of {controller} (its own definition)")
+            ax.set_ylabel("reward per intersection and step (-)")
+        for ax, (column, subtitle, ylabel) in zip(bottom, queue_panels, strict=True):
             for controller in ordered_controllers(curves):
                 curve = curves[controller].sort_values("day")
                 if column not in curve:
@@ -214,18 +313,168 @@ def learning_curve_figure(
                 ax.plot(
                     curve["day"].to_numpy(),
                     curve[column].to_numpy(),
-                    marker="o",
-                    markersize=3,
+                    marker=controller_marker(controller),
+                    markersize=6,
                     color=controller_colour(controller),
                     label=controller,
                 )
             ax.set_title(subtitle)
-            ax.set_xlabel("training day")
-            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
             ax.set_ylabel(ylabel)
+        for ax in (*top, *bottom):
+            ax.set_xlabel("training day (the last is measured)")
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+            ax.grid(alpha=0.3)
+        _figure_legend(fig, bottom[0])
+        fig.suptitle(f"Learning curves, {title}\nmean over seeds; the last day is measured")
+        return _save(fig, path, attribution)
+
+
+RATE_PANELS: Final[tuple[BarPanel, ...]] = (
+    BarPanel("veh_wait_mean_s", "Vehicle waiting time", "mean per vehicle (s)"),
+    BarPanel("ped_wait_mean_s", "Pedestrian waiting time", "mean per pedestrian (s)"),
+    BarPanel("veh_travel_mean_s", "Vehicle travel time", "mean per vehicle (s)"),
+    BarPanel("ped_travel_mean_s", "Pedestrian travel time", "mean per pedestrian (s)"),
+    BarPanel("co2_kg", "CO$_2$ emitted", "total (kg)"),
+    BarPanel("veh_delay_mean_s", "Vehicle delay (time loss)", "mean per vehicle (s)"),
+)
+RATE_AXIS_LABEL: Final = "pedestrian rate (pedestrians per vehicle)"
+
+
+def rate_figure(
+    aggregated: pd.DataFrame,
+    ratios: Mapping[str, float],
+    path: Path,
+    title: str,
+    attribution: str = "",
+) -> Path:
+    """Each metric against the pedestrian rate, one line per controller, 95 % CI bars.
+
+    ``aggregated`` is :func:`crosslight.experiment.summary.aggregate`'s output for one
+    scenario (every rate); ``ratios`` maps a rate name to pedestrians per vehicle (x axis).
+    """
+    rates = [r for r in ordered_ped_rates(aggregated["ped_rate"]) if r in ratios]
+    with mpl.rc_context(_STYLE):
+        fig = Figure(figsize=(13, 8.4), layout="constrained")
+        axes = fig.subplots(2, 3, squeeze=False).ravel()
+        for ax, panel in zip(axes, RATE_PANELS, strict=True):
+            for controller in ordered_controllers(aggregated["controller"]):
+                mine = aggregated[aggregated["controller"] == controller].set_index("ped_rate")
+                present = [r for r in rates if r in mine.index]
+                x = np.array([ratios[r] for r in present])
+                y = np.array([float(mine.at[r, f"{panel.metric}_mean"]) for r in present])
+                err = np.array([float(mine.at[r, f"{panel.metric}_ci95"]) for r in present])
+                ax.errorbar(
+                    x,
+                    y,
+                    yerr=np.nan_to_num(err),
+                    color=controller_colour(controller),
+                    marker=controller_marker(controller),
+                    markersize=7,
+                    capsize=3,
+                    label=controller,
+                )
+            ax.set_xticks(
+                [ratios[r] for r in rates], [f"{r}\n{_ratio_text(ratios[r])}" for r in rates]
+            )
+            ax.set_title(panel.title)
+            ax.set_xlabel(RATE_AXIS_LABEL)
+            ax.set_ylabel(panel.ylabel)
             ax.grid(alpha=0.3)
         _figure_legend(fig, axes[0])
-        fig.suptitle(f"Learning curves, {title}\nmean over seeds; the last day is measured")
+        n_runs = ", ".join(sorted({str(int(n)) for n in aggregated["n"]}))
+        fig.suptitle(
+            f"Results against the pedestrian rate, {title}\nmean ± 95 % CI over seeds "
+            f"(n = {n_runs})"
+        )
+        return _save(fig, path, attribution)
+
+
+def _ratio_text(ratio: float) -> str:
+    known = {1.0: "1:1", 0.6: "3:5", 0.1: "1:10", 0.0: "0"}
+    return known.get(round(ratio, 3), f"{ratio:g}")
+
+
+@dataclass(frozen=True, slots=True)
+class NetworkDrawing:
+    """What a map needs: road centre lines (x, y arrays) and the intersections' positions."""
+
+    roads: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...]
+    positions: Mapping[str, tuple[float, float]]
+
+
+def read_network_drawing(
+    net_file: Path, positions: Mapping[str, tuple[float, float]]
+) -> NetworkDrawing:
+    """The network's road edges (no internal or walking-only edges) from its own geometry."""
+    import sumolib
+
+    net = sumolib.net.readNet(str(net_file), withInternal=False, withPedestrianConnections=False)
+    roads = []
+    for edge in net.getEdges(withInternal=False):
+        if not any(lane.allows("passenger") for lane in edge.getLanes()):
+            continue
+        shape = edge.getShape()
+        roads.append((tuple(p[0] for p in shape), tuple(p[1] for p in shape)))
+    return NetworkDrawing(tuple(roads), dict(positions))
+
+
+def los_map_figure(
+    drawing: NetworkDrawing,
+    grades: Mapping[str, Mapping[str, str]],
+    path: Path,
+    title: str,
+    who: str,
+    attribution: str = "",
+) -> Path:
+    """Small multiples, one map per controller: every intersection coloured by its grade.
+
+    ``grades[controller][tls_id]`` is a level of service A-F (or "–" if not measured).
+    """
+    controllers = ordered_controllers(grades)
+    ncols = min(4, max(1, len(controllers)))
+    nrows = math.ceil(len(controllers) / ncols)
+    xs = [x for road in drawing.roads for x in road[0]]
+    ys = [y for road in drawing.roads for y in road[1]]
+    aspect = (max(ys) - min(ys)) / (max(xs) - min(xs)) if xs and max(xs) > min(xs) else 1.0
+    size = 3.6
+    with mpl.rc_context(_STYLE):
+        fig = Figure(
+            figsize=(size * ncols + 1.6, size * min(1.6, max(0.5, aspect)) * nrows + 1.2),
+            layout="constrained",
+        )
+        axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
+        for ax, controller in zip(axes, controllers, strict=False):
+            for road_x, road_y in drawing.roads:
+                ax.plot(road_x, road_y, color="0.6", linewidth=0.8, zorder=1)
+            for tls_id, (x, y) in drawing.positions.items():
+                grade = grades[controller].get(tls_id, "–")
+                ax.scatter(
+                    [x], [y], s=260, color=LOS_COLOURS.get(grade, "#ffffff"),
+                    edgecolors="black", linewidths=0.8, zorder=2,
+                )  # fmt: skip
+                ax.text(x, y, grade, ha="center", va="center", fontsize=9, weight="bold",
+                        zorder=3)  # fmt: skip
+            ax.set_title(controller)
+            ax.set_aspect("equal")
+            ax.set_xticks([])
+            ax.set_yticks([])
+        for ax in axes[len(controllers) :]:
+            ax.set_visible(False)
+        handles = [
+            Line2D(
+                [],
+                [],
+                linestyle="none",
+                marker="o",
+                markersize=11,
+                markeredgecolor="black",
+                color=LOS_COLOURS[g],
+                label=g,
+            )
+            for g in ("A", "B", "C", "D", "E", "F")
+        ]
+        fig.legend(handles=handles, loc="outside right upper", title="LOS")
+        fig.suptitle(f"Level of service per intersection, {who}, {title}\nmean over seeds")
         return _save(fig, path, attribution)
 
 
@@ -252,6 +501,7 @@ def _draw_bars(ax: Axes, rows: pd.DataFrame, controllers: list[str], panel: BarP
         yerr=np.nan_to_num(cis),
         capsize=4,
         color=[controller_colour(c) for c in controllers],
+        hatch=[controller_hatch(c) for c in controllers],
         edgecolor="black",
         linewidth=0.5,
         error_kw={"elinewidth": 1.0},

@@ -67,6 +67,9 @@ class Scenario:
     description: str = ""
     attribution: str = ""
     vehicles_only: bool = False
+    # Clock time (seconds after midnight) of simulation time 0, when the demand follows a
+    # time-of-day profile (the grid's 07:00); None when SUMO's time has no clock meaning.
+    clock_start_s: int | None = None
 
     @property
     def end_s(self) -> int:

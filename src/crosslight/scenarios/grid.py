@@ -101,4 +101,5 @@ class GridSource:
             duration_s=demand.duration_s,
             demand=demand,
             description=self.description,
+            clock_start_s=self.params.window_start_s,
         )

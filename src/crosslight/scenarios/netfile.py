@@ -45,4 +45,5 @@ class NetFileSource:
             duration_s=demand.duration_s,
             demand=demand,
             description=self.description,
+            clock_start_s=7 * 3600,
         )

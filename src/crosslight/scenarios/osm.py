@@ -618,6 +618,7 @@ class OsmScenario:
             ),
             attribution=self.attribution,
             vehicles_only=False,
+            clock_start_s=start,
         )
 
 
