@@ -72,7 +72,8 @@ def _store_run(results: Path, m: RunMetrics) -> None:
         "controller": m.controller,
         "ped_rate": m.ped_rate,
         "seed": m.seed,
-        "begin_s": 25200,
+        "begin_s": 0,
+        "clock_start_s": 25200,
         "duration_s": 600,
         "train_days": 3 if learning else 0,
         "settings": {"attribution": "Map data © OpenStreetMap contributors, ODbL"},
@@ -89,7 +90,7 @@ def _store_run(results: Path, m: RunMetrics) -> None:
         "status": "done",
     }
     (run_dir / "run.json").write_text(json.dumps(run))
-    times = np.arange(25200.0, 25800.0)
+    times = np.arange(0.0, 600.0)
     frames = [
         pd.DataFrame(
             {
@@ -150,10 +151,11 @@ def test_markdown_references_existing_figures_and_reports_results(
     results, md, _ = built
     text = md.read_text()
     refs = re.findall(r"!\[[^\]]*\]\((figures/[^)]+\.png)\)", text)
-    assert len(refs) == 12
+    assert len(refs) == 13  # 6 per rate and one across rates
     assert all((results / ref).is_file() for ref in refs)
     assert "SUMO version: 1.28.0" in text and "crosslight version: 0.1.0" in text
-    assert "Seeds: 1, 2" in text and "duration (s): 600" in text
+    assert "Seeds: 1, 2" in text and "07:00–07:10 time of day (600 s simulated)" in text
+    assert "n = 2 seeds" in text and "t(0.975, 1) = 12.7" in text  # n stated once
     assert "marl: 3" in text and "maql: 3" in text  # training days
     lines = text.splitlines()
     marl_high = next(line for line in lines if line.startswith("| grid2 | high | marl |"))
@@ -171,10 +173,13 @@ def test_markdown_references_existing_figures_and_reports_results(
 def test_html_is_self_contained(built: tuple[Path, Path, Path]) -> None:
     _, _, html = built
     text = html.read_text()
-    assert text.count('src="data:image/png;base64,') == 12
+    assert text.count('src="data:image/png;base64,') == 13
     assert "<link" not in text and "<script" not in text
     assert not re.search(r"""(src|href)=["']?(https?:|//|figures/)""", text)
     assert "<table>" in text and "Shield audit" in text
+    assert "td { white-space: nowrap; }" in text and '<td class="best">' in text
+    assert "SAFETY.md" not in text and "crosslight.experiment" not in text  # self-contained
+    assert "Definitions" in text
 
 
 def test_missing_or_empty_summary_raises(tmp_path: Path) -> None:
@@ -192,7 +197,8 @@ def test_report_without_run_folders_or_maql_still_builds(tmp_path: Path) -> None
     text = md.read_text()
     assert "No maql runs" in text and "not recorded" in text
     assert "OpenStreetMap" not in text
-    assert html.read_text().count("data:image/png") == 4  # bars only: no stored time series
+    assert html.read_text().count("data:image/png") == 4  # one rate, no series: bars only
+    assert "Not measured in these runs" in text  # no per-intersection counts stored
 
 
 def test_controller_order_and_colours_are_stable() -> None:
@@ -211,3 +217,53 @@ def test_every_registered_controller_has_a_place_and_a_colour() -> None:
     from crosslight.report.figures import _COLOURS, CONTROLLER_ORDER
 
     assert set(controller_names()) == set(CONTROLLER_ORDER) == set(_COLOURS)
+
+
+def test_results_table_uses_one_precision_per_column_and_marks_best(
+    built: tuple[Path, Path, Path],
+) -> None:
+    _, md, _ = built
+    lines = md.read_text().splitlines()
+    start = lines.index("### grid2, high pedestrian rate")
+    table = [line for line in lines[start + 2 : start + 8] if line.startswith("| ")][2:]
+    assert [row.split(" | ")[0] for row in table] == ["| fixed-4", "| marl", "| maql"]
+    wait_cells = [row.split(" | ")[3].strip("*") for row in table]  # veh wait (s)
+    decimals = {len(cell.split(" ± ")[0].partition(".")[2]) for cell in wait_cells}
+    assert len(decimals) == 1, wait_cells
+    assert table[2].split(" | ")[3].startswith("**")  # maql waits least: bold
+
+
+def test_level_of_service_thresholds() -> None:
+    from crosslight.experiment.intersections import pedestrian_los, vehicle_los
+
+    cases = {0.0: "A", 10.0: "A", 10.1: "B", 35.0: "C", 55.0: "D", 80.0: "E", 80.1: "F"}
+    assert {d: vehicle_los(d) for d in cases} == cases
+    assert [pedestrian_los(d) for d in (5, 15, 25, 35, 50, 61)] == list("ABCDEF")
+    assert vehicle_los(float("nan")) == "–"
+
+
+def test_welch_difference_interval() -> None:
+    from crosslight.experiment.summary import difference_ci95
+
+    diff, half = difference_ci95([10.0, 11.0], [1.0, 2.0])
+    assert diff == 9.0 and abs(half - 4.3027 * 0.5**0.5) < 1e-3  # t(0.975, 2)
+    assert np.isnan(difference_ci95([1.0], [2.0, 3.0])[1])
+
+
+def test_every_figure_stores_its_labels_and_time_axes_show_the_clock(
+    built: tuple[Path, Path, Path],
+) -> None:
+    from PIL import Image as PILImage
+
+    results, _, _ = built
+    for png in (results / "figures").glob("*.png"):
+        axes = json.loads(PILImage.open(png).text["Description"])["axes"]
+        for ax in axes:
+            if "time" in ax["xlabel"]:
+                assert ax["xlabel"] == "time of day (hh:mm)", png.name
+                assert ax["xticks"][0] == "07:00", (png.name, ax["xticks"])
+            if ax["ylabel"]:
+                assert re.search(r"\((s|kg|l|dB\(A\)|veh·s|person·s|count|-)\)", ax["ylabel"]), (
+                    png.name,
+                    ax["ylabel"],
+                )

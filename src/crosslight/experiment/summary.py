@@ -136,3 +136,30 @@ def _csv_value(value: object) -> object:
     if isinstance(value, float) and math.isnan(value):
         return ""
     return value
+
+
+def difference_ci95(a: Iterable[float], b: Iterable[float]) -> tuple[float, float]:
+    """Mean of ``a`` minus mean of ``b`` and the half-width of its 95 % interval.
+
+    Welch's interval for two samples with unequal variances: t(0.975, ν) · √(s²ₐ/nₐ + s²ᵦ/nᵦ)
+    with the Welch-Satterthwaite ν rounded down (conservative). NaN half-width if either
+    sample has fewer than two values.
+    """
+    xs = [v for v in a if not math.isnan(v)]
+    ys = [v for v in b if not math.isnan(v)]
+    if not xs or not ys:
+        return math.nan, math.nan
+    diff = sum(xs) / len(xs) - sum(ys) / len(ys)
+    if len(xs) < 2 or len(ys) < 2:
+        return diff, math.nan
+    va = _variance(xs) / len(xs)
+    vb = _variance(ys) / len(ys)
+    if va + vb == 0:
+        return diff, 0.0
+    nu = (va + vb) ** 2 / (va**2 / (len(xs) - 1) + vb**2 / (len(ys) - 1))
+    return diff, t_quantile_975(max(1, math.floor(nu))) * math.sqrt(va + vb)
+
+
+def _variance(values: list[float]) -> float:
+    mean = sum(values) / len(values)
+    return sum((v - mean) ** 2 for v in values) / (len(values) - 1)

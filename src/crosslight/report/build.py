@@ -9,6 +9,7 @@ Controllers or pedestrian rates without runs are simply absent.
 from __future__ import annotations
 
 import base64
+import functools
 import html
 import json
 import math
@@ -21,17 +22,36 @@ from typing import Any, Final
 
 import pandas as pd
 
-from crosslight.experiment.summary import aggregate, improvement, read_summary
+from crosslight.experiment.intersections import (
+    PEDESTRIAN_LOS_BOUNDS_S,
+    VEHICLE_LOS_BOUNDS_S,
+    intersection_delays,
+    pedestrian_los,
+    vehicle_los,
+)
+from crosslight.experiment.summary import (
+    aggregate,
+    difference_ci95,
+    improvement,
+    read_summary,
+    t_quantile_975,
+)
 from crosslight.report.figures import (
     BAR_FIGURES,
+    NetworkDrawing,
     bar_figure,
+    clock_text,
     learning_curve_figure,
+    los_map_figure,
     mean_curve,
     network_queue_curve,
     ordered_controllers,
     ordered_ped_rates,
     queue_curve_figure,
+    rate_figure,
+    read_network_drawing,
 )
+from crosslight.scenarios.base import PedRate
 
 SUMMARY_CSV: Final = "summary.csv"
 FIGURES_DIR: Final = "figures"
@@ -43,18 +63,19 @@ PAPER_VEH_WAIT_LOWER_THAN_MARL_PCT: Final[dict[str, float]] = {
     "low": 7.0,
 }
 RESULT_METRICS: Final[tuple[tuple[str, str], ...]] = (
-    ("veh_queue_cum", "veh queue cum."),
-    ("ped_queue_cum", "ped queue cum."),
+    ("veh_queue_cum", "veh queue cum. (veh·s)"),
+    ("ped_queue_cum", "ped queue cum. (person·s)"),
     ("veh_wait_mean_s", "veh wait (s)"),
     ("ped_wait_mean_s", "ped wait (s)"),
     ("veh_travel_mean_s", "veh travel (s)"),
     ("ped_travel_mean_s", "ped travel (s)"),
-    ("veh_delay_mean_s", "veh delay RESCO (s)"),
+    ("veh_delay_mean_s", "veh delay (s)"),
     ("co2_kg", "CO2 (kg)"),
     ("co_kg", "CO (kg)"),
     ("fuel_l", "fuel (l)"),
     ("noise_db", "noise (dB(A))"),
 )
+SIGNIFICANT_DIGITS: Final = 3
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,6 +98,7 @@ class Bullets:
 class Table:
     header: tuple[str, ...]
     rows: tuple[tuple[str, ...], ...]
+    bold: frozenset[tuple[int, int]] = frozenset()  # (row, column) of cells to emphasise
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,27 +129,55 @@ def build_report(results_dir: Path, *, attribution: str | None = None) -> tuple[
     runs = load_stored_runs(results_dir / "runs")
     if attribution is None:
         attribution = _stored_attribution(runs.values())
+    precision = _Precision(summary)
+    figures_dir = results_dir / FIGURES_DIR
     blocks = [
         Heading(1, "crosslight results"),
         Paragraph(
             f"Built from the stored results in {results_dir.name}/ ({len(summary)} runs). "
-            "Means over seeds with the half-width of the 95 % confidence interval "
-            "(Student's t); a single run has no interval. Definitions of every metric are in "
-            "crosslight.experiment.metrics."
+            + _n_sentence(summary)
+            + " Definitions of every metric are at the end of this report."
         ),
         *([Paragraph(attribution)] if attribution else []),
         *_setup_section(summary, runs),
-        *_results_section(summary),
-        *_improvement_section(summary),
+        *_results_section(summary, precision),
+        *_improvement_section(summary, precision),
+        *_intersection_section(summary, runs, figures_dir, attribution),
         *_shield_section(summary, runs),
         *_safety_section(summary),
-        *_figures_section(summary, runs, results_dir / FIGURES_DIR, attribution),
+        *_figures_section(summary, runs, figures_dir, attribution),
+        *_definitions_section(),
     ]
     md_path = results_dir / "report.md"
     html_path = results_dir / "report.html"
     md_path.write_text(render_markdown(blocks, results_dir), encoding="utf-8")
     html_path.write_text(render_html(blocks), encoding="utf-8")
     return md_path, html_path
+
+
+def _n_sentence(summary: pd.DataFrame) -> str:
+    counts = summary.groupby(["scenario", "controller", "ped_rate"], observed=True).size()
+    ns = sorted({int(n) for n in counts})
+    if len(ns) == 1:
+        n = ns[0]
+        text = f"Every cell is the mean over n = {n} seeds" + (
+            f" with the half-width of its 95 % confidence interval (Student's t, "
+            f"t(0.975, {n - 1}) = {t_quantile_975(n - 1):.3g})."
+            if n > 1
+            else " (a single run: no confidence interval)."
+        )
+    else:
+        text = (
+            f"Cells are means over n = {', '.join(map(str, ns))} seeds (n per row in the "
+            "tables) with the half-width of the 95 % confidence interval (Student's t)."
+        )
+    if ns[0] < 5:
+        text += (
+            f" With as few as {ns[0]} seeds the intervals are wide: treat a difference as real "
+            'only where it is not marked "n.s." (not significant: the 95 % interval of the '
+            "difference includes zero)."
+        )
+    return text
 
 
 def load_stored_runs(runs_dir: Path) -> dict[str, StoredRun]:
@@ -166,7 +216,7 @@ def _setup_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Bl
                 f"Controllers: {', '.join(ordered_controllers(summary['controller']))}",
                 f"Pedestrian rates: {', '.join(ordered_ped_rates(summary['ped_rate']))}",
                 f"Seeds: {', '.join(sorted(map(str, summary['seed'].unique()), key=_natural))}",
-                f"Window begin (s): {values('begin_s')}; duration (s): {values('duration_s')}",
+                f"Measured window: {_window_text(infos)}",
                 "Training days before the measured day: "
                 + (", ".join(train_days) if train_days else "none (no learning controllers)"),
                 f"crosslight version: {values('crosslight', versions)}; "
@@ -190,30 +240,100 @@ def _setup_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Bl
     return blocks
 
 
-def _results_section(summary: pd.DataFrame) -> list[Block]:
+def _window_text(infos: Sequence[dict[str, Any]]) -> str:
+    """``07:00–07:30 (time of day; 1,800 s simulated)`` or the simulation times."""
+    windows = sorted(
+        {
+            (i.get("clock_start_s"), int(i.get("begin_s", 0) or 0), int(i["duration_s"]))
+            for i in infos
+            if "duration_s" in i
+        },
+        key=str,
+    )
+    if not windows:
+        return "not recorded"
+    texts = []
+    for clock, begin, duration in windows:
+        if clock is None:
+            texts.append(f"simulation time {begin:,}–{begin + duration:,} s")
+        else:
+            start = int(clock) + begin
+            texts.append(
+                f"{clock_text(start)}–{clock_text(start + duration)} time of day "
+                f"({duration:,} s simulated)"
+            )
+    return "; ".join(texts)
+
+
+def _results_section(summary: pd.DataFrame, precision: _Precision) -> list[Block]:
     agg = aggregate(summary, [m for m, _ in RESULT_METRICS])
-    blocks: list[Block] = [Heading(2, "Results (mean ± 95 % CI over seeds)")]
+    uniform_n = agg["n"].nunique() == 1
+    blocks: list[Block] = [
+        Heading(2, "Results (mean ± 95 % CI over seeds)"),
+        Paragraph(
+            'Bold: the best (lowest) mean of the column. "n.s.": not significantly different '
+            "from the best (the 95 % Welch interval of the difference includes zero). Totals "
+            "(queues, CO2, CO, fuel) are per measured day over the whole network."
+        ),
+    ]
     for (scenario, rate), group in _by_scenario_rate(agg):
+        mine = summary[(summary["scenario"] == scenario) & (summary["ped_rate"] == rate)]
+        controllers = ordered_controllers(group["controller"])
+        offset = 1 if uniform_n else 2
         rows = []
-        for controller in ordered_controllers(group["controller"]):
+        bold: set[tuple[int, int]] = set()
+        for controller in controllers:
             row = group[group["controller"] == controller].iloc[0]
-            cells = [_mean_ci(row, metric) for metric, _ in RESULT_METRICS]
-            rows.append((controller, str(int(row["n"])), *cells))
-        header = ("controller", "n", *(label for _, label in RESULT_METRICS))
-        blocks += [Heading(3, f"{scenario}, {rate} pedestrian rate"), Table(header, tuple(rows))]
+            cells = [precision.mean_ci(metric, row) for metric, _ in RESULT_METRICS]
+            rows.append([controller, *([] if uniform_n else [str(int(row["n"]))]), *cells])
+        for j, (metric, _) in enumerate(RESULT_METRICS):
+            best = _best(mine, metric)
+            if best is None:
+                continue
+            for i, controller in enumerate(controllers):
+                if controller == best:
+                    bold.add((i, j + offset))
+                elif not _significant(mine, metric, controller, best):
+                    rows[i][j + offset] += " n.s."
+        header = (
+            "controller",
+            *([] if uniform_n else ["n"]),
+            *(label for _, label in RESULT_METRICS),
+        )
+        blocks += [
+            Heading(3, f"{scenario}, {rate} pedestrian rate"),
+            Table(header, tuple(tuple(r) for r in rows), frozenset(bold)),
+        ]
     return blocks
 
 
-def _improvement_section(summary: pd.DataFrame) -> list[Block]:
+def _best(runs: pd.DataFrame, metric: str) -> str | None:
+    means = runs.groupby("controller", observed=True)[metric].mean().dropna()
+    return None if means.empty else str(means.idxmin())
+
+
+def _values(runs: pd.DataFrame, metric: str, controller: str) -> list[float]:
+    return [float(v) for v in runs.loc[runs["controller"] == controller, metric]]
+
+
+def _significant(runs: pd.DataFrame, metric: str, a: str, b: str) -> bool:
+    """Whether the 95 % interval of mean(a) − mean(b) excludes zero."""
+    diff, half = difference_ci95(_values(runs, metric, a), _values(runs, metric, b))
+    return not math.isnan(half) and abs(diff) > half
+
+
+def _improvement_section(summary: pd.DataFrame, precision: _Precision) -> list[Block]:
     blocks: list[Block] = [Heading(2, f"Improvement of {OURS} over each baseline")]
     if OURS not in set(summary["controller"]):
         return [*blocks, Paragraph(f"No {OURS} runs in these results.")]
     blocks.append(
         Paragraph(
             f"Percent lower mean waiting time of {OURS} than the baseline (positive: {OURS} "
-            "waits less). The seed paper reports 16.7 %, 12.2 % and 7.0 % lower vehicle waiting "
-            "time than MARL at high, medium and low pedestrian rates (shown for reference; its "
-            "map, demand and simulator version differ)."
+            "waits less), and the difference of the means with its 95 % Welch interval "
+            "(n.s.: the interval includes zero, so the seeds do not show a difference). The "
+            "seed paper reports 16.7 %, 12.2 % and 7.0 % lower vehicle waiting time than MARL "
+            "at high, medium and low pedestrian rates (shown for reference; its map, demand "
+            "and simulator version differ)."
         )
     )
     veh = improvement(summary, of=OURS, metric="veh_wait_mean_s")
@@ -222,33 +342,161 @@ def _improvement_section(summary: pd.DataFrame) -> list[Block]:
         ped, on=["scenario", "ped_rate", "baseline"], how="left", suffixes=("_veh", "_ped")
     )
     rows = []
-    for (_, rate), group in _by_scenario_rate(merged):
+    for (scenario, rate), group in _by_scenario_rate(merged):
+        mine = summary[(summary["scenario"] == scenario) & (summary["ped_rate"] == rate)]
         for baseline in ordered_controllers(group["baseline"]):
             r = group[group["baseline"] == baseline].iloc[0]
             paper = PAPER_VEH_WAIT_LOWER_THAN_MARL_PCT.get(rate) if baseline == "marl" else None
-            rows.append(
-                (
-                    str(r["scenario"]),
-                    rate,
-                    baseline,
-                    f"{_fmt(r['of_mean_veh'])} vs {_fmt(r['baseline_mean_veh'])}",
-                    _pct(r["improvement_pct_veh"]),
-                    "–" if paper is None else f"{paper:.1f} %",
-                    f"{_fmt(r['of_mean_ped'])} vs {_fmt(r['baseline_mean_ped'])}",
-                    _pct(r["improvement_pct_ped"]),
+            cells: list[str] = [str(r["scenario"]), rate, baseline]
+            for kind, metric in (("veh", "veh_wait_mean_s"), ("ped", "ped_wait_mean_s")):
+                diff, half = difference_ci95(
+                    _values(mine, metric, baseline), _values(mine, metric, OURS)
                 )
-            )
+                cells += [
+                    f"{precision.fmt(metric, r[f'of_mean_{kind}'])} vs "
+                    f"{precision.fmt(metric, r[f'baseline_mean_{kind}'])}",
+                    _pct(r[f"improvement_pct_{kind}"]),
+                    precision.diff(metric, diff, half),
+                ]
+                if kind == "veh":
+                    cells.append("–" if paper is None else f"{paper:.1f} %")
+            rows.append(tuple(cells))
     header = (
         "scenario",
         "ped rate",
         "baseline",
         f"veh wait (s), {OURS} vs baseline",
         "veh wait lower by",
+        "veh wait saved (s), 95 % CI",
         "paper (vs MARL)",
         f"ped wait (s), {OURS} vs baseline",
         "ped wait lower by",
+        "ped wait saved (s), 95 % CI",
     )
     return [*blocks, Table(header, tuple(rows))]
+
+
+def _intersection_section(
+    summary: pd.DataFrame, runs: dict[str, StoredRun], figures_dir: Path, attribution: str
+) -> list[Block]:
+    veh_bounds = ", ".join(
+        f"{g} ≤ {b:g} s" for g, b in zip("ABCDE", VEHICLE_LOS_BOUNDS_S, strict=True)
+    )
+    ped_bounds = ", ".join(
+        f"{g} ≤ {b:g} s" for g, b in zip("ABCDE", PEDESTRIAN_LOS_BOUNDS_S, strict=True)
+    )
+    blocks: list[Block] = [
+        Heading(2, "Intersections: delay and level of service"),
+        Paragraph(
+            "Delay per vehicle at an intersection: the time vehicles spent halting (speed "
+            "< 0.1 m/s) on its approaches up to 200 m back, summed over the measured day, "
+            "divided by the vehicles that crossed its stop lines (counted by a detector 0.5 m "
+            "before each stop line). This is the time-in-queue estimate of the HCM's field "
+            "method for control delay, sampled every second; it omits the HCM's acceleration-"
+            "deceleration correction, so it is a lower bound of control delay. Delay per "
+            "pedestrian: the time pedestrians stood waiting at its crosswalk ends, divided by "
+            'the pedestrians counted crossing. Means over seeds; "all" is the network '
+            "total (all delay over all vehicles or pedestrians served)."
+        ),
+        Paragraph(
+            f"Level of service (LOS), vehicles: the HCM signalised-intersection thresholds "
+            f"on control delay per vehicle ({veh_bounds}, F above 80 s). Pedestrians: the "
+            f"HCM 2000 thresholds for pedestrian delay at signalised crossings ({ped_bounds}, "
+            "F above 60 s); later HCM editions grade pedestrians by a score of which delay is "
+            "one part."
+        ),
+    ]
+    per_run: list[dict[str, Any]] = []
+    for r in summary.itertuples():
+        run = runs.get(str(r.run_id))
+        if run is None:
+            continue
+        for d in intersection_delays(run.run_dir):
+            per_run.append(
+                {
+                    "scenario": r.scenario,
+                    "ped_rate": r.ped_rate,
+                    "controller": r.controller,
+                    "run_id": r.run_id,
+                    "tls_id": d.tls_id,
+                    "veh_served": d.veh_served,
+                    "ped_served": d.ped_served,
+                    "veh_delay_total": d.veh_delay_s * d.veh_served if d.veh_served else 0.0,
+                    "ped_delay_total": d.ped_delay_s * d.ped_served if d.ped_served else 0.0,
+                    "veh_delay_s": d.veh_delay_s,
+                    "ped_delay_s": d.ped_delay_s,
+                }
+            )
+    if not per_run:
+        return [
+            *blocks,
+            Paragraph(
+                "Not measured in these runs (their folders hold no detectors.xml: they were "
+                "made by an older crosslight; rerun them to get this section)."
+            ),
+        ]
+    frame = pd.DataFrame(per_run)
+    for (scenario, rate), group in _by_scenario_rate(frame):
+        title = f"{scenario}, {rate} pedestrian rate"
+        stem = f"{_slug(scenario)}_{_slug(rate)}"
+        controllers = ordered_controllers(group["controller"])
+        tls_ids = sorted(group["tls_id"].unique(), key=_natural_id)
+        blocks.append(Heading(3, title))
+        for who, kind, grade in (
+            ("vehicles", "veh", vehicle_los),
+            ("pedestrians", "ped", pedestrian_los),
+        ):
+            means = group.groupby(["controller", "tls_id"])[f"{kind}_delay_s"].mean()
+            network = group.groupby(["controller", "run_id"])[
+                [f"{kind}_delay_total", f"{kind}_served"]
+            ].sum()
+            network_delay = (
+                (network[f"{kind}_delay_total"] / network[f"{kind}_served"].where(lambda v: v > 0))
+                .groupby(level="controller")
+                .mean()
+            )
+            rows = []
+            grades: dict[str, dict[str, str]] = {c: {} for c in controllers}
+            for tls_id in [*tls_ids, "all"]:
+                cells = [tls_id]
+                for controller in controllers:
+                    if tls_id == "all":
+                        value = float(network_delay.get(controller, math.nan))
+                    else:
+                        value = float(means.get((controller, tls_id), math.nan))
+                        grades[controller][tls_id] = grade(value)
+                    cells.append("–" if math.isnan(value) else f"{value:.1f} {grade(value)}")
+                rows.append(tuple(cells))
+            blocks += [
+                Paragraph(f"Delay per {who[:-1]} (s) and LOS, {title}:"),
+                Table(("intersection", *controllers), tuple(rows)),
+            ]
+            drawing = _network_drawing(runs, group)
+            if drawing is not None:
+                path = los_map_figure(
+                    drawing, grades, figures_dir / f"{stem}_los_{kind}.png", title, who,
+                    attribution,
+                )  # fmt: skip
+                blocks.append(Image(path, f"Level of service of {who} per intersection ({title})."))
+    return blocks
+
+
+def _network_drawing(runs: dict[str, StoredRun], group: pd.DataFrame) -> NetworkDrawing | None:
+    """The map of the runs' network, from the net file they name, if it still exists."""
+    for run_id in group["run_id"].unique():
+        net = runs[str(run_id)].info.get("net_file") if str(run_id) in runs else None
+        if net and Path(net).is_file():
+            return _drawing_of(str(net))
+    return None
+
+
+@functools.lru_cache(maxsize=4)
+def _drawing_of(net_file: str) -> NetworkDrawing:
+    from crosslight.model.build import build_network_model
+
+    model = build_network_model(Path(net_file))
+    positions = {i: (model[i].x, model[i].y) for i in model.ids}
+    return read_network_drawing(Path(net_file), positions)
 
 
 def _shield_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Block]:
@@ -321,12 +569,15 @@ def _safety_section(summary: pd.DataFrame) -> list[Block]:
                 "moving vehicle hit a pedestrian",
                 "emergency stops",
                 "vehicles unfinished",
-                "never inserted",
+                "vehicles never inserted",
             ),
             tuple(rows),
         ),
         Paragraph(
-            "Collisions are SUMO's (--collision.check-junctions). A moving vehicle hitting a "
+            "Every count is the total over the seeds of the row (not a mean). Vehicles "
+            "unfinished were still driving at the end of the measured day; never inserted "
+            "ones could not enter the network (its entry lanes were full). Collisions are "
+            "SUMO's (--collision.check-junctions). A moving vehicle hitting a "
             "pedestrian is a real conflict; most other vehicle–pedestrian records are "
             "pedestrians walking through a vehicle that stands on a crosswalk, after SUMO's "
             "10 s crossing jam time."
@@ -338,8 +589,9 @@ def _safety_section(summary: pd.DataFrame) -> list[Block]:
     else:
         blocks += [
             Paragraph(
-                "Untrustworthy runs: SUMO teleported vehicles, which hides a gridlock, so their "
-                "waiting times understate the real ones (SAFETY.md)."
+                "Untrustworthy runs: SUMO teleported vehicles (it removes a vehicle stuck for "
+                "300 s and puts it further along its route), which hides a gridlock, so their "
+                "waiting times understate the real ones."
             ),
             Bullets(
                 tuple(
@@ -357,6 +609,20 @@ def _figures_section(
 ) -> list[Block]:
     blocks: list[Block] = [Heading(2, "Figures")]
     agg = aggregate(summary)
+    ratios = {r.value: r.ratio for r in PedRate}
+    for scenario, mine in agg.groupby("scenario", observed=True):
+        if mine["ped_rate"].nunique() < 2:
+            continue
+        title = str(scenario)
+        path = figures_dir / f"{_slug(title)}_rates.png"
+        rate_figure(mine, ratios, path, title, attribution)
+        blocks += [
+            Heading(3, f"{title}, across pedestrian rates"),
+            Image(
+                path, f"Waiting, travel time, CO2 and delay against the pedestrian rate ({title})."
+            ),
+        ]
+    clock = _clock_starts(runs)
     for (scenario, rate), group in _by_scenario_rate(agg):
         title = f"{scenario}, {rate} pedestrian rate"
         stem = f"{_slug(scenario)}_{_slug(rate)}"
@@ -369,8 +635,9 @@ def _figures_section(
         queues = _curves(mine, runs, "timeseries.parquet", "time")
         if queues:
             path = queue_curve_figure(
-                queues, figures_dir / f"{stem}_queue_time.png", title, attribution
-            )
+                queues, figures_dir / f"{stem}_queue_time.png", title, attribution,
+                clock_start_s=clock.get(str(scenario)),
+            )  # fmt: skip
             blocks.append(Image(path, f"Network queues over time ({title})."))
         learning = _curves(mine, runs, "training.csv", "day")
         if learning:
@@ -379,6 +646,53 @@ def _figures_section(
             )
             blocks.append(Image(path, f"Learning curves ({title})."))
     return blocks
+
+
+def _clock_starts(runs: dict[str, StoredRun]) -> dict[str, int]:
+    """Per scenario, the clock time of simulation time 0, if every run agrees on one."""
+    found: defaultdict[str, set[Any]] = defaultdict(set)
+    for run in runs.values():
+        found[str(run.info.get("scenario"))].add(run.info.get("clock_start_s"))
+    return {s: int(next(iter(v))) for s, v in found.items() if len(v) == 1 and None not in v}
+
+
+def _definitions_section() -> list[Block]:
+    return [
+        Heading(2, "Definitions"),
+        Bullets(
+            (
+                "Cumulated queues (veh·s, person·s; the paper's \"total cumulated queue "
+                'length"): the sum over every 1 s step and every signalised intersection of '
+                "the halting vehicles (speed < 0.1 m/s) on its approaches up to 200 m back, "
+                "or of the pedestrians standing at its crosswalk ends waiting to cross.",
+                "Vehicle waiting time (s per vehicle): SUMO's waitingTime, the time a vehicle "
+                "spent at speed < 0.1 m/s, vehicles still driving at the end included; a "
+                "vehicle that was due but never entered the network counts its whole wait to "
+                "enter. Mean over all vehicles due in the window.",
+                "Vehicle travel time (s per vehicle): time from entering the network to "
+                "arriving (to the end of the window for unfinished vehicles), mean over the "
+                "vehicles that entered.",
+                "Vehicle delay (s per vehicle): time lost against driving at the allowed "
+                "speed plus the wait to enter the network (SUMO's timeLoss + departDelay; "
+                "the delay metric of the RESCO benchmark), mean over all vehicles due.",
+                "Pedestrian waiting and travel time (s per pedestrian): SUMO's waitingTime "
+                "(summed over a person's walks) and walk duration, persons still walking at "
+                "the end included.",
+                "CO2, CO (kg) and fuel (l): totals of SUMO's emissions model (its default "
+                "class, a petrol passenger car) over every vehicle; fuel converted at "
+                "0.745 kg/l.",
+                "Noise (dB(A)): SUMO's Harmonoise level per road edge, energetically averaged "
+                "over the edges that carried traffic.",
+                "Shield overrides: controller proposals the safety shield replaced (minimum "
+                "green, clearance, pedestrian protection); violations: unsafe signal states "
+                "that reached SUMO (must be 0).",
+                "Teleports, collisions, emergency stops: SUMO's own counts; a moving vehicle "
+                "hitting a pedestrian is a collision record with the vehicle at ≥ 0.1 m/s.",
+                "95 % CI: mean ± t(0.975, n − 1) · s / √n over the n seeds; a difference is "
+                '"n.s." where Welch\'s 95 % interval of the difference includes zero.',
+            )
+        ),
+    ]
 
 
 def _curves(
@@ -416,7 +730,10 @@ def render_markdown(blocks: Sequence[Block], base_dir: Path) -> str:
             out.append("\n".join(f"- {item}" for item in block.items))
         elif isinstance(block, Table):
             lines = [_md_row(block.header), _md_row(tuple("---" for _ in block.header))]
-            lines += [_md_row(row) for row in block.rows]
+            lines += [
+                _md_row(tuple(f"**{c}**" if (i, j) in block.bold else c for j, c in enumerate(row)))
+                for i, row in enumerate(block.rows)
+            ]
             out.append("\n".join(lines))
         else:
             rel = block.path.relative_to(base_dir).as_posix()
@@ -438,10 +755,20 @@ def render_html(blocks: Sequence[Block]) -> str:
         elif isinstance(block, Table):
             head = "".join(f"<th>{html.escape(h)}</th>" for h in block.header)
             rows = "".join(
-                "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>"
-                for row in block.rows
+                "<tr>"
+                + "".join(
+                    f'<td class="best">{html.escape(c)}</td>'
+                    if (i, j) in block.bold
+                    else f"<td>{html.escape(c)}</td>"
+                    for j, c in enumerate(row)
+                )
+                + "</tr>"
+                for i, row in enumerate(block.rows)
             )
-            body.append(f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>")
+            body.append(
+                f'<div class="table"><table><thead><tr>{head}</tr></thead>'
+                f"<tbody>{rows}</tbody></table></div>"
+            )
         else:
             data = base64.b64encode(block.path.read_bytes()).decode("ascii")
             caption = html.escape(block.caption)
@@ -458,11 +785,14 @@ _HTML_PAGE: Final = """<!DOCTYPE html>
 <meta charset="utf-8">
 <title>crosslight results</title>
 <style>
-body {{ font-family: sans-serif; max-width: 75rem; margin: 2rem auto; padding: 0 1rem;
+body {{ font-family: sans-serif; max-width: 84rem; margin: 2rem auto; padding: 0 1rem;
        line-height: 1.45; color: #222; }}
-table {{ border-collapse: collapse; margin: 0.5rem 0 1.5rem; font-size: 0.9rem; }}
-th, td {{ border: 1px solid #bbb; padding: 0.25rem 0.5rem; text-align: right; }}
-th {{ background: #eee; }}
+div.table {{ overflow-x: auto; margin: 0.5rem 0 1.5rem; }}
+table {{ border-collapse: collapse; font-size: 0.85rem; font-variant-numeric: tabular-nums; }}
+th, td {{ border: 1px solid #bbb; padding: 0.2rem 0.45rem; text-align: right; }}
+td {{ white-space: nowrap; }}
+th {{ background: #eee; vertical-align: bottom; }}
+td.best {{ font-weight: bold; background: #eef4fb; }}
 td:first-child, th:first-child {{ text-align: left; }}
 figure {{ margin: 1rem 0 2rem; }}
 img {{ max-width: 100%; height: auto; }}
@@ -507,12 +837,48 @@ def _stored_attribution(runs: Iterable[StoredRun]) -> str:
     return "; ".join(found)
 
 
-def _mean_ci(row: pd.Series, metric: str) -> str:
-    mean = float(row[f"{metric}_mean"])
-    ci = float(row[f"{metric}_ci95"])
-    if math.isnan(mean):
-        return "–"
-    return _fmt(mean) if math.isnan(ci) else f"{_fmt(mean)} ± {_fmt(ci)}"
+class _Precision:
+    """One number of decimals per metric in the whole report: three significant digits
+    of the metric's largest mean, so a column never mixes precisions."""
+
+    def __init__(self, summary: pd.DataFrame) -> None:
+        self.decimals: dict[str, int] = {}
+        for metric in summary.columns:
+            if not pd.api.types.is_numeric_dtype(summary[metric]):
+                continue
+            values = summary[metric].abs().dropna()
+            top = float(values.max()) if not values.empty else 0.0
+            digits = 0 if top <= 0 else SIGNIFICANT_DIGITS - 1 - math.floor(math.log10(top))
+            self.decimals[str(metric)] = max(0, digits)
+
+    def fmt(self, metric: str, value: Any) -> str:
+        number = float(value)
+        if math.isnan(number):
+            return "–"
+        return f"{number:,.{self.decimals.get(metric, 1)}f}"
+
+    def mean_ci(self, metric: str, row: pd.Series) -> str:
+        mean = float(row[f"{metric}_mean"])
+        ci = float(row[f"{metric}_ci95"])
+        if math.isnan(mean):
+            return "–"
+        if math.isnan(ci):
+            return self.fmt(metric, mean)
+        return f"{self.fmt(metric, mean)} ± {self.fmt(metric, ci)}"
+
+    def diff(self, metric: str, diff: float, half: float) -> str:
+        if math.isnan(diff):
+            return "–"
+        text = self.fmt(metric, diff)
+        if math.isnan(half):
+            return f"{text} (no interval)"
+        return f"{text} ± {self.fmt(metric, half)}" + ("" if abs(diff) > half else " n.s.")
+
+
+def _natural_id(text: str) -> tuple[str, int, str]:
+    """``A2`` before ``A10``: a name's leading letters, then its number."""
+    match = re.fullmatch(r"(\D*)(\d+)(.*)", text)
+    return (match.group(1), int(match.group(2)), match.group(3)) if match else (text, -1, "")
 
 
 def _fmt(value: Any) -> str:

@@ -7,6 +7,7 @@ controllers appear in :data:`CONTROLLER_ORDER`.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -236,8 +237,8 @@ def queue_curve_figure(
     mean. With ``clock_start_s`` (the clock time of simulation time 0) the axis shows hh:mm.
     """
     panels = (
-        ("veh_queue", "Vehicles halting at signalised approaches", "halting vehicles (veh)"),
-        ("ped_waiting", "Pedestrians waiting at crosswalks", "waiting pedestrians"),
+        ("veh_queue", "Vehicles halting at signalised approaches", "halting vehicles (count)"),
+        ("ped_waiting", "Pedestrians waiting at crosswalks", "waiting pedestrians (count)"),
     )
     offset = float(clock_start_s or 0)
     with mpl.rc_context(_STYLE):
@@ -361,8 +362,8 @@ def rate_figure(
                 mine = aggregated[aggregated["controller"] == controller].set_index("ped_rate")
                 present = [r for r in rates if r in mine.index]
                 x = np.array([ratios[r] for r in present])
-                y = np.array([float(mine.at[r, f"{panel.metric}_mean"]) for r in present])
-                err = np.array([float(mine.at[r, f"{panel.metric}_ci95"]) for r in present])
+                y = np.array([_value(mine, r, f"{panel.metric}_mean") for r in present])
+                err = np.array([_value(mine, r, f"{panel.metric}_ci95") for r in present])
                 ax.errorbar(
                     x,
                     y,
@@ -454,6 +455,8 @@ def los_map_figure(
                 )  # fmt: skip
                 ax.text(x, y, grade, ha="center", va="center", fontsize=9, weight="bold",
                         zorder=3)  # fmt: skip
+                ax.annotate(tls_id, (x, y), xytext=(8, 8), textcoords="offset points",
+                            fontsize=7, color="0.3", zorder=3)  # fmt: skip
             ax.set_title(controller)
             ax.set_aspect("equal")
             ax.set_xticks([])
@@ -545,5 +548,34 @@ def _save(fig: Figure, path: Path, attribution: str) -> Path:
             engine.set(rect=(0.0, 0.035, 1.0, 0.965))
         fig.text(0.995, 0.005, attribution, ha="right", va="bottom", fontsize=7, color="0.35")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI, format="png")
+    fig.savefig(path, dpi=DPI, format="png", metadata={"Description": axis_labels_json(fig)})
     return path
+
+
+def _visible_ticks(ax: Axes) -> list[str]:
+    low, high = sorted(ax.get_xlim())
+    return [
+        t.get_text()
+        for t in ax.get_xticklabels()
+        if t.get_text() and low - 1e-9 <= t.get_position()[0] <= high + 1e-9
+    ]
+
+
+def axis_labels_json(fig: Figure) -> str:
+    """The figure's visible axes' titles, labels and x tick texts, as JSON.
+
+    Stored in every PNG (its ``Description`` text chunk) so tests and readers can check
+    units and time axes without looking at pixels.
+    """
+    fig.draw_without_rendering()  # tick labels exist only once drawn
+    axes = [
+        {
+            "title": ax.get_title(),
+            "xlabel": ax.get_xlabel(),
+            "ylabel": ax.get_ylabel(),
+            "xticks": _visible_ticks(ax),
+        }
+        for ax in fig.get_axes()
+        if ax.get_visible()
+    ]
+    return json.dumps({"axes": axes}, ensure_ascii=False)
