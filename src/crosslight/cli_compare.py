@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Annotated
 
@@ -142,7 +142,7 @@ def run_compare(plan: ComparePlan) -> int:
         markup=False, highlight=False, soft_wrap=True,
     )  # fmt: skip
     started = time.perf_counter()
-    display = RichDisplay(total)
+    display = RichDisplay(runs)
     try:
         with display:
             outcome = execute(plan, display)
@@ -244,22 +244,90 @@ def _mean(values: Iterable[float]) -> str:
     return f"{sum(numbers) / len(numbers):.1f}" if numbers else "-"
 
 
-class RichDisplay:
-    """One overall bar (runs done / total) and one line per running run."""
+def run_work(settings: RunSettings) -> float:
+    """Simulated seconds a run steps through (training days included): its share of the work."""
+    return float((settings.train_days + 1) * settings.duration_s)
 
-    def __init__(self, total: int) -> None:
+
+class Eta:
+    """Time left of an experiment, from the simulated seconds done so far.
+
+    Runs differ in length (learners train for days first), so the estimate counts simulated
+    seconds, not runs: finished runs count whole, running runs by their progress. Resumed
+    runs count as neither done nor to do. ``clock`` is injectable for tests.
+    """
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
+        self.clock = clock
+        self.started = clock()
+        self.total = 0.0
+        self.done = 0.0
+        self.running: dict[str, float] = {}
+
+    def add(self, work: float) -> None:
+        self.total += work
+
+    def progress(self, run_id: str, work_done: float) -> None:
+        self.running[run_id] = work_done
+
+    def finish(self, run_id: str, work: float) -> None:
+        self.running.pop(run_id, None)
+        self.done += work
+
+    def elapsed_s(self) -> float:
+        return self.clock() - self.started
+
+    def remaining_s(self) -> float | None:
+        """None until some work is done."""
+        done = self.done + sum(self.running.values())
+        if done <= 0:
+            return None
+        return max(0.0, self.elapsed_s() * (self.total - done) / done)
+
+
+def duration_text(seconds: float | None) -> str:
+    """``1h02m``, ``3m05s``, ``42s``; ``?`` when unknown."""
+    if seconds is None:
+        return "?"
+    s = round(seconds)
+    if s >= 3600:
+        return f"{s // 3600}h{s % 3600 // 60:02d}m"
+    if s >= 60:
+        return f"{s // 60}m{s % 60:02d}s"
+    return f"{s}s"
+
+
+class RichDisplay:
+    """One overall bar (runs done / total, elapsed, ETA) and one line per running run.
+
+    Each finished or failed run is also printed as one line with k/N, elapsed time and ETA:
+    on a terminal above the bars, and when stderr is not a terminal (a log file, CI), where
+    rich draws no bars, these lines are the progress.
+    """
+
+    def __init__(
+        self,
+        runs: Sequence[RunSettings],
+        console: Console | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.total = len(runs)
         self.progress = Progress(
             TextColumn("{task.description}"),
             BarColumn(),
             MofNCompleteColumn(),
             TextColumn("{task.fields[status]}"),
             TimeElapsedColumn(),
-            console=err_console,
+            console=console or err_console,
             transient=False,
         )
-        self.overall = self.progress.add_task("runs", total=total, status="")
+        self.overall = self.progress.add_task("runs", total=self.total, status="")
         self.tasks: dict[str, TaskID] = {}
         self.failures = 0
+        self.count = 0
+        self.eta = Eta(clock)
+        for settings in runs:
+            self.eta.add(run_work(settings))
 
     def __enter__(self) -> RichDisplay:
         self.progress.start()
@@ -272,6 +340,9 @@ class RichDisplay:
         self.progress.console.print(
             f"skipped {_n(len(runs), 'finished run')} (resume)", markup=False, highlight=False
         )
+        for settings in runs:
+            self.eta.total -= run_work(settings)
+        self.count += len(runs)
         self.progress.advance(self.overall, len(runs))
 
     def started(self, settings: RunSettings) -> None:
@@ -284,31 +355,51 @@ class RichDisplay:
         task = self.tasks.get(settings.run_id)
         if task is None:
             return
+        done = step.day * step.duration_s + step.sim_time_s
+        self.eta.progress(settings.run_id, done)
         day = f"day {step.day + 1}/{step.days + 1} " if step.days else ""
         self.progress.update(
             task,
-            completed=step.day * step.duration_s + step.sim_time_s,
+            completed=done,
             status=f"{day}t={step.sim_time_s:.0f}s veh={step.vehicles} queue={step.veh_queue} "
             f"ped={step.ped_waiting}",
         )
+        self._update_overall()
 
     def finished(self, settings: RunSettings) -> None:
         self._end(settings)
-        self.progress.console.print(f"done {settings.run_id}", markup=False, highlight=False)
+        self.progress.console.print(
+            f"[{self.count}/{self.total}] done {settings.run_id} ({self._times()})",
+            markup=False, highlight=False, soft_wrap=True,
+        )  # fmt: skip
 
     def failed(self, settings: RunSettings, failure: RunFailure) -> None:
         self.failures += 1
         self._end(settings)
-        self.progress.console.print(f"FAILED {failure.run_id}: {failure.error}", markup=False,
-                                    highlight=False, soft_wrap=True)  # fmt: skip
+        self.progress.console.print(
+            f"[{self.count}/{self.total}] FAILED {failure.run_id}: {failure.error} "
+            f"({self._times()})",
+            markup=False, highlight=False, soft_wrap=True,
+        )  # fmt: skip
+
+    def _times(self) -> str:
+        left = self.eta.remaining_s() if self.count < self.total else 0.0
+        return f"elapsed {duration_text(self.eta.elapsed_s())}, ETA {duration_text(left)}"
 
     def _end(self, settings: RunSettings) -> None:
         task = self.tasks.pop(settings.run_id, None)
         if task is not None:
             self.progress.remove_task(task)
+        self.eta.finish(settings.run_id, run_work(settings))
+        self.count += 1
         self.progress.advance(self.overall)
+        self._update_overall()
+
+    def _update_overall(self) -> None:
+        status = f"ETA {duration_text(self.eta.remaining_s())}"
         if self.failures:
-            self.progress.update(self.overall, status=f"{self.failures} failed")
+            status += f", {self.failures} failed"
+        self.progress.update(self.overall, status=status)
 
 
 def _n(count: int, noun: str) -> str:
