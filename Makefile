@@ -8,12 +8,15 @@ DEMO_OUT ?= demo-results
 .PHONY: demo test lint typecheck unit integration benchmark clean
 
 $(STAMP): pyproject.toml
+	@echo "Setting up $(VENV): crosslight and its dependencies from PyPI (SUMO, numpy, pandas,"
+	@echo "matplotlib, ...; about 2 minutes the first time, pip is quiet meanwhile)"
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[dev,resco]"
 	touch $(STAMP)
+	@echo "$(VENV) ready: $(BIN)/crosslight"
 
-## make demo: the paper's experiment on the built-in grid (all controllers, 3 ped rates)
+## make demo: the paper's experiment on the built-in grid (8 controllers, 3 ped rates)
 demo: $(STAMP)
 	$(BIN)/crosslight compare --scenario grid --preset demo --out $(DEMO_OUT)
 

@@ -120,6 +120,13 @@ def run_command(
     save_policy: Annotated[Path | None, typer.Option(help="Write the learned policy here.")] = None,
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("results"),
     gui: Annotated[bool, typer.Option("--gui", help="Watch in sumo-gui (uses traci).")] = False,
+    gui_delay: Annotated[
+        float, typer.Option(help="With --gui: milliseconds between steps (0: full speed).")
+    ] = 100.0,
+    gui_quit_on_end: Annotated[
+        bool,
+        typer.Option("--gui-quit-on-end", help="With --gui: close sumo-gui when the day ends."),
+    ] = False,
     backend: Annotated[str, typer.Option(help="libsumo (fast) or traci.")] = "libsumo",
     time_to_teleport: Annotated[int, typer.Option(help="SUMO --time-to-teleport, s.")] = 300,
 ) -> None:
@@ -137,6 +144,8 @@ def run_command(
         )
     if actions not in (4, 6, 8):
         raise ConfigError(f"--actions must be 4, 6 or 8, not {actions}")
+    if gui_delay < 0:
+        raise ConfigError(f"--gui-delay must be 0 or more milliseconds, not {gui_delay:g}")
     try:
         backend_value = Backend(backend)
     except ValueError:
@@ -163,6 +172,8 @@ def run_command(
         options=options,
         backend=backend_value,
         gui=gui,
+        gui_delay_ms=gui_delay,
+        gui_quit_on_end=gui_quit_on_end,
         time_to_teleport_s=time_to_teleport,
         load_policy=load_policy,
         save_policy=save_policy,
@@ -187,12 +198,57 @@ def run_command(
             f"queue={p.veh_queue} ped={p.ped_waiting}",
         )
 
+    if gui and not gui_quit_on_end:
+        err_console.print("sumo-gui stays open at the end: close its window to finish the run",
+                          markup=False, highlight=False)  # fmt: skip
     try:
         run_dir = run(settings, out, progress=on_step)
         progress.update(task, completed=settings.duration_s, status="done")
     finally:
         progress.stop()
-    console.print(f"wrote {run_dir}")
+    console.print(run_result_line(run_dir), markup=False, highlight=False, soft_wrap=True)
+
+
+def run_result_line(run_dir: Path) -> str:
+    """One line: waiting, delay, safety counters and where the files are."""
+    from crosslight.experiment.metrics import compute_run_metrics
+
+    try:
+        m = compute_run_metrics(run_dir)
+    except (CrosslightError, OSError, ValueError) as exc:
+        return f"wrote {run_dir} (metrics unreadable: {exc})"
+    return (
+        f"result: vehicle wait {m.veh_wait_mean_s:.1f} s, pedestrian wait "
+        f"{m.ped_wait_mean_s:.1f} s, vehicle delay {m.veh_delay_mean_s:.1f} s per trip; "
+        f"teleports {m.teleports}, collisions {m.collisions}, shield violations "
+        f"{m.shield_violations}; files in {run_dir}"
+    )
+
+
+def _version_callback(value: bool) -> None:
+    if value:
+        from crosslight import __version__
+        from crosslight.sim.sumo_home import sumo_version
+
+        console.print(f"crosslight {__version__} (SUMO {sumo_version()})", markup=False,
+                      highlight=False)  # fmt: skip
+        raise typer.Exit()
+
+
+@app.callback()
+def _main_options(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version",
+            callback=_version_callback,
+            is_eager=True,
+            help="Print the versions of crosslight and SUMO and exit.",
+        ),
+    ] = False,
+) -> None:
+    """Pedestrian-aware multi-agent Q-learning traffic-light control on SUMO."""
+    del version
 
 
 def main() -> None:

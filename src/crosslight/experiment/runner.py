@@ -62,6 +62,8 @@ class RunSettings:
     options: ControllerOptions = field(default_factory=ControllerOptions)
     backend: Backend = Backend.LIBSUMO
     gui: bool = False
+    gui_delay_ms: float = 0.0
+    gui_quit_on_end: bool = False
     time_to_teleport_s: int = 300
     load_policy: Path | None = None
     save_policy: Path | None = None
@@ -224,6 +226,9 @@ class Day:
             out_dir=self.out_dir,
             backend=self.settings.backend,
             gui=self.settings.gui,
+            gui_delay_ms=self.settings.gui_delay_ms,
+            # only the measured day's window stays open at the end: training days go on
+            gui_quit_on_end=self.settings.gui_quit_on_end or self.out_dir is None,
             time_to_teleport_s=self.settings.time_to_teleport_s,
         )
 

@@ -46,6 +46,8 @@ class SimConfig:
     out_dir: Path | None = None  # where tripinfo, statistics and collisions go
     backend: Backend = Backend.LIBSUMO
     gui: bool = False
+    gui_delay_ms: float = 0.0  # sumo-gui --delay: pause between steps, so one can watch
+    gui_quit_on_end: bool = False  # sumo-gui --quit-on-end: by default the window stays open
     time_to_teleport_s: int = 300
     extra_args: tuple[str, ...] = field(default_factory=tuple)
 
@@ -80,7 +82,11 @@ class SimConfig:
                 "--collision-output", str(out / "collisions.xml"),
             ]  # fmt: skip
         if self.gui:
-            cmd += ["--start", "true", "--quit-on-end", "true"]
+            cmd += [
+                "--start", "true",
+                "--delay", f"{self.gui_delay_ms:g}",
+                "--quit-on-end", "true" if self.gui_quit_on_end else "false",
+            ]  # fmt: skip
         return cmd + list(self.extra_args)
 
 
