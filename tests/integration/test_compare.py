@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -148,10 +149,40 @@ def test_resume_skips_finished_runs(results: dict[str, Path], tmp_path: Path) ->
     assert third.returncode == 0, third.stderr
     assert "skipped 2 finished runs" in third.stderr
     assert "2 runs finished" in third.stderr
+    # stderr is a pipe, not a terminal: the progress is one line per run with k/N and times
+    assert re.search(
+        r"^\[3/4\] done grid_sumo-static_\S+ \(elapsed \S+, ETA \S+\)$", third.stderr, re.M
+    )
+    assert re.search(
+        r"^\[4/4\] done grid_sumo-static_\S+ \(elapsed \S+, ETA 0s\)$", third.stderr, re.M
+    )
     assert stamps[RUN_IDS[2]] == (folder / "runs" / RUN_IDS[2] / "run.json").stat().st_mtime_ns
     pd.testing.assert_frame_equal(
         without_wall(read_summary(folder / "summary.csv")), without_wall(before)
     )
+
+
+def test_report_of_a_real_compare_is_a_traffic_study(results: dict[str, Path]) -> None:
+    from PIL import Image
+
+    folder = results["2"]
+    text = (folder / "report.md").read_text()
+    assert "Measured window: 07:00–07:02 time of day (150 s simulated)" in text
+    assert "## Intersections: delay and level of service" in text
+    los_rows = [line for line in text.splitlines() if re.match(r"\| [ABC][0-2] \| ", line)]
+    assert len(los_rows) == 2 * 2 * 9  # vehicles and pedestrians, two rates, 9 intersections
+    assert all(re.fullmatch(r"\| \w+ \| (\d+\.\d [A-F]|–) \|", row) for row in los_rows)
+    names = {p.name for p in (folder / "figures").glob("*.png")}
+    assert {"grid_rates.png", "grid_high_los_veh.png", "grid_low_los_ped.png"} <= names
+    units = re.compile(r"\((s|kg|l|dB\(A\)|veh·s|person·s|count|-)\)")
+    for name in names:
+        axes = json.loads(Image.open(folder / "figures" / name).text["Description"])["axes"]
+        for ax in axes:
+            assert not ax["ylabel"] or units.search(ax["ylabel"]), (name, ax["ylabel"])
+            if "time" in ax["xlabel"]:
+                assert ax["xlabel"] == "time of day (hh:mm)", name
+                assert ax["xticks"][0] == "07:00" and ax["xticks"][-1] == "07:02", ax
+    assert "SAFETY.md" not in text and ".py" not in text
 
 
 def test_report_rebuilds_from_stored_results(results: dict[str, Path], tmp_path: Path) -> None:
