@@ -191,6 +191,11 @@ def run_command(
     def on_step(p: StepProgress) -> None:
         if not progress.live.is_started:  # started lazily: bad input fails before any bar
             progress.start()
+            if gui and not gui_quit_on_end:
+                progress.console.print(
+                    "sumo-gui stays open at the end: close its window to finish the run",
+                    markup=False, highlight=False,
+                )  # fmt: skip
         progress.update(
             task,
             completed=p.sim_time_s,
@@ -198,9 +203,6 @@ def run_command(
             f"queue={p.veh_queue} ped={p.ped_waiting}",
         )
 
-    if gui and not gui_quit_on_end:
-        err_console.print("sumo-gui stays open at the end: close its window to finish the run",
-                          markup=False, highlight=False)  # fmt: skip
     try:
         run_dir = run(settings, out, progress=on_step)
         progress.update(task, completed=settings.duration_s, status="done")
