@@ -838,8 +838,8 @@ def _stored_attribution(runs: Iterable[StoredRun]) -> str:
 
 
 class _Precision:
-    """One number of decimals per metric in the whole report: three significant digits
-    of the metric's largest mean, so a column never mixes precisions."""
+    """One number of decimals per metric in the whole report: three significant digits of
+    the metric's typical (median) magnitude, so a column never mixes precisions."""
 
     def __init__(self, summary: pd.DataFrame) -> None:
         self.decimals: dict[str, int] = {}
@@ -847,8 +847,9 @@ class _Precision:
             if not pd.api.types.is_numeric_dtype(summary[metric]):
                 continue
             values = summary[metric].abs().dropna()
-            top = float(values.max()) if not values.empty else 0.0
-            digits = 0 if top <= 0 else SIGNIFICANT_DIGITS - 1 - math.floor(math.log10(top))
+            values = values[values > 0]
+            typical = float(values.median()) if not values.empty else 0.0
+            digits = 0 if typical <= 0 else SIGNIFICANT_DIGITS - 1 - math.floor(math.log10(typical))
             self.decimals[str(metric)] = max(0, digits)
 
     def fmt(self, metric: str, value: Any) -> str:
