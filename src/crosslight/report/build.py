@@ -558,7 +558,7 @@ def _safety_section(summary: pd.DataFrame) -> list[Block]:
                 )
             )
     blocks: list[Block] = [
-        Heading(2, "Safety counters (SUMO)"),
+        Heading(2, "Safety counters (SUMO), totals over seeds"),
         Table(
             (
                 "scenario",
