@@ -498,17 +498,18 @@ def _draw_bars(ax: Axes, rows: pd.DataFrame, controllers: list[str], panel: BarP
     means = np.array([_value(rows, c, mean_col) for c in controllers])
     cis = np.array([_value(rows, c, ci_col) for c in controllers])
     x = np.arange(len(controllers))
-    ax.bar(
+    bars = ax.bar(
         x,
         np.nan_to_num(means),
         yerr=np.nan_to_num(cis),
         capsize=4,
         color=[controller_colour(c) for c in controllers],
-        hatch=[controller_hatch(c) for c in controllers],
         edgecolor="black",
         linewidth=0.5,
         error_kw={"elinewidth": 1.0},
     )
+    for patch, controller in zip(bars, controllers, strict=True):
+        patch.set_hatch(controller_hatch(controller))  # per bar: a hatch list needs mpl 3.10
     ax.set_xticks(x, controllers, rotation=30, ha="right")
     ax.set_title(panel.title)
     ax.set_ylabel(panel.ylabel)
