@@ -24,6 +24,7 @@ from crosslight.control.base import Controller, Observation, SignalStatus
 from crosslight.control.registry import ControllerOptions, make_controller
 from crosslight.control.shield import TimingProfile
 from crosslight.errors import ConfigError
+from crosslight.experiment.intersections import write_detectors
 from crosslight.model.build import build_network_model
 from crosslight.model.observe import Observer
 from crosslight.model.topology import NetworkModel
@@ -62,6 +63,8 @@ class RunSettings:
     options: ControllerOptions = field(default_factory=ControllerOptions)
     backend: Backend = Backend.LIBSUMO
     gui: bool = False
+    gui_delay_ms: float = 0.0
+    gui_quit_on_end: bool = False
     time_to_teleport_s: int = 300
     timing: TimingProfile = TimingProfile.MUTCD
     load_policy: Path | None = None
@@ -215,6 +218,9 @@ class Day:
             extra.extend(program.additional)
         if self.out_dir is not None:
             extra.append(_noise_additional(self.out_dir, self.scenario))
+            # per-intersection counts for the report's delay and level of service
+            sc = self.scenario
+            extra.append(write_detectors(self.out_dir, self.network, sc.begin_s, sc.end_s))
         return SimConfig(
             net_file=self.scenario.net_file,
             route_files=self.scenario.route_files,
@@ -225,6 +231,9 @@ class Day:
             out_dir=self.out_dir,
             backend=self.settings.backend,
             gui=self.settings.gui,
+            gui_delay_ms=self.settings.gui_delay_ms,
+            # only the measured day's window stays open at the end: training days go on
+            gui_quit_on_end=self.settings.gui_quit_on_end or self.out_dir is None,
             time_to_teleport_s=self.settings.time_to_teleport_s,
         )
 
@@ -391,6 +400,8 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
             "ped_rate": settings.ped_rate.value,
             "seed": settings.seed,
             "begin_s": scenario.begin_s,
+            "clock_start_s": scenario.clock_start_s,
+            "net_file": str(scenario.net_file),
             "duration_s": scenario.duration_s,
             "train_days": settings.train_days,
             "settings": settings.describe(),
