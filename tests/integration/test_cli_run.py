@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -123,6 +124,22 @@ def test_scenario_list_and_show() -> None:
     show = crosslight("scenario", "show", "grid")
     assert show.returncode == 0, show.stderr
     assert "signalised intersections: 9" in show.stdout
+    assert "action sets (--actions 4):" in show.stdout
+    assert show.stdout.count(": nema-4, 4 actions (NS-lefts") == 9
+    program = crosslight("scenario", "show", "grid", "--actions", "program")
+    assert program.returncode == 0 and ": program, 4 actions (phase-0" in program.stdout
+    _assert_one_line_error(crosslight("scenario", "show", "grid", "--actions", "5"), "--actions")
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("sumo_rl") is None, reason="needs the resco extra (sumo-rl)"
+)
+def test_scenario_show_says_why_a_set_differs_from_the_request() -> None:
+    show = crosslight("scenario", "show", "resco:cologne8")
+    assert show.returncode == 0, show.stderr
+    assert "247379907: nema-4, 2 actions (NS-through" in show.stdout
+    assert "left turns share a lane with the through" in show.stdout
+    assert "nema-4 needs a '+' intersection, this is 'T'" in show.stdout
 
 
 def test_gui_without_a_display_is_one_clear_error(tmp_path: Path) -> None:

@@ -80,7 +80,10 @@ def _store_run(results: Path, m: RunMetrics) -> None:
         "clock_start_s": 25200,
         "duration_s": 600,
         "train_days": 3 if learning else 0,
-        "settings": {"attribution": "Map data © OpenStreetMap contributors, ODbL"},
+        "settings": {
+            "attribution": "Map data © OpenStreetMap contributors, ODbL",
+            "timing": "mutcd",
+        },
         "versions": {"crosslight": "0.1.0", "sumo": "1.28.0"},
         "wall_s": m.wall_s,
         "veh_loaded": m.veh_loaded,
@@ -159,6 +162,7 @@ def test_markdown_references_existing_figures_and_reports_results(
     assert all((results / ref).is_file() for ref in refs)
     assert "SUMO version: 1.28.0" in text and "crosslight version: 0.1.0" in text
     assert "Seeds: 1, 2" in text and "07:00–07:10 time of day (600 s simulated)" in text
+    assert "Change intervals (--timing): mutcd (" in text
     assert "n = 2 seeds" in text and "t(0.975, 1) = 12.7" in text  # n stated once
     assert "marl: 3" in text and "maql: 3" in text  # training days
     lines = text.splitlines()

@@ -208,6 +208,7 @@ def _setup_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Bl
     learning = [i for i in infos if int(i.get("train_days", 0) or 0) > 0]
     train_days = sorted({f"{i['controller']}: {i['train_days']}" for i in learning})
     versions = [i.get("versions", {}) for i in infos]
+    settings = [i.get("settings", {}) for i in infos]
     blocks: list[Block] = [
         Heading(2, "Setup"),
         Bullets(
@@ -219,6 +220,9 @@ def _setup_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Bl
                 f"Measured window: {_window_text(infos)}",
                 "Training days before the measured day: "
                 + (", ".join(train_days) if train_days else "none (no learning controllers)"),
+                f"Change intervals (--timing): {values('timing', settings)} (mutcd: yellow and all-red "
+                "from ITE's formulas within MUTCD's limits; program: those of the network's own "
+                "signal programs; every other safety rule is the same under both)",
                 f"crosslight version: {values('crosslight', versions)}; "
                 f"SUMO version: {values('sumo', versions)}",
             )
