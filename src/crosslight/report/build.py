@@ -220,9 +220,9 @@ def _setup_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Bl
                 f"Measured window: {_window_text(infos)}",
                 "Training days before the measured day: "
                 + (", ".join(train_days) if train_days else "none (no learning controllers)"),
-                f"Change intervals (--timing): {values('timing', settings)} (mutcd: yellow and all-red "
-                "from ITE's formulas within MUTCD's limits; program: those of the network's own "
-                "signal programs; every other safety rule is the same under both)",
+                f"Change intervals (--timing): {values('timing', settings)} (mutcd: yellow and "
+                "all-red from ITE's formulas within MUTCD's limits; program: those of the "
+                "network's own signal programs; every other safety rule is the same under both)",
                 f"crosslight version: {values('crosslight', versions)}; "
                 f"SUMO version: {values('sumo', versions)}",
             )
