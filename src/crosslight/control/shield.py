@@ -203,7 +203,7 @@ def program_change_intervals(
     """Per link, the yellow and the red clearance the network's own program shows.
 
     Yellow: the longest run of phases in which the link shows 'y'. Red clearance: after such
-    a run, how long the link stays red before any conflicting link turns green. A link the
+    a run, how long no vehicle movement at all has green (the program's all-red). A link the
     program never shows yellow takes the program's longest yellow. ``None`` when the program
     has no yellow at all (then nothing can be copied).
     """
@@ -214,10 +214,10 @@ def program_change_intervals(
         return None
     yellow = [0.0] * n
     all_red = [0.0] * n
+    vehicle = [j for j in range(n) if not inter.links[j].is_pedestrian]
     for i in range(n):
         if inter.links[i].is_pedestrian:
             continue
-        foes = [j for j in range(n) if inter.foes[i][j]]
         for k in range(m):
             shows = phases[k].state[i] in "yY"
             if not shows or phases[k - 1].state[i] in "yY":
@@ -230,7 +230,7 @@ def program_change_intervals(
             red = 0.0
             for f in range(e, e + m):
                 state = phases[f % m].state
-                if state[i] not in "ru" or any(state[j] in GREEN_CHARS for j in foes):
+                if state[i] not in "ru" or any(state[j] in GREEN_CHARS for j in vehicle):
                     break
                 red += phases[f % m].duration_s
             all_red[i] = max(all_red[i], min(red, 6.0))
