@@ -105,6 +105,21 @@ def compare_command(
         str,
         typer.Option(help="Change intervals: mutcd (ITE/MUTCD) or program (the network's own)."),
     ] = "mutcd",
+    evals: Annotated[
+        str,
+        typer.Option(
+            "--eval",
+            help="How learners are measured: frozen (train, then evaluate the frozen policy "
+            "on every seed), online (the paper: still learning on the measured day), or "
+            "frozen,online (both, the online rows labelled NAME-online).",
+        ),
+    ] = "frozen",
+    train_runs: Annotated[
+        int | None,
+        typer.Option(
+            help="Independent training runs per learner and rate (frozen). Default: preset's."
+        ),
+    ] = None,
     exploration: Annotated[
         str, typer.Option(help="Exploration of the learning controllers: eps, boltzmann, ucb.")
     ] = "eps",
@@ -123,6 +138,8 @@ def compare_command(
             actions=actions,
             exploration=exploration,
             timing=timing,
+            evals=evals,
+            train_runs=train_runs,
             out=out,
         )
     )
@@ -137,12 +154,18 @@ def compare_command(
 
 def run_compare(plan: ComparePlan) -> int:
     """Execute ``plan`` with a progress display, summarise and report; return the exit code."""
-    runs = plan.runs()
+    runs = [settings for settings, _needs in plan.work()]
     total = len(runs)
+    trainings = [s for s in runs if s.role == "train"]
     learners = sorted({s.controller for s in runs if s.train_days > 0})
     training = (
         f", {_n(plan.train_days, 'training day')} for {', '.join(learners)}" if learners else ""
     )
+    if trainings:
+        training += (
+            f" ({_n(len(trainings), 'training run')}, each policy then evaluated frozen "
+            "on every seed)"
+        )
     err_console.print(
         f"{_n(total, 'run')}: {_n(len(plan.controllers), 'controller')} × "
         f"{_n(len(plan.ped_rates), 'pedestrian rate')} × {_n(len(plan.seeds), 'seed')} on "
@@ -255,7 +278,7 @@ def _mean(values: Iterable[float]) -> str:
 
 def run_work(settings: RunSettings) -> float:
     """Simulated seconds a run steps through (training days included): its share of the work."""
-    return float((settings.train_days + 1) * settings.duration_s)
+    return float(settings.days_simulated * settings.duration_s)
 
 
 class Eta:
@@ -355,7 +378,7 @@ class RichDisplay:
         self.progress.advance(self.overall, len(runs))
 
     def started(self, settings: RunSettings) -> None:
-        days = settings.train_days + 1
+        days = settings.days_simulated
         self.tasks[settings.run_id] = self.progress.add_task(
             f"  {_label(settings)}", total=days * settings.duration_s, status="starting"
         )

@@ -75,7 +75,9 @@ def test_runs_expand_rates_seeds_controllers() -> None:
 
 def test_training_days_only_for_learning_controllers() -> None:
     names = ["sumo-static", *[c for c in ("maql", "marl") if c in controller_names()]]
-    plan = make_plan(request(controllers=names, seeds=1, ped_rates=["high"], train_days=3)).plan
+    plan = make_plan(
+        request(controllers=names, seeds=1, ped_rates=["high"], train_days=3, evals="online")
+    ).plan
     by_controller = {r.controller: r.train_days for r in plan.runs()}
     assert by_controller["sumo-static"] == 0
     assert not controller_learns("sumo-static")
@@ -171,3 +173,60 @@ def test_rebuild_summary_needs_runs(tmp_path: Path) -> None:
         rebuild_summary(tmp_path / "nowhere")
     with pytest.raises(CrosslightError, match="no finished runs"):
         rebuild_summary(tmp_path)
+
+
+# --- the learners' protocol: train once, evaluate the frozen policy on every seed ----------
+
+
+def test_frozen_protocol_trains_each_learner_k_times_and_evaluates_every_policy() -> None:
+    plan = make_plan(
+        request(controllers=["fixed-4", "maql"], seeds=2, ped_rates=["high", "low"],
+                train_days=4, train_runs=3, out=Path("res"))
+    ).plan  # fmt: skip
+    trainings = plan.trainings()
+    assert len(trainings) == 2 * 3  # per rate, one per training run
+    assert {t.role for t in trainings} == {"train"} and {t.train_days for t in trainings} == {4}
+    assert sorted({t.seed for t in trainings}) == [100, 101, 102]
+    assert not {t.seed for t in trainings} & set(plan.seeds)  # never an evaluation seed
+    runs = plan.runs()
+    frozen = [r for r in runs if r.controller == "maql"]
+    assert len(frozen) == 2 * 2 * 3  # rates x seeds x training runs
+    assert all(r.options.greedy and r.train_days == 0 and r.trained_by for r in frozen)
+    assert {r.trained_by for r in frozen} == {t.run_id for t in trainings}
+    for r in frozen:
+        assert r.load_policy == Path("res/training") / r.trained_by / "policy.npz"
+    assert len({r.run_id for r in runs}) == len(runs)  # every evaluation its own run id
+    baselines = [r for r in runs if r.controller == "fixed-4"]
+    assert len(baselines) == 2 * 2 and {r.seed for r in baselines} == {1, 2}  # paired seeds
+    work = plan.work()
+    assert [s for s, _ in work[: len(trainings)]] == trainings
+    assert all(needs == s.trained_by for s, needs in work[len(trainings) :])
+
+
+def test_online_protocol_is_the_papers_and_both_are_labelled_apart() -> None:
+    online = make_plan(
+        request(controllers=["maql"], seeds=1, ped_rates=["high"], train_days=2, evals="online")
+    ).plan
+    assert online.trainings() == []
+    [run] = online.runs()
+    assert run.train_days == 2 and not run.options.greedy and run.shown_as == "maql"
+    both = make_plan(
+        request(controllers=["maql"], seeds=1, ped_rates=["high"], train_days=2,
+                train_runs=1, evals="frozen,online")
+    ).plan  # fmt: skip
+    shown = sorted(r.shown_as for r in both.runs())
+    assert shown == ["maql", "maql-online"]
+    # nothing to freeze without training days: the learners learn online on the measured day
+    untrained = make_plan(
+        request(controllers=["maql"], seeds=1, ped_rates=["high"], train_days=0)
+    ).plan
+    assert untrained.trainings() == [] and [r.shown_as for r in untrained.runs()] == ["maql"]
+
+
+def test_presets_set_the_training_runs_and_bad_protocol_options_are_refused() -> None:
+    assert make_plan(request(controllers=STATIC)).plan.train_runs == PRESETS["paper"].train_runs
+    assert make_plan(request(controllers=STATIC, preset="demo")).plan.train_runs == 1
+    with pytest.raises(ConfigError, match="unknown --eval 'later'"):
+        make_plan(request(controllers=STATIC, evals="later"))
+    with pytest.raises(ConfigError, match="--train-runs must be 1 or more"):
+        make_plan(request(controllers=STATIC, train_runs=0))

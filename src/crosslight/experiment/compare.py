@@ -25,7 +25,8 @@ import traceback
 from collections import deque
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from enum import StrEnum
 from multiprocessing.process import BaseProcess
 from pathlib import Path
 from typing import Any, Final, Protocol
@@ -39,7 +40,12 @@ from crosslight.control.registry import (
 from crosslight.control.shield import TimingProfile, parse_timing
 from crosslight.errors import ConfigError, CrosslightError
 from crosslight.experiment.metrics import RUN_JSON, RunMetrics, compute_run_metrics
-from crosslight.experiment.runner import RunSettings, StepProgress
+from crosslight.experiment.runner import (
+    RunSettings,
+    StepProgress,
+    training_dir,
+    training_finished,
+)
 from crosslight.scenarios.base import PedRate
 
 SUMMARY_CSV: Final = "summary.csv"
@@ -68,16 +74,31 @@ class Preset:
     seeds: int
     train_days: int
     description: str
+    train_runs: int = 3
 
 
 PRESETS: Final[dict[str, Preset]] = {
     # Section V: 5,400 s measured days; seeds and training days are our choice (the paper
     # gives neither), enough for 95 % intervals and for the Q-tables to settle.
-    "paper": Preset("paper", 5400, 3, 5, "the paper's 5,400 s days, 3 seeds, 5 training days"),
+    "paper": Preset(
+        "paper", 5400, 3, 5, "the paper's 5,400 s days, 3 seeds, 5 training days, 3 training runs"
+    ),
     # Sized so the whole grid experiment finishes in about 10 minutes on 2 cores.
-    "demo": Preset("demo", 1800, 2, 2, "1,800 s days, 2 seeds, 2 training days (minutes)"),
+    "demo": Preset(
+        "demo", 1800, 2, 2, "1,800 s days, 2 seeds, 2 training days, 1 training run (minutes)", 1
+    ),
 }
 DEFAULT_PRESET: Final = "paper"
+
+
+TRAIN_SEED_BASE: Final = 100  # training run k trains on seeds 100 + k (never evaluated on)
+
+
+class EvalMode(StrEnum):
+    """How learners are measured: a frozen policy (default) or learning online (the paper)."""
+
+    FROZEN = "frozen"
+    ONLINE = "online"
 
 
 @dataclass(frozen=True)
@@ -94,6 +115,11 @@ class ComparePlan:
     options: ControllerOptions = field(default_factory=ControllerOptions)
     timing: TimingProfile = TimingProfile.MUTCD
     out: Path = Path("results")
+    # The learners' protocol: "frozen" trains each learner train_runs times on training
+    # seeds, then evaluates each frozen policy (no learning, no exploration) on every seed;
+    # "online" is the paper's: train_days days, then the measured day still learning.
+    evals: tuple[EvalMode, ...] = (EvalMode.FROZEN,)
+    train_runs: int = 3
 
     def __post_init__(self) -> None:
         if not self.controllers:
@@ -110,25 +136,85 @@ class ComparePlan:
             )
         if self.train_days < 0:
             raise ConfigError(f"--train-days must be 0 or more, not {self.train_days}")
+        if self.train_runs < 1:
+            raise ConfigError(f"--train-runs must be 1 or more, not {self.train_runs}")
+        if not self.evals:
+            raise ConfigError("--eval is empty: use frozen, online or both")
 
-    def runs(self) -> list[RunSettings]:
-        """Every run, rate-major then seed then controller (the order of the summary)."""
-        learners = {c for c in self.controllers if controller_learns(c, self.options)}
+    def _learners(self) -> set[str]:
+        return {c for c in self.controllers if controller_learns(c, self.options)}
+
+    def _frozen(self) -> bool:
+        """Frozen evaluation needs something to freeze: with no training days the learners
+        learn online on the measured day."""
+        return EvalMode.FROZEN in self.evals and self.train_days > 0
+
+    def _settings(self, controller: str, rate: PedRate, seed: int, **kw: Any) -> RunSettings:
+        return RunSettings(
+            scenario=self.scenario,
+            controller=controller,
+            ped_rate=rate,
+            seed=seed,
+            duration_s=self.duration_s,
+            options=kw.pop("options", self.options),
+            timing=self.timing,
+            **kw,
+        )
+
+    def trainings(self) -> list[RunSettings]:
+        """The training runs of the frozen protocol: per rate, learner and training run k, on
+        training seeds ``TRAIN_SEED_BASE + k`` (never an evaluation seed)."""
+        if not self._frozen():
+            return []
+        learners = self._learners()
         return [
-            RunSettings(
-                scenario=self.scenario,
-                controller=controller,
-                ped_rate=rate,
-                seed=seed,
-                duration_s=self.duration_s,
-                train_days=self.train_days if controller in learners else 0,
-                options=self.options,
-                timing=self.timing,
+            self._settings(
+                controller, rate, TRAIN_SEED_BASE + k, role="train", train_days=self.train_days
             )
             for rate in self.ped_rates
-            for seed in self.seeds
             for controller in self.controllers
+            if controller in learners
+            for k in range(self.train_runs)
         ]
+
+    def runs(self) -> list[RunSettings]:
+        """Every measured run, rate-major then seed then controller (the summary's order);
+        a frozen learner has one run per training run and seed."""
+        learners = self._learners()
+        frozen, online = self._frozen(), EvalMode.ONLINE in self.evals or not self._frozen()
+        label_online = frozen and online  # both protocols in one study: tell them apart
+        trained = {(t.ped_rate, t.controller, t.seed): t for t in self.trainings()}
+        runs: list[RunSettings] = []
+        for rate in self.ped_rates:
+            for seed in self.seeds:
+                for controller in self.controllers:
+                    if controller not in learners:
+                        runs.append(self._settings(controller, rate, seed))
+                        continue
+                    if frozen:
+                        for k in range(self.train_runs):
+                            training = trained[(rate, controller, TRAIN_SEED_BASE + k)]
+                            runs.append(
+                                self._settings(
+                                    controller, rate, seed,
+                                    options=replace(self.options, greedy=True),
+                                    load_policy=training_dir(self.out, training) / "policy.npz",
+                                    trained_by=training.run_id,
+                                )
+                            )  # fmt: skip
+                    if online:
+                        runs.append(
+                            self._settings(
+                                controller, rate, seed, train_days=self.train_days,
+                                label=f"{controller}-online" if label_online else "",
+                            )
+                        )  # fmt: skip
+        return runs
+
+    def work(self) -> list[tuple[RunSettings, str]]:
+        """Everything to run with what it waits for: trainings first (no dependency), then
+        the measured runs (a frozen evaluation waits for its training run)."""
+        return [(t, "") for t in self.trainings()] + [(r, r.trained_by) for r in self.runs()]
 
 
 def controller_learns(name: str, options: ControllerOptions | None = None) -> bool:
@@ -157,6 +243,8 @@ class PlanRequest:
     exploration: str = "eps"
     timing: str = "mutcd"
     out: Path = Path("results")
+    evals: str = "frozen"
+    train_runs: int | None = None
 
 
 @dataclass(frozen=True)
@@ -200,6 +288,14 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
         raise ConfigError(f"--seeds must be 1 or more, not {seeds}")
     actions = parse_actions(request.actions)
     timing = parse_timing(request.timing)
+    evals = []
+    for name in parse_list(request.evals):
+        try:
+            evals.append(EvalMode(name.lower()))
+        except ValueError:
+            raise ConfigError(
+                f"unknown --eval {name!r}: use frozen, online or frozen,online"
+            ) from None
     from crosslight.learn.exploration import EXPLORATIONS
 
     exploration = request.exploration.strip().lower()
@@ -218,6 +314,8 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
         options=ControllerOptions(actions=actions, exploration=exploration),
         timing=timing,
         out=request.out,
+        evals=tuple(dict.fromkeys(evals)),
+        train_runs=preset.train_runs if request.train_runs is None else request.train_runs,
     )
     return ResolvedPlan(plan, unavailable)
 
@@ -235,6 +333,13 @@ def default_jobs() -> int:
 
 def run_dir(out: Path, settings: RunSettings) -> Path:
     return out / RUNS_DIR / settings.run_id
+
+
+def job_finished(out: Path, settings: RunSettings) -> bool:
+    """A training run or a measured run already done (resume skips it)."""
+    if settings.role == "train":
+        return training_finished(training_dir(out, settings))
+    return is_finished(run_dir(out, settings))
 
 
 def is_finished(folder: Path) -> bool:
@@ -354,20 +459,24 @@ def execute(plan: ComparePlan, observer: CompareObserver | None = None) -> Compa
 
     watch = observer or SilentObserver()
     outcome = CompareOutcome(plan)
-    runs = plan.runs()
+    work = plan.work()
     # Fails once here on an unusable network (e.g. no traffic lights) rather than in every
     # child, and builds a generated network once instead of in several children at a time.
     build_network_model(get_source(plan.scenario).network())
 
-    todo: list[RunSettings] = []
-    for settings in runs:
-        (outcome.resumed if is_finished(run_dir(plan.out, settings)) else todo).append(settings)
+    todo: list[tuple[RunSettings, str]] = []
+    for settings, needs in work:
+        if job_finished(plan.out, settings):
+            outcome.resumed.append(settings)
+        else:
+            todo.append((settings, needs))
     if outcome.resumed:
         watch.resumed(outcome.resumed)
     if not todo:
         return outcome
-    # Longest first (training days dominate): fewer cores idle at the end.
-    todo.sort(key=lambda s: -(s.train_days + 1))
+    # Longest first (training days dominate): fewer cores idle at the end; a run waiting
+    # for its training run starts once that has finished.
+    todo.sort(key=lambda job: -job[0].days_simulated)
     (plan.out / RUNS_DIR).mkdir(parents=True, exist_ok=True)
 
     context = multiprocessing.get_context("spawn")
@@ -405,7 +514,7 @@ class _Scheduler:
     def __init__(
         self,
         plan: ComparePlan,
-        todo: Iterable[RunSettings],
+        todo: Iterable[tuple[RunSettings, str]],
         events: Any,
         context: Any,
         observer: CompareObserver,
@@ -419,11 +528,33 @@ class _Scheduler:
         self.outcome = outcome
         self.running: dict[str, tuple[BaseProcess, RunSettings]] = {}
         self.errors: dict[str, str] = {}
+        self.failed_ids: set[str] = set()
+
+    def _next(self) -> RunSettings | None:
+        """The first pending job whose training run (if any) has finished; a job whose
+        training run failed fails too."""
+        for job in list(self.pending):
+            settings, needs = job
+            if needs and needs in self.failed_ids:
+                self.pending.remove(job)
+                failure = RunFailure(settings.run_id, f"its training run {needs} failed")
+                self.failed_ids.add(settings.run_id)
+                self.outcome.failed.append(failure)
+                self.observer.failed(settings, failure)
+                continue
+            if needs and (needs in self.running or any(p[0].run_id == needs for p in self.pending)):
+                continue
+            self.pending.remove(job)
+            return settings
+        return None
 
     def loop(self) -> None:
         while self.pending or self.running:
             while self.pending and len(self.running) < self.plan.jobs:
-                self._start(self.pending.popleft())
+                job = self._next()
+                if job is None:
+                    break
+                self._start(job)
             self._drain(timeout_s=0.2)
             for run_id, (process, _settings) in list(self.running.items()):
                 if not process.is_alive():
@@ -461,12 +592,13 @@ class _Scheduler:
 
     def _settle(self, run_id: str) -> None:
         process, settings = self.running.pop(run_id)
-        if process.exitcode == 0 and is_finished(run_dir(self.plan.out, settings)):
+        if process.exitcode == 0 and job_finished(self.plan.out, settings):
             self.outcome.ran.append(settings)
             self.observer.finished(settings)
             return
         error = self.errors.pop(run_id, None) or f"run process died (exit code {process.exitcode})"
         failure = RunFailure(run_id, error)
+        self.failed_ids.add(run_id)
         self.outcome.failed.append(failure)
         self.observer.failed(settings, failure)
 
@@ -480,12 +612,12 @@ class _Scheduler:
                 process.kill()
                 process.join()
             # A run that completed just before the signal is kept like any other.
-            if is_finished(run_dir(self.plan.out, settings)):
+            if job_finished(self.plan.out, settings):
                 self.outcome.ran.append(settings)
             else:
                 self.outcome.cancelled.append(settings)
             del self.running[run_id]
-        self.outcome.cancelled.extend(self.pending)
+        self.outcome.cancelled.extend(settings for settings, _needs in self.pending)
         self.pending.clear()
 
 

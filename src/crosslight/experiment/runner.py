@@ -14,7 +14,7 @@ import time as wallclock
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
@@ -34,6 +34,9 @@ from crosslight.sim.simulation import Backend, SimConfig, Simulation
 from crosslight.sim.sumo_home import sumo_version
 
 ProgressFn = Callable[["StepProgress"], None]
+Role = Literal["run", "train"]
+TRAINING_DIR = "training"  # training runs' folders, beside "runs"
+TRAIN_JSON = "train.json"
 
 
 @dataclass(frozen=True)
@@ -69,6 +72,12 @@ class RunSettings:
     timing: TimingProfile = TimingProfile.MUTCD
     load_policy: Path | None = None
     save_policy: Path | None = None
+    # "train": only the training days, into TRAINING_DIR, checkpointed after each day (the
+    # frozen-evaluation protocol trains once per training run and evaluates the policy many
+    # times); "run": optional training days, then the measured day.
+    role: Role = "run"
+    trained_by: str = ""  # the training run whose policy this run loads (part of the run id)
+    label: str = ""  # the name results show (e.g. "maql-online"); the controller's by default
 
     def __post_init__(self) -> None:
         if self.duration_s <= 0:
@@ -77,14 +86,27 @@ class RunSettings:
             raise ConfigError("--train-days must be 0 or more")
         if self.seed < 0:
             raise ConfigError("--seed must be 0 or more")
+        if self.role == "train" and self.train_days < 1:
+            raise ConfigError("a training run needs --train-days 1 or more")
+
+    @property
+    def shown_as(self) -> str:
+        """The controller name results and reports show."""
+        return self.label or self.controller
+
+    @property
+    def days_simulated(self) -> int:
+        """Days this run steps through: training days, plus the measured day of a run."""
+        return self.train_days + (0 if self.role == "train" else 1)
 
     @property
     def run_id(self) -> str:
         """A folder name unique to everything that changes the result."""
         o = self.options
         parts = [
+            *(["train"] if self.role == "train" else []),
             self.scenario.replace(":", "-"),
-            self.controller,
+            self.label or self.controller,
             self.ped_rate.value,
             f"s{self.seed}",
             f"d{self.duration_s}",
@@ -103,6 +125,8 @@ class RunSettings:
             parts.append(f"x{self.demand_scale:g}")
         if self.timing is not TimingProfile.MUTCD:
             parts.append(f"timing-{self.timing.value}")
+        if self.trained_by:
+            parts.append(f"p{params_key({'trained_by': self.trained_by})[:8]}")
         return "_".join(parts)
 
     def describe(self) -> dict[str, Any]:
@@ -340,8 +364,101 @@ def _training_seed(seed: int, day: int) -> int:
     return 1000 * (seed + 1) + day
 
 
+def training_dir(out_root: Path, settings: RunSettings) -> Path:
+    """Where a training run keeps its checkpoint, policy and learning curve."""
+    return out_root / TRAINING_DIR / settings.run_id
+
+
+def training_finished(folder: Path) -> bool:
+    """A training folder :func:`train` completed (its ``train.json`` says ``done``)."""
+    try:
+        meta = json.loads((folder / TRAIN_JSON).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return (
+        isinstance(meta, dict)
+        and meta.get("status") == "done"
+        and (folder / "policy.npz").is_file()
+    )
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(path)
+
+
+def _day_row(result: DayResult) -> dict[str, Any]:
+    # wall times stay out: training.csv is a result and must not differ between runs
+    timing = {"sumo_s", "observe_s", "control_s"}
+    return {k: v for k, v in asdict(result).items() if k not in timing}
+
+
+def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = None) -> Path:
+    """Train a learner for ``settings.train_days`` days on training demand seeds.
+
+    Writes ``out_root/training/<run id>/``: ``checkpoint.npz`` and ``progress.json`` after
+    every day (atomically: a killed training resumes from its last finished day),
+    ``policy.npz`` and ``training.csv`` (one row per day) at the end, and ``train.json``
+    (settings, training budget in simulated and wall seconds, ``status: done``) last.
+    """
+    started = wallclock.perf_counter()
+    source = get_source(settings.scenario)
+    network = build_network_model(source.network())
+    controller = make_controller(settings.controller, settings.options)
+    if not hasattr(controller, "save_policy"):
+        raise ConfigError(f"controller {settings.controller!r} does not learn: nothing to train")
+    folder = training_dir(out_root, settings)
+    folder.mkdir(parents=True, exist_ok=True)
+    checkpoint, progress_file = folder / "checkpoint.npz", folder / "progress.json"
+    rows: list[dict[str, Any]] = []
+    first_day = 0
+    if checkpoint.is_file() and progress_file.is_file():
+        try:
+            saved = json.loads(progress_file.read_text(encoding="utf-8"))
+            first_day, rows = int(saved["days_done"]), list(saved["rows"])
+            controller.load_policy(checkpoint)  # type: ignore[attr-defined]
+        except (OSError, ValueError, KeyError, TypeError, ConfigError):
+            first_day, rows = 0, []  # a damaged checkpoint: start again
+            controller = make_controller(settings.controller, settings.options)
+    for day in range(first_day, settings.train_days):
+        demand = DemandSpec(
+            settings.ped_rate, _training_seed(settings.seed, day), settings.duration_s,
+            settings.demand_scale,
+        )  # fmt: skip
+        scenario = source.materialise(demand)
+        trainer = Day(scenario, network, controller, settings, day=day, out_dir=None,
+                      progress=progress)  # fmt: skip
+        trainer.run()
+        rows.append(_day_row(trainer.result))
+        controller.save_policy(checkpoint)
+        _write_atomic(progress_file, json.dumps({"days_done": day + 1, "rows": rows}))
+    controller.save_policy(folder / "policy.npz")
+    pd.DataFrame(rows).to_csv(folder / "training.csv", index=False)
+    meta = {
+        "run_id": settings.run_id,
+        "scenario": settings.scenario,
+        "controller": settings.controller,
+        "ped_rate": settings.ped_rate.value,
+        "seed": settings.seed,
+        "train_days": settings.train_days,
+        "simulated_s": settings.train_days * settings.duration_s,
+        "resumed_at_day": first_day,
+        "wall_s": round(wallclock.perf_counter() - started, 3),
+        "settings": settings.describe(),
+        "versions": {"crosslight": __version__, "sumo": sumo_version()},
+        "status": "done",
+    }
+    _write_atomic(folder / TRAIN_JSON, json.dumps(meta, indent=2))
+    return folder
+
+
 def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = None) -> Path:
-    """Run ``settings`` and write its folder under ``out_root/runs/``; return that folder."""
+    """Run ``settings`` and write its folder under ``out_root/runs/``; return that folder.
+
+    A training run (``role="train"``) goes to :func:`train` instead."""
+    if settings.role == "train":
+        return train(settings, out_root, progress=progress)
     started = wallclock.perf_counter()
     source = get_source(settings.scenario)
     network = build_network_model(source.network())
@@ -388,15 +505,12 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
         if hasattr(controller, "save_policy"):
             controller.save_policy(partial / "policy.npz")
         if settings.train_days > 0 or hasattr(controller, "save_policy"):
-            # wall times stay out: training.csv is a result and must not differ between runs
-            timing = {"sumo_s", "observe_s", "control_s"}
-            rows = [{k: v for k, v in asdict(d).items() if k not in timing} for d in days]
-            pd.DataFrame(rows).to_csv(partial / "training.csv", index=False)
+            pd.DataFrame([_day_row(d) for d in days]).to_csv(partial / "training.csv", index=False)
 
         meta = {
             "run_id": settings.run_id,
             "scenario": settings.scenario,
-            "controller": settings.controller,
+            "controller": settings.shown_as,
             "ped_rate": settings.ped_rate.value,
             "seed": settings.seed,
             "begin_s": scenario.begin_s,

@@ -29,6 +29,7 @@ from crosslight.experiment.intersections import (
     pedestrian_los,
     vehicle_los,
 )
+from crosslight.experiment.runner import TRAIN_JSON, TRAINING_DIR
 from crosslight.experiment.summary import (
     aggregate,
     difference_ci95,
@@ -220,6 +221,7 @@ def _setup_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Bl
                 f"Measured window: {_window_text(infos)}",
                 "Training days before the measured day: "
                 + (", ".join(train_days) if train_days else "none (no learning controllers)"),
+                *(f"Training budget, {line}" for line in training_budget(runs)),
                 f"Change intervals (--timing): {values('timing', settings)} (mutcd: yellow and "
                 "all-red from ITE's formulas within MUTCD's limits; program: those of the "
                 "network's own signal programs; every other safety rule is the same under both)",
@@ -643,7 +645,7 @@ def _figures_section(
                 clock_start_s=clock.get(str(scenario)),
             )  # fmt: skip
             blocks.append(Image(path, f"Network queues over time ({title})."))
-        learning = _curves(mine, runs, "training.csv", "day")
+        learning = _curves(mine, runs, TRAINING_CSV, "day")
         if learning:
             path = learning_curve_figure(
                 learning, figures_dir / f"{stem}_learning.png", title, attribution
@@ -699,16 +701,39 @@ def _definitions_section() -> list[Block]:
     ]
 
 
+TRAINING_CSV = "training.csv"
+
+
+def _training_folder(run: StoredRun) -> Path | None:
+    """The training run whose frozen policy ``run`` evaluated (results/training/<id>/)."""
+    trained_by = (run.info.get("settings") or {}).get("trained_by")
+    if not trained_by:
+        return None
+    return run.run_dir.parent.parent / TRAINING_DIR / str(trained_by)
+
+
 def _curves(
     runs_of_group: pd.DataFrame, runs: dict[str, StoredRun], name: str, key: str
 ) -> dict[str, pd.DataFrame]:
+    """Mean curve per controller. Learning curves of a frozen evaluation come from its
+    training runs (each counted once, however many seeds evaluated its policy)."""
     per_controller: defaultdict[str, list[pd.DataFrame]] = defaultdict(list)
+    seen: set[Path] = set()
     for run_id, controller in zip(
         runs_of_group["run_id"], runs_of_group["controller"], strict=True
     ):
-        if run_id not in runs or not (runs[run_id].run_dir / name).is_file():
+        if run_id not in runs:
             continue
-        path = runs[run_id].run_dir / name
+        folder = runs[run_id].run_dir
+        training = _training_folder(runs[run_id]) if name == TRAINING_CSV else None
+        if training is not None:
+            if training in seen:
+                continue
+            seen.add(training)
+            folder = training
+        if not (folder / name).is_file():
+            continue
+        path = folder / name
         if key == "time":
             columns = ["time", "veh_queue", "ped_waiting"]
             per_controller[controller].append(
@@ -717,6 +742,33 @@ def _curves(
         else:
             per_controller[controller].append(pd.read_csv(path))
     return {c: mean_curve(curves, key) for c, curves in per_controller.items()}
+
+
+def training_budget(runs: dict[str, StoredRun]) -> list[str]:
+    """Per learner: training runs, days, simulated and wall seconds (from train.json)."""
+    found: defaultdict[str, dict[Path, dict[str, Any]]] = defaultdict(dict)
+    for run in runs.values():
+        folder = _training_folder(run)
+        if folder is None or folder in found[str(run.info.get("controller"))]:
+            continue
+        try:
+            meta = json.loads((folder / TRAIN_JSON).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        if isinstance(meta, dict):
+            found[str(run.info.get("controller"))][folder] = meta
+    lines = []
+    for controller in ordered_controllers(found):
+        metas = list(found[controller].values())
+        days = sorted({int(m.get("train_days", 0)) for m in metas})
+        simulated = sum(float(m.get("simulated_s", 0)) for m in metas)
+        wall = sum(float(m.get("wall_s", 0)) for m in metas)
+        lines.append(
+            f"{controller}: {len(metas)} training runs × {'/'.join(map(str, days))} days "
+            f"= {simulated:,.0f} simulated s in {wall:,.0f} s wall time; each frozen policy "
+            "evaluated on every seed (no learning, no exploration)"
+        )
+    return lines
 
 
 # --- rendering ------------------------------------------------------------------------------

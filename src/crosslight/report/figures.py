@@ -322,11 +322,13 @@ def learning_curve_figure(
             ax.set_title(subtitle)
             ax.set_ylabel(ylabel)
         for ax in (*top, *bottom):
-            ax.set_xlabel("training day (the last is measured)")
+            ax.set_xlabel("day (frozen: training days; online: the last is measured)")
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
             ax.grid(alpha=0.3)
         _figure_legend(fig, bottom[0])
-        fig.suptitle(f"Learning curves, {title}\nmean over seeds; the last day is measured")
+        fig.suptitle(
+            f"Learning curves, {title}\nmean over training runs (frozen) or seeds (online)"
+        )
         return _save(fig, path, attribution)
 
 

@@ -1,0 +1,84 @@
+"""The learners' protocol on real SUMO: checkpointed training that resumes, and a compare
+that trains once and evaluates the frozen policy on every seed."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from crosslight.experiment.runner import (
+    RunSettings,
+    StepProgress,
+    train,
+    training_dir,
+    training_finished,
+)
+from crosslight.scenarios.base import PedRate
+
+pytestmark = pytest.mark.integration
+
+
+def _settings(days: int = 2) -> RunSettings:
+    return RunSettings(
+        scenario="grid", controller="maql", ped_rate=PedRate.HIGH, seed=100,
+        duration_s=120, train_days=days, role="train",
+    )  # fmt: skip
+
+
+def test_a_killed_training_resumes_from_its_last_checkpoint(tmp_path: Path) -> None:
+    settings = _settings()
+
+    def killed_on_day_two(step: StepProgress) -> None:
+        if step.day == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train(settings, tmp_path / "a", progress=killed_on_day_two)
+    folder = training_dir(tmp_path / "a", settings)
+    assert not training_finished(folder)
+    saved = json.loads((folder / "progress.json").read_text())
+    assert saved["days_done"] == 1 and (folder / "checkpoint.npz").is_file()
+
+    train(settings, tmp_path / "a")
+    assert training_finished(folder)
+    meta = json.loads((folder / "train.json").read_text())
+    assert meta["resumed_at_day"] == 1 and meta["simulated_s"] == 240
+    curve = pd.read_csv(folder / "training.csv")
+    assert list(curve["day"]) == [0, 1]
+    # the day before the kill is kept as it was, and equals an uninterrupted training's
+    fresh = pd.read_csv(train(settings, tmp_path / "b") / "training.csv")
+    assert fresh.iloc[0].to_dict() == curve.iloc[0].to_dict() == saved["rows"][0]
+
+
+def test_compare_trains_once_and_evaluates_the_frozen_policy_on_every_seed(
+    tmp_path: Path,
+) -> None:
+    args = [
+        sys.executable, "-m", "crosslight.cli", "compare", "--scenario", "grid",
+        "--controllers", "fixed-4,maql", "--ped-rates", "high", "--seeds", "2",
+        "--duration", "120", "--train-days", "1", "--train-runs", "2", "--jobs", "2",
+        "--out", str(tmp_path),
+    ]  # fmt: skip
+    first = subprocess.run(args, capture_output=True, text=True, timeout=600, check=False)
+    assert first.returncode == 0, first.stderr
+    trainings = sorted(p.name for p in (tmp_path / "training").iterdir())
+    assert len(trainings) == 2 and all(t.startswith("train_grid_maql_high_s10") for t in trainings)
+    summary = pd.read_csv(tmp_path / "summary.csv")
+    maql = summary[summary["controller"] == "maql"]
+    assert len(maql) == 2 * 2  # 2 seeds x 2 training runs
+    assert sorted(summary[summary["controller"] == "fixed-4"]["seed"]) == [1, 2]
+    for run_id in maql["run_id"]:
+        info = json.loads((tmp_path / "runs" / run_id / "run.json").read_text())
+        assert info["settings"]["options"]["greedy"] is True
+        assert info["settings"]["trained_by"] in trainings
+        assert info["train_days"] == 0
+    report = (tmp_path / "report.md").read_text()
+    assert "Training budget, maql: 2 training runs × 1 days = 240 simulated s" in report
+    again = subprocess.run(args, capture_output=True, text=True, timeout=600, check=False)
+    assert again.returncode == 0, again.stderr
+    assert "0 runs finished" in again.stderr and "8 already finished before" in again.stderr
