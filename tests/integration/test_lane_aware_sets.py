@@ -24,12 +24,13 @@ from crosslight.model.observe import Observer
 from crosslight.model.topology import NetworkModel
 from crosslight.scenarios.base import DemandSpec, PedRate
 from crosslight.scenarios.registry import get_source
+from crosslight.scenarios.resco import RESCO_MAPS
 from crosslight.sim.simulation import SimConfig, Simulation
 
 pytestmark = pytest.mark.integration
 
 HAS_SUMO_RL = importlib.util.find_spec("sumo_rl") is not None
-RESCO = ("resco:cologne8", "resco:ingolstadt7", "resco:grid4x4", "resco:ingolstadt21")
+RESCO = tuple(f"resco:{name}" for name in RESCO_MAPS)
 needs_resco = pytest.mark.skipif(not HAS_SUMO_RL, reason="needs the resco extra (sumo-rl)")
 SHIPPED = [
     "grid",
