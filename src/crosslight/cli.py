@@ -164,7 +164,7 @@ def run_command(
     ] = "mutcd",
 ) -> None:
     """Run one simulation and write its outputs under OUT/runs/<run id>/."""
-    from crosslight.control.registry import ControllerOptions, controller_names, parse_actions
+    from crosslight.control.registry import ControllerOptions, parse_actions, resolve_factory
     from crosslight.control.shield import parse_timing
     from crosslight.experiment.runner import RunSettings, StepProgress, run
     from crosslight.scenarios.base import PedRate
@@ -172,10 +172,7 @@ def run_command(
     from crosslight.sim.simulation import Backend
 
     get_source(scenario)  # fail on an unknown scenario before anything starts
-    if controller not in controller_names():
-        raise ConfigError(
-            f"unknown controller {controller!r}: choose one of {', '.join(controller_names())}"
-        )
+    resolve_factory(controller)  # built-in, module:Name or entry point; else one error line
     action_set = parse_actions(actions)
     timing_profile = parse_timing(timing)
     if gui_delay < 0:

@@ -1,9 +1,26 @@
-"""Controllers by name. A new controller is one module plus one entry here."""
+"""Controllers by name. A new controller is one module plus one entry here.
+
+Other people's controllers need no entry here. A name resolves, in this order, to
+
+1. a built-in controller (the table below) or one added with :func:`register`;
+2. ``module:Name`` (``mypkg.agents:MyController``): ``Name`` in the importable module, a class
+   or factory called with the run's :class:`ControllerOptions` (or with nothing, if it takes
+   no argument);
+3. an entry point of the group ``crosslight.controllers`` declared by an installed package
+   (``[project.entry-points."crosslight.controllers"] my-agent = "mypkg.agents:MyController"``).
+
+Forms 2 and 3 are looked up afresh in every process, so they work in the spawned workers of
+``crosslight compare``; :func:`register` only changes the current process.
+"""
 
 from __future__ import annotations
 
+import importlib
+import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
+from importlib.metadata import entry_points
+from typing import Any
 
 from crosslight.control.base import Controller
 from crosslight.errors import ConfigError
@@ -114,17 +131,102 @@ def parse_actions(text: str | int | None) -> int | None:
     raise ConfigError(f"--actions must be 4, 6, 8 or program, not {text!r}")
 
 
+ENTRY_POINT_GROUP = "crosslight.controllers"
+_BUILTIN: frozenset[str] = frozenset(_FACTORIES)
+
+
+def builtin_names() -> frozenset[str]:
+    """The controllers that ship with crosslight."""
+    return _BUILTIN
+
+
 def register(name: str, factory: Factory) -> None:
+    """Add a controller under ``name`` in this process (spawned workers do not see it: use
+    ``module:Name`` or an entry point there)."""
     _FACTORIES[name] = factory
 
 
+def _entry_points() -> dict[str, Any]:
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
 def controller_names() -> list[str]:
-    return list(_FACTORIES)
+    """Built-in and registered controllers, then those installed packages declare."""
+    return [*_FACTORIES, *(n for n in sorted(_entry_points()) if n not in _FACTORIES)]
+
+
+def _unknown(name: str) -> ConfigError:
+    choices = ", ".join(controller_names())
+    return ConfigError(
+        f"unknown controller {name!r}: choose one of {choices}, or give your own as module:Name"
+    )
+
+
+def _import_object(spec: str) -> Any:
+    module_name, _, attr = spec.partition(":")
+    if not module_name or not attr:
+        raise ConfigError(f"controller {spec!r}: write module:Name, e.g. mypkg.agents:MyAgent")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ConfigError(f"controller {spec!r}: cannot import {module_name!r} ({exc})") from None
+    target: Any = module
+    for part in attr.split("."):
+        try:
+            target = getattr(target, part)
+        except AttributeError:
+            raise ConfigError(f"controller {spec!r}: {module_name!r} has no {attr!r}") from None
+    return target
+
+
+def resolve_factory(name: str) -> Factory:
+    """The factory behind a controller name (module docstring: built-in, ``module:Name``,
+    entry point), or a :class:`ConfigError` naming the choices."""
+    factory = _FACTORIES.get(name)
+    if factory is not None:
+        return factory
+    if ":" in name:
+        target = _import_object(name)
+    else:
+        ep = _entry_points().get(name)
+        if ep is None:
+            raise _unknown(name)
+        try:
+            target = ep.load()
+        except Exception as exc:
+            raise ConfigError(f"controller {name!r} ({ep.value}) failed to load: {exc}") from None
+    if not callable(target):
+        raise ConfigError(f"controller {name!r} is not a class or a function")
+    return _as_factory(name, target)
+
+
+def _as_factory(name: str, target: Callable[..., Any]) -> Factory:
+    try:
+        takes_options = bool(inspect.signature(target).parameters)
+    except (TypeError, ValueError):  # builtins without a signature: try with options
+        takes_options = True
+
+    def factory(options: ControllerOptions) -> Controller:
+        made = target(options) if takes_options else target()
+        if not isinstance(made, Controller):
+            raise ConfigError(
+                f"controller {name!r} made a {type(made).__name__}, which lacks the Controller "
+                "protocol (name, drives_signals, reset, decide, end_day)"
+            )
+        return made
+
+    return factory
+
+
+def is_controller(name: str) -> bool:
+    """Whether ``name`` resolves to a controller (importing a ``module:Name`` to check)."""
+    try:
+        resolve_factory(name)
+    except ConfigError:
+        return False
+    return True
 
 
 def make_controller(name: str, options: ControllerOptions | None = None) -> Controller:
-    factory = _FACTORIES.get(name)
-    if factory is None:
-        choices = ", ".join(controller_names())
-        raise ConfigError(f"unknown controller {name!r}: choose one of {choices}")
-    return factory(options or ControllerOptions())
+    """A fresh controller called ``name`` with ``options`` (defaults if ``None``)."""
+    return resolve_factory(name)(options or ControllerOptions())

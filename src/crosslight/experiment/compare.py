@@ -35,6 +35,7 @@ from crosslight.control.registry import (
     controller_names,
     make_controller,
     parse_actions,
+    resolve_factory,
 )
 from crosslight.control.shield import TimingProfile, parse_timing
 from crosslight.errors import ConfigError, CrosslightError
@@ -187,8 +188,7 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
         if not controllers:
             raise ConfigError("--controllers is empty")
         for name in controllers:
-            if name not in known:
-                raise ConfigError(f"unknown controller {name!r}: choose one of {', '.join(known)}")
+            resolve_factory(name)  # built-in, module:Name or entry point; else one error line
     if request.ped_rates is None:
         ped_rates = DEFAULT_PED_RATES
     else:

@@ -21,7 +21,7 @@ import pandas as pd
 
 from crosslight import __version__
 from crosslight.control.base import Controller, Observation, SignalStatus
-from crosslight.control.registry import ControllerOptions, make_controller
+from crosslight.control.registry import ControllerOptions, builtin_names, make_controller
 from crosslight.control.shield import TimingProfile
 from crosslight.errors import ConfigError
 from crosslight.experiment.intersections import write_detectors
@@ -84,13 +84,14 @@ class RunSettings:
         o = self.options
         parts = [
             self.scenario.replace(":", "-"),
-            self.controller,
+            self.controller.replace(":", "-"),  # a plugin's module:Name
             self.ped_rate.value,
             f"s{self.seed}",
             f"d{self.duration_s}",
             f"t{self.train_days}",
         ]
-        if self.controller in {"maql", "marl", "max-pressure"}:  # the others fix their own size
+        if self.controller in {"maql", "marl", "max-pressure"} or _is_plugin(self.controller):
+            # the built-in others fix their own size
             parts.append(f"a{o.actions or 'p'}")  # a4, a6, a8; ap: the program's phases
         if self.controller in {"maql", "marl"}:
             parts.append(f"{o.exploration}-i{o.decision_interval_s}")
@@ -290,6 +291,21 @@ class Day:
             self.result.mean_reward = float(reward())
         return series
 
+    # Hooks for step-by-step drivers (crosslight.env): the same set-up and control step as run().
+    def start_signals(self, sim: Simulation) -> None:
+        """Build action sets and shields, reset the controller (or switch SUMO's programs)."""
+        self._prepare_signals(sim)
+
+    def control_step(
+        self, sim: Simulation, now: float, snaps: dict[str, Any], last_state: dict[str, str]
+    ) -> dict[str, int]:
+        """One step of proposals through the shields and the monitor into SUMO."""
+        return self._control(sim, now, snaps, last_state)
+
+    def shield_summary(self) -> dict[str, Any]:
+        """The shield audit so far, as ``run.json`` stores it."""
+        return _shield_summary(self)
+
     def _prepare_signals(self, sim: Simulation) -> None:
         program = getattr(self.controller, "program", None)
         if not self.controller.drives_signals:
@@ -333,6 +349,12 @@ class Day:
                 last_state[tls_id] = state
             actions[tls_id] = shield.action
         return actions
+
+
+def _is_plugin(controller: str) -> bool:
+    """A controller from outside crosslight (module:Name or an entry point): its action set
+    follows the run's --actions, so the run id names it."""
+    return controller not in builtin_names()
 
 
 def _training_seed(seed: int, day: int) -> int:
