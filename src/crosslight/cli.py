@@ -162,6 +162,17 @@ def run_command(
         str,
         typer.Option(help="Change intervals: mutcd (ITE/MUTCD) or program (the network's own)."),
     ] = "mutcd",
+    routes: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="Your own SUMO route files for the vehicles (repeat, or comma-separate); "
+            "pedestrians at the --ped-rate ratio unless the files hold persons."
+        ),
+    ] = None,
+    counts: Annotated[
+        Path | None,
+        typer.Option(help="CSV begin,end,edge,count: edge counts routed by SUMO's routeSampler."),
+    ] = None,
 ) -> None:
     """Run one simulation and write its outputs under OUT/runs/<run id>/."""
     from crosslight.control.registry import ControllerOptions, parse_actions, resolve_factory
@@ -169,6 +180,7 @@ def run_command(
     from crosslight.experiment.runner import RunSettings, StepProgress, run
     from crosslight.scenarios.base import PedRate
     from crosslight.scenarios.registry import get_source
+    from crosslight.scenarios.user_demand import UserDemand
     from crosslight.sim.simulation import Backend
 
     get_source(scenario)  # fail on an unknown scenario before anything starts
@@ -209,6 +221,7 @@ def run_command(
         timing=timing_profile,
         load_policy=load_policy,
         save_policy=save_policy,
+        user_demand=UserDemand.from_options(routes, counts),
     )
     progress = Progress(
         TextColumn("[bold]{task.description}"),

@@ -108,6 +108,14 @@ def compare_command(
     exploration: Annotated[
         str, typer.Option(help="Exploration of the learning controllers: eps, boltzmann, ucb.")
     ] = "eps",
+    routes: Annotated[
+        list[str] | None,
+        typer.Option(help="Your own SUMO route files for the vehicles (repeat or comma-separate)."),
+    ] = None,
+    counts: Annotated[
+        Path | None,
+        typer.Option(help="CSV begin,end,edge,count of edge counts, routed by routeSampler."),
+    ] = None,
 ) -> None:
     """Run every controller at every pedestrian rate and seed; write summary.csv and the report."""
     resolved = make_plan(
@@ -124,6 +132,8 @@ def compare_command(
             exploration=exploration,
             timing=timing,
             out=out,
+            routes=routes or (),
+            counts=counts,
         )
     )
     plan = resolved.plan

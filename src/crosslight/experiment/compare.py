@@ -42,6 +42,7 @@ from crosslight.errors import ConfigError, CrosslightError
 from crosslight.experiment.metrics import RUN_JSON, RunMetrics, compute_run_metrics
 from crosslight.experiment.runner import RunSettings, StepProgress
 from crosslight.scenarios.base import PedRate
+from crosslight.scenarios.user_demand import UserDemand
 
 SUMMARY_CSV: Final = "summary.csv"
 RUNS_DIR: Final = "runs"
@@ -95,6 +96,7 @@ class ComparePlan:
     options: ControllerOptions = field(default_factory=ControllerOptions)
     timing: TimingProfile = TimingProfile.MUTCD
     out: Path = Path("results")
+    user_demand: UserDemand | None = None  # --routes / --counts
 
     def __post_init__(self) -> None:
         if not self.controllers:
@@ -125,6 +127,7 @@ class ComparePlan:
                 train_days=self.train_days if controller in learners else 0,
                 options=self.options,
                 timing=self.timing,
+                user_demand=self.user_demand,
             )
             for rate in self.ped_rates
             for seed in self.seeds
@@ -158,6 +161,8 @@ class PlanRequest:
     exploration: str = "eps"
     timing: str = "mutcd"
     out: Path = Path("results")
+    routes: Sequence[str | Path] = ()  # the user's own vehicle route files
+    counts: Path | None = None  # ... or edge counts for routeSampler
 
 
 @dataclass(frozen=True)
@@ -218,6 +223,7 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
         options=ControllerOptions(actions=actions, exploration=exploration),
         timing=timing,
         out=request.out,
+        user_demand=UserDemand.from_options(request.routes, request.counts),
     )
     return ResolvedPlan(plan, unavailable)
 

@@ -30,6 +30,7 @@ from crosslight.model.observe import Observer
 from crosslight.model.topology import NetworkModel
 from crosslight.scenarios.base import DemandSpec, PedRate, Scenario, params_key
 from crosslight.scenarios.registry import get_source
+from crosslight.scenarios.user_demand import UserDemand, with_user_demand
 from crosslight.sim.simulation import Backend, SimConfig, Simulation
 from crosslight.sim.sumo_home import sumo_version
 
@@ -69,6 +70,7 @@ class RunSettings:
     timing: TimingProfile = TimingProfile.MUTCD
     load_policy: Path | None = None
     save_policy: Path | None = None
+    user_demand: UserDemand | None = None  # --routes / --counts: the user's own vehicles
 
     def __post_init__(self) -> None:
         if self.duration_s <= 0:
@@ -104,6 +106,8 @@ class RunSettings:
             parts.append(f"x{self.demand_scale:g}")
         if self.timing is not TimingProfile.MUTCD:
             parts.append(f"timing-{self.timing.value}")
+        if self.user_demand is not None:
+            parts.append(f"u{self.user_demand.key}")
         return "_".join(parts)
 
     def describe(self) -> dict[str, Any]:
@@ -113,6 +117,7 @@ class RunSettings:
         data["timing"] = self.timing.value
         for key in ("load_policy", "save_policy"):
             data[key] = str(data[key]) if data[key] else None
+        data["user_demand"] = self.user_demand.describe() if self.user_demand else None
         return data
 
 
@@ -365,7 +370,7 @@ def _training_seed(seed: int, day: int) -> int:
 def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = None) -> Path:
     """Run ``settings`` and write its folder under ``out_root/runs/``; return that folder."""
     started = wallclock.perf_counter()
-    source = get_source(settings.scenario)
+    source = with_user_demand(get_source(settings.scenario), settings.user_demand)
     network = build_network_model(source.network())
     controller = make_controller(settings.controller, settings.options)
     if settings.load_policy is not None:

@@ -1,0 +1,326 @@
+"""The user's own vehicle demand on any scenario's network: SUMO route files (``--routes``) or
+edge counts per interval (``--counts``) turned into routes by SUMO's ``routeSampler.py``.
+
+Pedestrians come from the user's route files when they hold any person; otherwise they are
+generated as for the built-in scenarios, at the pedestrian rate's ratio of the vehicle
+departures of every 15-minute slice (high 1:1, medium 3:5, low 1:10,
+:mod:`crosslight.scenarios.demand`). Times are SUMO seconds: the simulated day is
+``[0, duration)`` and departures after it are never inserted.
+
+The counts file is a CSV with a header and one row per counted edge and interval::
+
+    begin,end,edge,count
+    0,900,A0B0,120
+    0,900,B1B0,80
+    900,1800,A0B0,150
+
+(``begin``/``end`` in seconds, ``edge`` an edge id of the network, ``count`` vehicles entering
+the edge in that interval). routeSampler draws routes from random candidate routes of the
+network until the counts are met as closely as it can.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import shutil
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from crosslight.errors import ConfigError
+from crosslight.scenarios.base import DemandSpec, Scenario, ScenarioSource, cache_root, params_key
+from crosslight.scenarios.demand import SLICE_S, pedestrian_trips
+from crosslight.sim.sumo_home import run_tool
+
+COUNT_COLUMNS = ("begin", "end", "edge", "count")
+_VEHICLE_TAGS = ("vehicle", "trip", "flow")
+_PERSON_TAGS = ("person", "personFlow")
+
+
+def _digest(paths: Iterable[Path]) -> str:
+    h = hashlib.sha256()
+    for path in paths:
+        h.update(path.read_bytes())
+    return h.hexdigest()[:8]
+
+
+@dataclass(frozen=True)
+class UserDemand:
+    """The user's vehicle demand: route files, or an edge-counts CSV (not both)."""
+
+    routes: tuple[Path, ...] = ()
+    counts: Path | None = None
+    _key: str = field(default="", compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if bool(self.routes) == (self.counts is not None):
+            raise ConfigError("give either --routes FILE... or --counts CSV, not both")
+        files = (*self.routes, *((self.counts,) if self.counts is not None else ()))
+        resolved = []
+        for path in files:
+            if not Path(path).is_file():
+                raise ConfigError(f"demand file {path} not found")
+            resolved.append(Path(path).resolve())
+        object.__setattr__(self, "routes", tuple(resolved[: len(self.routes)]))
+        if self.counts is not None:
+            object.__setattr__(self, "counts", resolved[-1])
+        object.__setattr__(self, "_key", _digest(resolved))
+
+    @classmethod
+    def from_options(
+        cls, routes: Sequence[str | Path] | None = None, counts: str | Path | None = None
+    ) -> UserDemand | None:
+        """From ``--routes`` (repeated or comma-separated) and ``--counts``; ``None`` if
+        neither was given."""
+        files = [Path(p.strip()) for r in routes or () for p in str(r).split(",") if p.strip()]
+        if not files and counts is None:
+            return None
+        return cls(tuple(files), Path(counts) if counts is not None else None)
+
+    @property
+    def key(self) -> str:
+        """A short hash of the files' contents: part of the run id and the cache key."""
+        return self._key
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "routes": [str(p) for p in self.routes],
+            "counts": str(self.counts) if self.counts else None,
+            "key": self.key,
+        }
+
+    def text(self) -> str:
+        if self.counts is not None:
+            return f"vehicles from edge counts {self.counts.name} (routeSampler)"
+        return f"vehicles from route files {', '.join(p.name for p in self.routes)}"
+
+
+def with_user_demand(source: ScenarioSource, demand: UserDemand | None) -> ScenarioSource:
+    """``source`` itself, or its network with the user's demand."""
+    return source if demand is None else UserDemandSource(source, demand)
+
+
+class UserDemandSource:
+    """A scenario's network with the user's vehicle demand (module docstring)."""
+
+    def __init__(self, base: ScenarioSource, demand: UserDemand) -> None:
+        self.base = base
+        self.demand = demand
+        self.name = base.name
+        self.description = f"{base.description}; {demand.text()}"
+
+    @property
+    def attribution(self) -> str:
+        return self.base.attribution
+
+    def network(self) -> Path:
+        return self.base.network()
+
+    def materialise(self, demand: DemandSpec) -> Scenario:
+        net = self.network()
+        folder = (
+            cache_root() / "user-demand" / params_key({"net": str(net), "demand": self.demand.key})
+        )
+        out = folder / f"{demand.ped_rate.value}-s{demand.seed}-d{demand.duration_s}"
+        routes = _materialise(net, out, self.demand, demand)
+        has_persons = bool(self.demand.routes) and _count(self.demand.routes, _PERSON_TAGS) > 0
+        peds = "persons from the route files" if has_persons else (
+            f"pedestrians at {demand.ped_rate.value} ({demand.ped_rate.ratio:g} per vehicle)"
+        )  # fmt: skip
+        return Scenario(
+            name=self.name,
+            net_file=net,
+            route_files=routes,
+            duration_s=demand.duration_s,
+            demand=demand,
+            description=f"{self.description}; {peds}",
+            attribution=self.attribution,
+            vehicles_only=demand.ped_rate.ratio == 0 and not has_persons,
+        )
+
+
+def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> tuple[Path, ...]:
+    """The route files of one (demand, pedestrian rate, seed, duration), built once."""
+    vehicles = out / "vehicles.rou.xml"
+    pedestrians = out / "pedestrians.rou.xml"
+
+    def result() -> tuple[Path, ...]:
+        own = user.routes if user.routes else (vehicles,)
+        return (*own, *((pedestrians,) if pedestrians.exists() else ()))
+
+    if (out / ".complete").exists():
+        return result()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix=".gen-", dir=out.parent))
+    try:
+        if user.counts is not None:
+            sample_counts(net, user.counts, work / vehicles.name, spec.seed)
+            vehicle_files: tuple[Path, ...] = (work / vehicles.name,)
+        else:
+            for path in user.routes:
+                _check_routes(path)
+            vehicle_files = user.routes
+        own_persons = bool(user.routes) and _count(user.routes, _PERSON_TAGS) > 0
+        if spec.ped_rate.ratio > 0 and not own_persons:
+            rates = vehicle_rates(vehicle_files, spec.duration_s)
+            if sum(rates) > 0:
+                ped = [r * spec.ped_rate.ratio for r in rates]
+                pedestrian_trips(net, work / pedestrians.name, ped, spec.duration_s, spec.seed)
+        (work / ".complete").write_text("ok\n", encoding="utf-8")
+        try:
+            work.rename(out)
+        except OSError:
+            if not (out / ".complete").exists():  # not another process's finished copy
+                raise
+    finally:
+        if work.exists():
+            shutil.rmtree(work, ignore_errors=True)
+    return result()
+
+
+def _check_routes(path: Path) -> None:
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise ConfigError(f"route file {path}: not readable XML ({exc})") from None
+    if root.tag != "routes":
+        raise ConfigError(f"route file {path}: expected a SUMO <routes> file, found <{root.tag}>")
+
+
+def _departures(paths: Iterable[Path], tags: tuple[str, ...]) -> list[float]:
+    times: list[float] = []
+    for path in paths:
+        for _event, elem in ET.iterparse(path):
+            if elem.tag in tags:
+                if elem.tag.endswith(("flow", "Flow")):
+                    times.extend(_flow_departures(elem))
+                else:
+                    try:
+                        times.append(float(elem.get("depart", "0")))
+                    except ValueError:  # "triggered" and friends: count them at 0
+                        times.append(0.0)
+                elem.clear()
+    return times
+
+
+def _flow_departures(elem: ET.Element) -> list[float]:
+    begin = float(elem.get("begin", "0"))
+    end = float(elem.get("end", str(begin + 3600)))
+    if elem.get("number") is not None:
+        n = int(elem.get("number", "0"))
+    elif elem.get("period") is not None:
+        n = int((end - begin) // float(elem.get("period", "1")))
+    else:
+        per_hour = next(
+            (float(v) for k in ("vehsPerHour", "personsPerHour", "perHour")
+             if (v := elem.get(k)) is not None),
+            0.0,
+        )  # fmt: skip
+        n = round((end - begin) * per_hour / 3600)
+    step = (end - begin) / max(n, 1)
+    return [begin + k * step for k in range(n)]
+
+
+def _count(paths: Iterable[Path], tags: tuple[str, ...]) -> int:
+    return len(_departures(paths, tags))
+
+
+def vehicle_rates(route_files: Iterable[Path], duration_s: int) -> list[float]:
+    """Vehicle departures per hour in each 15-minute slice of ``[0, duration_s)``."""
+    n = max(1, -(-duration_s // SLICE_S))
+    counts = [0] * n
+    for t in _departures(route_files, _VEHICLE_TAGS):
+        if 0 <= t < duration_s:
+            counts[int(t // SLICE_S)] += 1
+    return [c * 3600 / max(1, min(SLICE_S, duration_s - k * SLICE_S)) for k, c in enumerate(counts)]
+
+
+def read_counts(path: Path) -> list[tuple[float, float, str, float]]:
+    """Rows of a counts CSV (module docstring), validated."""
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            header = [h.strip() for h in reader.fieldnames or ()]
+            missing = [c for c in COUNT_COLUMNS if c not in header]
+            if missing:
+                raise ConfigError(
+                    f"counts file {path}: missing column(s) {', '.join(missing)}; "
+                    f"the header must be {','.join(COUNT_COLUMNS)}"
+                )
+            rows = []
+            for number, raw in enumerate(reader, start=2):
+                row = {k.strip(): (v or "").strip() for k, v in raw.items() if k}
+                try:
+                    begin, end = float(row["begin"]), float(row["end"])
+                    count = float(row["count"])
+                except ValueError:
+                    raise ConfigError(
+                        f"counts file {path}, line {number}: begin, end and count must be numbers"
+                    ) from None
+                if end <= begin or count < 0 or not row["edge"]:
+                    raise ConfigError(
+                        f"counts file {path}, line {number}: needs end > begin, count >= 0 "
+                        "and an edge id"
+                    )
+                rows.append((begin, end, row["edge"], count))
+    except OSError as exc:
+        raise ConfigError(f"counts file {path}: {exc}") from None
+    if not rows:
+        raise ConfigError(f"counts file {path} has no rows")
+    return rows
+
+
+def counts_to_edgedata(rows: Sequence[tuple[float, float, str, float]], out: Path) -> Path:
+    """routeSampler's input: one ``<interval>`` per (begin, end), ``entered`` per edge."""
+    root = ET.Element("data")
+    intervals: dict[tuple[float, float], ET.Element] = {}
+    for begin, end, edge, count in sorted(rows):
+        interval = intervals.get((begin, end))
+        if interval is None:
+            interval = ET.SubElement(
+                root, "interval", id=f"i{len(intervals)}", begin=f"{begin:g}", end=f"{end:g}"
+            )
+            intervals[begin, end] = interval
+        ET.SubElement(interval, "edge", id=edge, entered=f"{count:g}")
+    ET.ElementTree(root).write(out, encoding="utf-8", xml_declaration=True)
+    return out
+
+
+def sample_counts(net: Path, counts: Path, out: Path, seed: int) -> Path:
+    """Vehicle routes meeting the edge counts: random candidate routes, then routeSampler."""
+    import sumolib
+
+    rows = read_counts(counts)
+    network = sumolib.net.readNet(str(net))
+    unknown = sorted({edge for _b, _e, edge, _c in rows if not network.hasEdge(edge)})
+    if unknown:
+        shown = ", ".join(unknown[:5]) + (" ..." if len(unknown) > 5 else "")
+        raise ConfigError(f"counts file {counts}: edges not in the network {net.name}: {shown}")
+    edgedata = counts_to_edgedata(rows, out.with_name("counts.edgedata.xml"))
+    candidates = out.with_name("candidates.rou.xml")
+    run_tool(
+        "randomTrips.py",
+        [
+            "-n", str(net), "-r", str(candidates), "-o", str(out.with_name("candidates.trips.xml")),
+            "--seed", str(seed), "--prefix", "cand", "--fringe-factor", "10",
+            "--min-distance", "100", "--begin", "0", "--end", "2000", "--period", "0.5",
+            "--validate", "--remove-loops",
+        ],
+        cwd=out.parent,
+        what="generating candidate routes for the counts",
+    )  # fmt: skip
+    run_tool(
+        "routeSampler.py",
+        [
+            "-r", str(candidates), "--edgedata-files", str(edgedata), "-o", str(out),
+            "--seed", str(seed), "--prefix", "cnt",
+            "--attributes", 'departLane="best" departSpeed="max"',
+        ],
+        cwd=out.parent,
+        what="sampling routes for the counts",
+    )  # fmt: skip
+    return out
