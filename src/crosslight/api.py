@@ -1,0 +1,274 @@
+"""The Python API: the same code paths as the ``crosslight`` command line, results as pandas
+data frames. Everything here is also exported from :mod:`crosslight` itself.
+
+- :func:`load_scenario`: a scenario's files for one pedestrian rate and seed;
+  :func:`load_network` and :func:`action_sets`: its intersections and their action sets;
+- :func:`run`: one controller, one run folder, read back as a :class:`RunResult`;
+- :func:`compare`: several controllers × rates × seeds in parallel processes, a
+  :class:`Comparison` (``summary.csv`` as a data frame, and the report).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from crosslight.control.actions import ActionSet, build_action_set
+from crosslight.control.registry import ControllerOptions, parse_actions, resolve_factory
+from crosslight.control.shield import parse_timing
+from crosslight.experiment.compare import (
+    CompareOutcome,
+    ComparePlan,
+    PlanRequest,
+    execute,
+    make_plan,
+    run_dir,
+    summarise_outcome,
+)
+from crosslight.experiment.metrics import (
+    RUN_JSON,
+    TIMESERIES_PARQUET,
+    TRIPINFO_XML,
+    RunMetrics,
+    compute_run_metrics,
+)
+from crosslight.experiment.runner import ProgressFn, RunSettings
+from crosslight.experiment.runner import run as run_settings
+from crosslight.experiment.trips import read_trips
+from crosslight.model.build import build_network_model
+from crosslight.model.topology import NetworkModel
+from crosslight.scenarios.base import DemandSpec, PedRate, Scenario, ScenarioSource
+from crosslight.scenarios.registry import get_source
+from crosslight.scenarios.user_demand import UserDemand, with_user_demand
+
+
+def scenario_source(
+    name: str = "grid",
+    *,
+    routes: Sequence[str | Path] | None = None,
+    counts: str | Path | None = None,
+) -> ScenarioSource:
+    """The scenario family ``name`` (as ``--scenario``), with your own vehicle demand if
+    ``routes`` (SUMO route files) or ``counts`` (a ``begin,end,edge,count`` CSV) is given."""
+    return with_user_demand(get_source(name), UserDemand.from_options(routes, counts))
+
+
+def load_scenario(
+    name: str = "grid",
+    *,
+    ped_rate: str | PedRate = "high",
+    seed: int = 1,
+    duration_s: int = 3600,
+    demand_scale: float = 1.0,
+    routes: Sequence[str | Path] | None = None,
+    counts: str | Path | None = None,
+) -> Scenario:
+    """Build (or find in the cache) scenario ``name`` for one pedestrian rate and seed.
+
+    The result names its SUMO files (``net_file``, ``route_files``) and what the report says
+    about it (``description``, ``attribution``).
+    """
+    source = scenario_source(name, routes=routes, counts=counts)
+    rate = ped_rate if isinstance(ped_rate, PedRate) else PedRate.parse(ped_rate)
+    return source.materialise(DemandSpec(rate, seed, duration_s, demand_scale))
+
+
+def load_network(name: str = "grid") -> NetworkModel:
+    """The intersection model of scenario ``name``: every signalised intersection's
+    approaches, crosswalks, signal links and neighbours (what ``scenario show`` prints)."""
+    return build_network_model(get_source(name).network())
+
+
+def action_sets(network: NetworkModel, actions: str | int = 4) -> dict[str, ActionSet]:
+    """Each intersection's action set, as the runner builds them for ``--actions``."""
+    n_actions = parse_actions(actions)
+    return {tls: build_action_set(network[tls], n_actions) for tls in network.ids}
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A finished run folder, read back on demand."""
+
+    folder: Path
+
+    @cached_property
+    def meta(self) -> dict[str, Any]:
+        """``run.json``: settings, versions, shield audit."""
+        data: dict[str, Any] = json.loads((self.folder / RUN_JSON).read_text(encoding="utf-8"))
+        return data
+
+    @cached_property
+    def metrics(self) -> RunMetrics:
+        """The run's row of ``summary.csv`` as a typed record."""
+        return compute_run_metrics(self.folder)
+
+    @property
+    def summary(self) -> pd.Series:
+        """The run's row of ``summary.csv`` (columns: README, "Outputs")."""
+        return pd.Series(self.metrics.as_row())
+
+    @property
+    def timeseries(self) -> pd.DataFrame:
+        """Per step and intersection: ``time``, ``tls_id``, ``veh_queue``, ``ped_waiting``,
+        ``ped_crossing``, ``action``."""
+        return pd.read_parquet(self.folder / TIMESERIES_PARQUET)
+
+    @property
+    def trips(self) -> pd.DataFrame:
+        """One row per vehicle and person (:func:`crosslight.experiment.trips.read_trips`)."""
+        return read_trips(self.folder / TRIPINFO_XML)
+
+    @property
+    def shield(self) -> dict[str, Any]:
+        """The shield audit: ``overrides``, ``violations``, by reason and intersection."""
+        audit: dict[str, Any] = self.meta["shield"]
+        return audit
+
+
+def run(
+    scenario: str = "grid",
+    controller: str = "sumo-static",
+    *,
+    ped_rate: str | PedRate = "high",
+    seed: int = 1,
+    duration_s: int = 3600,
+    train_days: int = 0,
+    out: str | Path = "results",
+    options: ControllerOptions | None = None,
+    actions: str | int | None = None,
+    timing: str = "mutcd",
+    routes: Sequence[str | Path] | None = None,
+    counts: str | Path | None = None,
+    load_policy: str | Path | None = None,
+    save_policy: str | Path | None = None,
+    progress: ProgressFn | None = None,
+) -> RunResult:
+    """Run one controller as ``crosslight run`` does; return its folder ``OUT/runs/<run id>``.
+
+    ``controller`` is a built-in name, ``module:Name`` or an entry-point name
+    (:mod:`crosslight.control.registry`); ``options`` are the learners' and max-pressure's
+    settings (``actions`` overrides ``options.actions``: 4, 6, 8 or ``"program"``).
+    """
+    resolve_factory(controller)
+    opts = options or ControllerOptions()
+    if actions is not None:
+        opts = ControllerOptions(**{**opts.__dict__, "actions": parse_actions(actions)})
+    settings = RunSettings(
+        scenario=scenario,
+        controller=controller,
+        ped_rate=ped_rate if isinstance(ped_rate, PedRate) else PedRate.parse(ped_rate),
+        seed=seed,
+        duration_s=duration_s,
+        train_days=train_days,
+        options=opts,
+        timing=parse_timing(timing),
+        load_policy=Path(load_policy) if load_policy is not None else None,
+        save_policy=Path(save_policy) if save_policy is not None else None,
+        user_demand=UserDemand.from_options(routes, counts),
+    )
+    get_source(scenario)  # an unknown scenario fails before anything is written
+    return RunResult(run_settings(settings, Path(out), progress=progress))
+
+
+@dataclass
+class Comparison:
+    """What :func:`compare` did: the plan, each run, ``summary.csv`` and the report."""
+
+    plan: ComparePlan
+    outcome: CompareOutcome
+    summary_path: Path | None
+    report_path: Path | None = None
+    runs: list[RunResult] = field(default_factory=list)
+
+    @property
+    def summary(self) -> pd.DataFrame:
+        """``summary.csv``: one row per finished run (empty if none finished)."""
+        if self.summary_path is None:
+            return pd.DataFrame()
+        return pd.read_csv(self.summary_path)
+
+    @property
+    def failed(self) -> list[str]:
+        """``run id: error`` of each failed run."""
+        return [f"{f.run_id}: {f.error}" for f in self.outcome.failed]
+
+    def timeseries(self) -> pd.DataFrame:
+        """Every run's time series, with ``controller``, ``ped_rate`` and ``seed`` columns."""
+        return self._stack(lambda r: r.timeseries)
+
+    def trips(self) -> pd.DataFrame:
+        """Every run's trips, with ``controller``, ``ped_rate`` and ``seed`` columns."""
+        return self._stack(lambda r: r.trips)
+
+    def _stack(self, frame: Callable[[RunResult], pd.DataFrame]) -> pd.DataFrame:
+        parts = []
+        for result in self.runs:
+            df = frame(result)
+            meta = result.meta
+            df.insert(0, "seed", meta["seed"])
+            df.insert(0, "ped_rate", meta["ped_rate"])
+            df.insert(0, "controller", meta["controller"])
+            parts.append(df)
+        return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
+
+
+def compare(
+    scenario: str = "grid",
+    controllers: Sequence[str] | None = None,
+    *,
+    ped_rates: Sequence[str] | None = None,
+    seeds: int | None = None,
+    duration_s: int | None = None,
+    train_days: int | None = None,
+    jobs: int | None = None,
+    preset: str = "paper",
+    out: str | Path = "results",
+    actions: str | int = 4,
+    exploration: str = "eps",
+    timing: str = "mutcd",
+    routes: Sequence[str | Path] | None = None,
+    counts: str | Path | None = None,
+    report: bool = True,
+) -> Comparison:
+    """Run an experiment as ``crosslight compare`` does (parallel, resumable) and write
+    ``summary.csv`` and, if ``report``, ``report.md``/``report.html``.
+
+    ``None`` means the preset's value (``paper``: 5,400 s days, 3 seeds, 5 training days; or
+    ``demo``). Runs execute in spawned processes: a script calling this needs an
+    ``if __name__ == "__main__":`` guard.
+    """
+    resolved = make_plan(
+        PlanRequest(
+            scenario=scenario,
+            controllers=None if controllers is None else list(controllers),
+            ped_rates=None if ped_rates is None else list(ped_rates),
+            seeds=seeds,
+            duration_s=duration_s,
+            train_days=train_days,
+            jobs=jobs,
+            preset=preset,
+            actions=actions,
+            exploration=exploration,
+            timing=timing,
+            out=Path(out),
+            routes=list(routes or ()),
+            counts=Path(counts) if counts is not None else None,
+        )
+    )
+    plan = resolved.plan
+    outcome = execute(plan)
+    summary = summarise_outcome(outcome)
+    result = Comparison(plan, outcome, summary.path)
+    result.runs = [RunResult(run_dir(plan.out, s)) for s in outcome.finished_runs()]
+    if report and summary.path is not None and not outcome.interrupted:
+        from crosslight.report.build import build_report
+
+        _md, html = build_report(plan.out)
+        result.report_path = html
+    return result
