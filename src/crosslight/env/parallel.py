@@ -102,6 +102,21 @@ def observation_size(intersection: Intersection, action_set: ActionSet) -> int:
     return len(intersection.approaches) + 2 * len(intersection.crosswalks) + len(action_set) + 1
 
 
+MAX_COUNT: Final = 10_000.0  # the bound of a queue or a waiting count in the observation space
+
+
+def observation_high(
+    intersection: Intersection, action_set: ActionSet, duration_s: float
+) -> npt.NDArray[np.float32]:
+    """Upper bounds of the observation vector: counts ``MAX_COUNT``, the one-hot 1, the
+    green's age the episode's length."""
+    high = np.full(observation_size(intersection, action_set), MAX_COUNT, dtype=np.float32)
+    n = len(intersection.approaches) + 2 * len(intersection.crosswalks)
+    high[n : n + len(action_set)] = 1.0
+    high[-1] = max(1.0, float(duration_s))
+    return high
+
+
 def features(
     intersection: Intersection,
     action_set: ActionSet,
@@ -181,10 +196,10 @@ class CrosslightParallelEnv(ParallelEnv[str, npt.NDArray[np.float32], int]):  # 
     - **agents**: one per signalised intersection (its traffic-light id), or those in
       ``agents``; the other intersections run the ``background`` controller (default
       ``max-pressure``) through the same shield.
-    - **observation** (``Box(0, inf, (n,), float32)``): vehicle queue per approach (halting
-      vehicles on its detector lanes, the order of ``Intersection.approaches``), persons
-      waiting at the left and right end of each crosswalk (``m_L, m_R``), the current action
-      one-hot, seconds of green so far.
+    - **observation** (``Box(0, observation_high(...), float32)``): vehicle queue per
+      approach (halting vehicles on its detector lanes, the order of
+      ``Intersection.approaches``), persons waiting at the left and right end of each
+      crosswalk (``m_L, m_R``), the current action one-hot, seconds of green so far.
     - **action** (``Discrete(len(action_set))``): an index into the intersection's action set
       (``crosslight scenario show NAME --actions N`` lists them); held for
       ``decision_interval_s`` simulated seconds, through the shield.
@@ -276,10 +291,13 @@ class CrosslightParallelEnv(ParallelEnv[str, npt.NDArray[np.float32], int]):  # 
             tls: build_action_set(self.network[tls], options.actions) for tls in self.network.ids
         }
         self._observation_spaces = {
-            a: spaces.Box(0.0, np.inf, (observation_size(self.network[a], self.action_sets[a]),),
-                          np.float32)
+            a: spaces.Box(
+                np.zeros(observation_size(self.network[a], self.action_sets[a]), np.float32),
+                observation_high(self.network[a], self.action_sets[a], duration_s),
+                dtype=np.float32,
+            )
             for a in chosen
-        }  # fmt: skip
+        }
         self._action_spaces = {a: spaces.Discrete(len(self.action_sets[a])) for a in chosen}
         rest = len(chosen) < len(self.network)
         self._controller = _AgentsController(
