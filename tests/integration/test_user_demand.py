@@ -1,0 +1,83 @@
+"""The user's own demand end to end on the grid and on Sunnyvale: a route file of their own
+and an edge-counts CSV (routeSampler), pedestrians at the paper's ratio of their vehicles."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import crosslight
+from crosslight.errors import ConfigError
+from crosslight.model.topology import NetworkModel
+
+pytestmark = pytest.mark.integration
+
+
+def _movements(network: NetworkModel, n: int) -> list[tuple[str, str]]:
+    """(from edge, to edge) of ``n`` signalised through movements: two-edge routes."""
+    pairs: list[tuple[str, str]] = []
+    for tls in network.ids:
+        for link in network[tls].links:
+            if link.turn is not None and link.from_lane and link.to_lane:
+                pair = (link.from_lane.rsplit("_", 1)[0], link.to_lane.rsplit("_", 1)[0])
+                if pair not in pairs and not pair[0].startswith(":"):
+                    pairs.append(pair)
+                    break
+        if len(pairs) == n:
+            break
+    return pairs
+
+
+def _route_file(path: Path, pairs: list[tuple[str, str]], per_flow: int) -> Path:
+    flows = "\n".join(
+        f'    <flow id="f{k}" begin="0" end="150" number="{per_flow}" from="{a}" to="{b}" '
+        'departLane="best"/>'
+        for k, (a, b) in enumerate(pairs)
+    )
+    path.write_text(f"<routes>\n{flows}\n</routes>\n", encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize("scenario", ["grid", "sunnyvale"])
+def test_own_route_file(scenario: str, tmp_path: Path) -> None:
+    pairs = _movements(crosslight.load_network(scenario), 3)
+    routes = _route_file(tmp_path / "mine.rou.xml", pairs, per_flow=8)
+    result = crosslight.run(scenario, "fixed-4", ped_rate="high", duration_s=180,
+                            routes=[routes], out=tmp_path / "out")  # fmt: skip
+    summary = result.summary
+    assert summary["veh_loaded"] == 3 * 8
+    assert summary["ped_loaded"] > 0  # generated at 1:1 of the file's vehicles
+    assert summary["shield_violations"] == 0
+    trips = result.trips
+    assert set(trips[trips["kind"] == "vehicle"]["id"].str.rsplit(".", n=1).str[0]) <= {
+        f"f{k}" for k in range(3)
+    }
+    assert "mine.rou.xml" in result.meta["scenario_description"]
+    assert result.meta["settings"]["user_demand"]["routes"] == [str(routes.resolve())]
+
+
+@pytest.mark.parametrize("scenario", ["grid", "sunnyvale"])
+def test_counts_csv(scenario: str, tmp_path: Path) -> None:
+    pairs = _movements(crosslight.load_network(scenario), 3)
+    rows = [f"0,180,{a},{6 + 2 * k}" for k, (a, _b) in enumerate(pairs)]
+    counts = tmp_path / "counts.csv"
+    counts.write_text("begin,end,edge,count\n" + "\n".join(rows) + "\n", encoding="utf-8")
+    result = crosslight.run(scenario, "max-pressure", ped_rate="none", duration_s=180,
+                            counts=counts, out=tmp_path / "out")  # fmt: skip
+    summary = result.summary
+    assert 6 <= summary["veh_loaded"] <= 6 + 8 + 10  # routes meet the counts, a route may
+    assert summary["ped_loaded"] == 0  # pass several counted edges
+    assert summary["shield_violations"] == 0
+    assert "routeSampler" in result.meta["scenario_description"]
+
+
+def test_bad_demand_files_are_one_config_error(tmp_path: Path) -> None:
+    counts = tmp_path / "counts.csv"
+    counts.write_text("begin,end,edge,count\n0,100,no-such-edge,5\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match="edges not in the network"):
+        crosslight.load_scenario("grid", duration_s=100, counts=counts)
+    bad = tmp_path / "bad.rou.xml"
+    bad.write_text("<additional/>", encoding="utf-8")
+    with pytest.raises(ConfigError, match="routes"):
+        crosslight.load_scenario("grid", duration_s=100, routes=[bad])
