@@ -25,6 +25,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
+from crosslight.errors import ConfigError
 from crosslight.experiment.compare import (
     DEFAULT_CONTROLLERS,
     DEFAULT_PRESET,
@@ -57,7 +58,10 @@ _PRESET_HELP = "; ".join(f"{p.name}: {p.description}" for p in PRESETS.values())
 
 
 def compare_command(
-    scenario: Annotated[str, typer.Option(help="Scenario name (see `scenario list`), e.g. grid.")],
+    ctx: typer.Context,
+    scenario: Annotated[
+        str | None, typer.Option(help="Scenario name (see `scenario list`), e.g. grid.")
+    ] = None,
     controllers: Annotated[
         str | None,
         typer.Option(
@@ -116,26 +120,37 @@ def compare_command(
         Path | None,
         typer.Option(help="CSV begin,end,edge,count of edge counts, routed by routeSampler."),
     ] = None,
+    config: Annotated[
+        Path | None,
+        typer.Option(help="Experiment file (TOML) with these options; given ones override it."),
+    ] = None,
 ) -> None:
     """Run every controller at every pedestrian rate and seed; write summary.csv and the report."""
-    resolved = make_plan(
-        PlanRequest(
-            scenario=scenario,
-            controllers=None if controllers is None else parse_list(controllers),
-            ped_rates=None if ped_rates is None else parse_list(ped_rates),
-            seeds=seeds,
-            duration_s=duration,
-            train_days=train_days,
-            jobs=jobs,
-            preset=preset,
-            actions=actions,
-            exploration=exploration,
-            timing=timing,
-            out=out,
-            routes=routes or (),
-            counts=counts,
-        )
+    request = PlanRequest(
+        scenario=scenario or "",
+        controllers=None if controllers is None else parse_list(controllers),
+        ped_rates=None if ped_rates is None else parse_list(ped_rates),
+        seeds=seeds,
+        duration_s=duration,
+        train_days=train_days,
+        jobs=jobs,
+        preset=preset,
+        actions=actions,
+        exploration=exploration,
+        timing=timing,
+        out=out,
+        routes=routes or (),
+        counts=counts,
     )
+    if config is not None:  # an experiment file (experiment/study_file.py)
+        from crosslight.experiment.study_file import apply_study, read_study
+
+        source = ctx.get_parameter_source  # DEFAULT: not on the command line
+        given = {k for k in ctx.params if getattr(source(k), "name", "DEFAULT") != "DEFAULT"}
+        request = apply_study(request, read_study(config), given)
+    if not request.scenario:
+        raise ConfigError("--scenario is missing (give it, or scenario = ... in --config)")
+    resolved = make_plan(request)
     plan = resolved.plan
     if resolved.unavailable:
         err_console.print(
