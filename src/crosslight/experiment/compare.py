@@ -36,6 +36,7 @@ from crosslight.control.registry import (
     controller_names,
     make_controller,
     parse_actions,
+    resolve_factory,
 )
 from crosslight.control.shield import TimingProfile, parse_timing
 from crosslight.errors import ConfigError, CrosslightError
@@ -47,6 +48,7 @@ from crosslight.experiment.runner import (
     training_finished,
 )
 from crosslight.scenarios.base import PedRate
+from crosslight.scenarios.user_demand import UserDemand
 
 SUMMARY_CSV: Final = "summary.csv"
 RUNS_DIR: Final = "runs"
@@ -120,6 +122,7 @@ class ComparePlan:
     # "online" is the paper's: train_days days, then the measured day still learning.
     evals: tuple[EvalMode, ...] = (EvalMode.FROZEN,)
     train_runs: int = 3
+    user_demand: UserDemand | None = None  # --routes / --counts
 
     def __post_init__(self) -> None:
         if not self.controllers:
@@ -158,6 +161,7 @@ class ComparePlan:
             duration_s=self.duration_s,
             options=kw.pop("options", self.options),
             timing=self.timing,
+            user_demand=self.user_demand,
             **kw,
         )
 
@@ -245,6 +249,8 @@ class PlanRequest:
     out: Path = Path("results")
     evals: str = "frozen"
     train_runs: int | None = None
+    routes: Sequence[str | Path] = ()  # the user's own vehicle route files
+    counts: Path | None = None  # ... or edge counts for routeSampler
 
 
 @dataclass(frozen=True)
@@ -275,8 +281,7 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
         if not controllers:
             raise ConfigError("--controllers is empty")
         for name in controllers:
-            if name not in known:
-                raise ConfigError(f"unknown controller {name!r}: choose one of {', '.join(known)}")
+            resolve_factory(name)  # built-in, module:Name or entry point; else one error line
     if request.ped_rates is None:
         ped_rates = DEFAULT_PED_RATES
     else:
@@ -316,6 +321,7 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
         out=request.out,
         evals=tuple(dict.fromkeys(evals)),
         train_runs=preset.train_runs if request.train_runs is None else request.train_runs,
+        user_demand=UserDemand.from_options(request.routes, request.counts),
     )
     return ResolvedPlan(plan, unavailable)
 

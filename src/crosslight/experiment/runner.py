@@ -21,7 +21,7 @@ import pandas as pd
 
 from crosslight import __version__
 from crosslight.control.base import Controller, Observation, SignalStatus
-from crosslight.control.registry import ControllerOptions, make_controller
+from crosslight.control.registry import ControllerOptions, builtin_names, make_controller
 from crosslight.control.shield import TimingProfile
 from crosslight.errors import ConfigError
 from crosslight.experiment.intersections import write_detectors
@@ -30,6 +30,7 @@ from crosslight.model.observe import Observer
 from crosslight.model.topology import NetworkModel
 from crosslight.scenarios.base import DemandSpec, PedRate, Scenario, params_key
 from crosslight.scenarios.registry import get_source
+from crosslight.scenarios.user_demand import UserDemand, with_user_demand
 from crosslight.sim.simulation import Backend, SimConfig, Simulation
 from crosslight.sim.sumo_home import sumo_version
 
@@ -78,6 +79,7 @@ class RunSettings:
     role: Role = "run"
     trained_by: str = ""  # the training run whose policy this run loads (part of the run id)
     label: str = ""  # the name results show (e.g. "maql-online"); the controller's by default
+    user_demand: UserDemand | None = None  # --routes / --counts: the user's own vehicles
 
     def __post_init__(self) -> None:
         if self.duration_s <= 0:
@@ -106,13 +108,14 @@ class RunSettings:
         parts = [
             *(["train"] if self.role == "train" else []),
             self.scenario.replace(":", "-"),
-            self.label or self.controller,
+            (self.label or self.controller).replace(":", "-"),  # a plugin's module:Name
             self.ped_rate.value,
             f"s{self.seed}",
             f"d{self.duration_s}",
             f"t{self.train_days}",
         ]
-        if self.controller in {"maql", "marl", "max-pressure"}:  # the others fix their own size
+        if self.controller in {"maql", "marl", "max-pressure"} or _is_plugin(self.controller):
+            # the built-in others fix their own size
             parts.append(f"a{o.actions or 'p'}")  # a4, a6, a8; ap: the program's phases
         if self.controller in {"maql", "marl"}:
             parts.append(f"{o.exploration}-i{o.decision_interval_s}")
@@ -127,6 +130,8 @@ class RunSettings:
             parts.append(f"timing-{self.timing.value}")
         if self.trained_by:
             parts.append(f"p{params_key({'trained_by': self.trained_by})[:8]}")
+        if self.user_demand is not None:
+            parts.append(f"u{self.user_demand.key}")
         return "_".join(parts)
 
     def describe(self) -> dict[str, Any]:
@@ -136,6 +141,7 @@ class RunSettings:
         data["timing"] = self.timing.value
         for key in ("load_policy", "save_policy"):
             data[key] = str(data[key]) if data[key] else None
+        data["user_demand"] = self.user_demand.describe() if self.user_demand else None
         return data
 
 
@@ -314,6 +320,21 @@ class Day:
             self.result.mean_reward = float(reward())
         return series
 
+    # Hooks for step-by-step drivers (crosslight.env): the same set-up and control step as run().
+    def start_signals(self, sim: Simulation) -> None:
+        """Build action sets and shields, reset the controller (or switch SUMO's programs)."""
+        self._prepare_signals(sim)
+
+    def control_step(
+        self, sim: Simulation, now: float, snaps: dict[str, Any], last_state: dict[str, str]
+    ) -> dict[str, int]:
+        """One step of proposals through the shields and the monitor into SUMO."""
+        return self._control(sim, now, snaps, last_state)
+
+    def shield_summary(self) -> dict[str, Any]:
+        """The shield audit so far, as ``run.json`` stores it."""
+        return _shield_summary(self)
+
     def _prepare_signals(self, sim: Simulation) -> None:
         program = getattr(self.controller, "program", None)
         if not self.controller.drives_signals:
@@ -357,6 +378,12 @@ class Day:
                 last_state[tls_id] = state
             actions[tls_id] = shield.action
         return actions
+
+
+def _is_plugin(controller: str) -> bool:
+    """A controller from outside crosslight (module:Name or an entry point): its action set
+    follows the run's --actions, so the run id names it."""
+    return controller not in builtin_names()
 
 
 def _training_seed(seed: int, day: int) -> int:
@@ -460,7 +487,7 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
     if settings.role == "train":
         return train(settings, out_root, progress=progress)
     started = wallclock.perf_counter()
-    source = get_source(settings.scenario)
+    source = with_user_demand(get_source(settings.scenario), settings.user_demand)
     network = build_network_model(source.network())
     controller = make_controller(settings.controller, settings.options)
     if settings.load_policy is not None:
