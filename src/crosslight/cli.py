@@ -127,6 +127,45 @@ def run_command(
     greedy: Annotated[
         bool, typer.Option("--greedy", help="Learners act greedily and do not learn.")
     ] = False,
+    # -- the learners' machinery beyond the paper (issue 12, docs/results.md) ---------------
+    paper_literal: Annotated[
+        bool, typer.Option("--paper-literal", help="Learners: the paper's own settings (sec. V).")
+    ] = False,
+    learner_state: Annotated[
+        str, typer.Option(help="Learners' state: compact (phase-relative) or queues (S_i).")
+    ] = "compact",
+    pressure_state: Annotated[
+        bool, typer.Option(help="Compact state: the binned pressure difference.")
+    ] = True,
+    elapsed_state: Annotated[bool, typer.Option(help="Compact state: elapsed green.")] = True,
+    long_wait: Annotated[
+        float, typer.Option(help="Compact state: long-wait flag after S s red (0: off).")
+    ] = 60.0,
+    share: Annotated[
+        bool, typer.Option(help="One Q-table per intersection shape and action set.")
+    ] = True,
+    semi_mdp: Annotated[
+        bool, typer.Option(help="Rewards summed over the committed interval, γ per second.")
+    ] = True,
+    gamma: Annotated[
+        float | None, typer.Option(help="Discount (default 0.95/s semi-MDP, 0.5/decision).")
+    ] = None,
+    alpha_floor: Annotated[float, typer.Option(help="Lowest learning rate α.")] = 0.05,
+    epsilon_final: Annotated[
+        float, typer.Option(help="ε at the end of its decay (negative: ε constant).")
+    ] = 0.05,
+    epsilon_decay_days: Annotated[int, typer.Option(help="Days ε decays over.")] = 4,
+    scaled_exploration: Annotated[
+        bool, typer.Option(help="Boltzmann τ / UCB c relative to the spread of Q-values.")
+    ] = True,
+    temperature: Annotated[float, typer.Option(help="Boltzmann temperature τ.")] = 0.25,
+    ucb_c: Annotated[float, typer.Option(help="UCB constant c.")] = 0.5,
+    fallback_visits: Annotated[
+        int, typer.Option(help="Act as max-pressure in states seen fewer times (0: off).")
+    ] = 3,
+    per_person: Annotated[
+        bool, typer.Option(help="Eq. (1): a waiting person weighs a queued vehicle, not half.")
+    ] = False,
     load_policy: Annotated[Path | None, typer.Option(help="Policy file to start from.")] = None,
     save_policy: Annotated[Path | None, typer.Option(help="Write the learned policy here.")] = None,
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("results"),
@@ -168,6 +207,22 @@ def run_command(
         ped_ends=ped_ends,
         backoff_visits=backoff,
         greedy=greedy,
+        paper_literal=paper_literal,
+        learner_state=learner_state,
+        pressure_state=pressure_state,
+        elapsed_state=elapsed_state,
+        long_wait_s=long_wait,
+        share=share,
+        semi_mdp=semi_mdp,
+        gamma=gamma,
+        alpha_floor=alpha_floor,
+        epsilon_final=epsilon_final if epsilon_final >= 0 else None,
+        epsilon_decay_days=epsilon_decay_days,
+        scaled_exploration=scaled_exploration,
+        temperature=temperature,
+        ucb_c=ucb_c,
+        fallback_visits=fallback_visits,
+        per_person=per_person,
     )
     settings = RunSettings(
         scenario=scenario,

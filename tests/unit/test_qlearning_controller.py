@@ -134,7 +134,9 @@ def test_agents_persist_across_days_and_policy_round_trips(tmp_path: Path) -> No
 
 
 def test_backoff_acts_on_the_vehicle_table_until_a_state_is_familiar(tmp_path: Path) -> None:
-    controller = maql(ControllerOptions(decision_interval_s=1, backoff_visits=3))
+    controller = maql(
+        ControllerOptions(decision_interval_s=1, backoff_visits=3, learner_state="queues")
+    )
     network = _ready(controller)
     run = controller._agents["A"]
     assert run.coarse is not None
@@ -145,7 +147,7 @@ def test_backoff_acts_on_the_vehicle_table_until_a_state_is_familiar(tmp_path: P
     assert run.agent.decisions == 12 - 3
     assert run.coarse.updates == run.agent.updates == 11  # both learn from every transition
     controller.save_policy(tmp_path / "p.npz")
-    again = maql(ControllerOptions(decision_interval_s=1, backoff_visits=3))
+    again = maql(ControllerOptions(decision_interval_s=1, backoff_visits=3, learner_state="queues"))
     again.load_policy(tmp_path / "p.npz")
     _ready(again)
     assert again._agents["A"].coarse is not None

@@ -35,12 +35,25 @@ class NeighbourMessage:
     sent_at: float
     mean_queue: float  # T_j, already divided by the sender's degree |N_j|
     action: int  # a_j, the sender's current action index
+    # Beyond Algorithm 1 (optional): vehicles per lane on the sender's incoming lanes, so a
+    # neighbour upstream can take the downstream part of its pressure from the message.
+    lane_loads: tuple[tuple[str, float], ...] = ()
 
     @classmethod
     def from_snapshot(
-        cls, snapshot: IntersectionSnapshot, degree: int, action: int
+        cls,
+        snapshot: IntersectionSnapshot,
+        degree: int,
+        action: int,
+        lane_loads: tuple[tuple[str, float], ...] = (),
     ) -> NeighbourMessage:
-        return cls(snapshot.tls_id, snapshot.time, mean_incoming_queue(snapshot, degree), action)
+        return cls(
+            snapshot.tls_id,
+            snapshot.time,
+            mean_incoming_queue(snapshot, degree),
+            action,
+            lane_loads,
+        )
 
 
 @runtime_checkable

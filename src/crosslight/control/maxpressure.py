@@ -166,25 +166,26 @@ class MaxPressure:
             if epoch is None:
                 continue
             self._decided[tls] = epoch
-            cfg = self.settings
             inter = self._network[tls]
             a, n = signal.action, len(aset)
             candidates = sorted(signal.legal_next, key=lambda b: (b - a) % n)  # current first
             best, best_p = a, -float("inf")
             for b in candidates:
-                p = pressure(
-                    inter,
-                    obs.snapshot,
-                    aset.actions[b],
-                    cfg.count,
-                    cfg.permissive_weight,
-                    cfg.upstream,
-                )
+                p = self.action_pressure(inter, obs.snapshot, aset.actions[b])
                 if p > best_p + 1e-9:
                     best, best_p = b, p
             if best != a:
                 proposals[tls] = best
         return proposals
+
+    def action_pressure(
+        self, intersection: Intersection, snapshot: IntersectionSnapshot, action: Action
+    ) -> float:
+        """The pressure an action is ranked by (a subclass may add to it)."""
+        cfg = self.settings
+        return pressure(
+            intersection, snapshot, action, cfg.count, cfg.permissive_weight, cfg.upstream
+        )
 
     def end_day(self) -> None:
         return None

@@ -6,9 +6,17 @@ only its own snapshot and the messages it received. A new action is chosen only 
 point when the shield says the phase may end and no pedestrian is crossing; the choice is among
 the legal successors only (the paper's "greedily choose another action" option, IV-E.1).
 
-The Q update between two decision points uses the mean of the per-step rewards of equation (1)
-over the interval (the per-step reward is instantaneous; averaging over the interval the action
-was held keeps the target on the same scale whatever the interval).
+Two forms, chosen by ``QLearningSettings.state``:
+
+- ``queues`` (the paper, ``--paper-literal``): S_i of section IV-B (binned queues per approach
+  and crosswalk, plus the action); the Q update between two decision points uses the mean of
+  the per-step rewards of eq. (1) over the interval and γ per decision.
+- ``compact`` (the default, beyond the paper's literal settings but within its section IV-B
+  allowance of shortened states): the phase-relative state of
+  :mod:`crosslight.control.compact_state`, one table shared by the intersections of the same
+  shape and action set (decisions stay local), the semi-MDP target with γ per second
+  (:mod:`crosslight.learn.semi_mdp`), α with a floor, ε decaying over the training days, and
+  max-pressure's choice where a state has been seen fewer than ``fallback_visits`` times.
 """
 
 from __future__ import annotations
@@ -21,7 +29,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from crosslight.comm.bus import InProcessBus, MessageBus, NeighbourMessage
+from crosslight.control.actions import ActionSet
 from crosslight.control.base import Observation
+from crosslight.control.compact_state import (
+    CompactStateSettings,
+    Decision,
+    GreenClock,
+    encode_compact,
+    invert,
+    lane_loads,
+    share_key,
+)
 from crosslight.control.reward import (
     RewardWeights,
     pedestrian_aware_reward,
@@ -30,20 +48,29 @@ from crosslight.control.reward import (
 from crosslight.control.state import StateEncoder, parse_bin_edges
 from crosslight.errors import ConfigError
 from crosslight.learn.agent import QAgent, spawn_rngs
-from crosslight.learn.exploration import make_exploration
+from crosslight.learn.exploration import Exploration, make_exploration
 from crosslight.learn.policy import load_policy, save_policy
-from crosslight.learn.schedules import make_learning_rate
+from crosslight.learn.qtable import QTable
+from crosslight.learn.schedules import day_epsilon, make_learning_rate
+from crosslight.learn.semi_mdp import DiscountedSum
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import Intersection, NetworkModel
 
 if TYPE_CHECKING:
-    from crosslight.control.actions import ActionSet
     from crosslight.control.registry import ControllerOptions
+
+
+STATE_KINDS = ("compact", "queues")
 
 
 @dataclass(frozen=True)
 class QLearningSettings:
-    """Settings of one learning controller; defaults are the paper's (section V)."""
+    """Settings of one learning controller; defaults are the paper's (section V).
+
+    The ``compact`` machinery (``state="compact"`` and the fields after ``backoff_visits``) is
+    what ``maql``/``marl`` use by default (:func:`from_options`); the paper's literal
+    settings are these defaults with ``state="queues"``.
+    """
 
     pedestrians: bool = True  # pedestrian queues in state and reward (maql) or not (marl)
     neighbours: bool = True  # the neighbour term of equation (1) and message exchange
@@ -63,12 +90,36 @@ class QLearningSettings:
     # Back-off (beyond the paper): while a full state has been visited fewer than this many
     # times, act on a vehicle-only table learned from the same transitions. 0 = off.
     backoff_visits: int = 0
+    # -- beyond the paper's literal settings (docs/results.md, "A learner that wins") -------
+    state: str = "queues"  # "compact": control/compact_state.py; "queues": S_i of IV-B
+    compact: CompactStateSettings = field(default_factory=CompactStateSettings)
+    share: bool = False  # one table per (shape, action set), compact state only
+    semi_mdp: bool = False  # rewards summed over the committed interval, γ per second
+    alpha_floor: float = 0.0
+    epsilon_final: float | None = None  # ε decays linearly to this over epsilon_decay_days
+    epsilon_decay_days: int = 4
+    scaled_exploration: bool = False  # Boltzmann τ / UCB c relative to the Q spread
+    temperature: float = 1.0
+    ucb_c: float = 1.0
+    fallback_visits: int = 0  # act as max-pressure in states seen fewer times (compact only)
+    per_person: bool = False  # eq. (1) with a waiting person weighing a queued vehicle
 
     def __post_init__(self) -> None:
         if self.decision_interval_s < 1:
             raise ConfigError("--decision-interval must be at least 1 s")
         if not 0.0 <= self.gamma < 1.0:
             raise ConfigError(f"gamma must be in [0, 1), not {self.gamma}")
+        if self.state not in STATE_KINDS:
+            raise ConfigError(f"learner state must be one of {', '.join(STATE_KINDS)}")
+        if self.fallback_visits < 0 or self.epsilon_decay_days < 0:
+            raise ConfigError("--fallback-visits and --epsilon-decay-days must be >= 0")
+        if self.epsilon_final is not None and not 0.0 <= self.epsilon_final <= 1.0:
+            raise ConfigError(f"final ε must be in [0, 1], not {self.epsilon_final}")
+
+    def epsilon_on_day(self, day: int) -> float:
+        if self.epsilon_final is None:
+            return self.epsilon
+        return day_epsilon(self.epsilon, self.epsilon_final, self.epsilon_decay_days, day)
 
     def coarse_encoder(self) -> StateEncoder:
         """The vehicle-only state the back-off table is keyed on."""
@@ -92,10 +143,14 @@ class _AgentRun:
     coarse: QAgent | None = None
     coarse_state: tuple[int, ...] | None = None
     state: tuple[int, ...] | None = None
-    action: int = 0
+    action: int = 0  # in the state's canonical frame for the compact state
     reward_sum: float = 0.0
     reward_steps: int = 0
     last_decision: float = -1e9
+    discounted: DiscountedSum = field(default_factory=lambda: DiscountedSum(0.5))
+    clock: GreenClock | None = None
+    action_set: ActionSet | None = None
+    group: str = ""
 
 
 class QLearningController:
@@ -116,14 +171,24 @@ class QLearningController:
         self._day_reward = 0.0
         self._day_steps = 0
         self.days_completed = 0
+        self._counts: dict[str, int] = {}
+        self._explore_rng: np.random.Generator | None = None
 
     # -- Controller protocol -----------------------------------------------------------------
     def reset(self, network: NetworkModel, action_sets: Mapping[str, ActionSet], seed: int) -> None:
         if not self._agents:
             self._create_agents(network, action_sets, seed)
+        s = self.settings
+        epsilon = s.epsilon_on_day(self.days_completed)
         for run in self._agents.values():
             run.state, run.reward_sum, run.reward_steps = None, 0.0, 0
             run.last_decision = -1e9
+            run.discounted = DiscountedSum(s.gamma)
+            run.clock = GreenClock(run.intersection.n_links)
+            run.agent.exploration = self._exploration(epsilon)
+        self._epsilon_today = epsilon
+        self._explore_rng = np.random.default_rng(np.random.SeedSequence([seed, 11]))
+        self._counts = {"decisions": 0, "unfamiliar": 0, "fallback": 0, "explored": 0}
         if self.settings.neighbours:
             rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
             self._bus = InProcessBus(
@@ -133,59 +198,132 @@ class QLearningController:
 
     def decide(self, time: float, observations: Mapping[str, Observation]) -> Mapping[str, int]:
         bus = self._bus
+        compact = self.settings.state == "compact"
         if bus is not None:
             for tls_id, obs in observations.items():
                 inter = self._agents[tls_id].intersection
+                loads = lane_loads(inter, obs.snapshot) if compact else ()
                 message = NeighbourMessage.from_snapshot(
-                    obs.snapshot, inter.degree, obs.signal.action
+                    obs.snapshot, inter.degree, obs.signal.action, loads
                 )
                 bus.publish(message, inter.neighbours)
         proposals: dict[str, int] = {}
         interval = self.settings.decision_interval_s
         for tls_id, obs in observations.items():
             run = self._agents[tls_id]
-            reward = self._reward(run.intersection, obs, time)
+            messages = self._bus.inbox(tls_id, time) if self._bus is not None else ()
+            reward = self._reward(run.intersection, obs, messages)
             run.reward_sum += reward
             run.reward_steps += 1
+            run.discounted.add(reward)
             self._day_reward += reward
             self._day_steps += 1
+            if run.clock is not None:
+                run.clock.update(time, obs.snapshot.signal_state)
             if time - run.last_decision < interval or not obs.signal.may_switch:
                 continue  # Algorithm 1: decide only when the phase may end, nobody crossing
-            state = self.encoder.encode(run.intersection, obs.snapshot, obs.signal.action)
-            legal = obs.signal.legal_next or (obs.signal.action,)
-            coarse_state = self._coarse_state(run, obs)
-            if run.state is not None and not self.settings.greedy:
-                mean_reward = run.reward_sum / max(1, run.reward_steps)
-                run.agent.learn(run.state, run.action, mean_reward, state, legal)
-                if (
-                    run.coarse is not None
-                    and run.coarse_state is not None
-                    and coarse_state is not None
-                ):
-                    run.coarse.learn(run.coarse_state, run.action, mean_reward, coarse_state, legal)
-            actor, actor_state = run.agent, state
-            if (
-                run.coarse is not None
-                and coarse_state is not None
-                and (run.agent.table.state_visits(state) < self.settings.backoff_visits)
-            ):
-                actor, actor_state = run.coarse, coarse_state
-            action = actor.act(
-                actor_state,
-                legal,
-                explore=not self.settings.greedy,
-                unseen_default=obs.signal.action,
-            )
-            run.state, run.action, run.coarse_state = state, action, coarse_state
+            if compact:
+                action = self._decide_compact(run, obs, messages)
+            else:
+                action = self._decide_queues(run, obs)
             run.reward_sum, run.reward_steps = 0.0, 0
+            run.discounted.clear()
             run.last_decision = time
             proposals[tls_id] = action
         return proposals
+
+    def _decide_queues(self, run: _AgentRun, obs: Observation) -> int:
+        """The paper's form: S_i of IV-B, mean reward over the interval, γ per decision."""
+        state = self.encoder.encode(run.intersection, obs.snapshot, obs.signal.action)
+        legal = obs.signal.legal_next or (obs.signal.action,)
+        coarse_state = self._coarse_state(run, obs)
+        if run.state is not None and not self.settings.greedy:
+            mean_reward = run.reward_sum / max(1, run.reward_steps)
+            run.agent.learn(run.state, run.action, mean_reward, state, legal)
+            if run.coarse is not None and run.coarse_state is not None and coarse_state is not None:
+                run.coarse.learn(run.coarse_state, run.action, mean_reward, coarse_state, legal)
+        actor, actor_state = run.agent, state
+        if (
+            run.coarse is not None
+            and coarse_state is not None
+            and (run.agent.table.state_visits(state) < self.settings.backoff_visits)
+        ):
+            actor, actor_state = run.coarse, coarse_state
+        action = actor.act(
+            actor_state, legal, explore=not self.settings.greedy, unseen_default=obs.signal.action
+        )
+        self._counts["decisions"] = self._counts.get("decisions", 0) + 1
+        run.state, run.action, run.coarse_state = state, action, coarse_state
+        return action
+
+    def _decide_compact(
+        self, run: _AgentRun, obs: Observation, messages: tuple[NeighbourMessage, ...]
+    ) -> int:
+        """Compact state, semi-MDP update, max-pressure where the state is unfamiliar."""
+        s = self.settings
+        assert run.action_set is not None and run.clock is not None
+        decision: Decision = encode_compact(
+            s.compact, run.intersection, run.action_set, obs.snapshot, obs.signal,
+            messages=messages, last_green=run.clock.last_green,
+        )  # fmt: skip
+        agent = run.agent
+        if run.state is not None and not s.greedy:
+            if s.semi_mdp:
+                reward, discount = run.discounted.total, s.gamma**run.discounted.steps
+            else:
+                reward, discount = run.discounted.mean(), s.gamma
+            agent.learn(run.state, run.action, reward, decision.state, decision.legal,
+                        discount=discount)  # fmt: skip
+        counts = self._counts
+        counts["decisions"] += 1
+        visits = agent.table.visits(decision.state)
+        real_of = invert(decision.frame)
+        canonical: int | None = None
+        if int(visits.sum()) < s.fallback_visits:
+            counts["unfamiliar"] += 1
+            rng = self._explore_rng
+            if not s.greedy and rng is not None and rng.random() < self._epsilon_today:
+                counts["explored"] += 1
+                canonical = int(rng.choice(decision.legal))
+        elif s.greedy:
+            tried = [b for b in decision.legal if visits[b] > 0]
+            if tried:  # never pick an action this state has not tried: its Q is a guess
+                canonical = agent.act(decision.state, tried, explore=False)
+        else:
+            canonical = agent.act(decision.state, decision.legal, explore=True)
+        if canonical is None:
+            counts["fallback"] += 1
+            action = decision.fallback
+            canonical = decision.frame[action]
+        else:
+            action = real_of[canonical]
+        run.state, run.action = decision.state, canonical
+        return action
 
     def end_day(self) -> None:
         self.days_completed += 1
 
     # -- learning curve and persistence ------------------------------------------------------
+    def stats(self) -> dict[str, object]:
+        """Decisions of the day just simulated, the share taken in unfamiliar states and by
+        the max-pressure fallback, and how the tables are visited (for run.json)."""
+        counts = dict(self._counts)
+        n = max(1, counts.get("decisions", 0))
+        tables = {id(run.agent.table): run.agent.table for run in self._agents.values()}
+        visits = [
+            table.state_visits(state) for table in tables.values() for state in table.states()
+        ]
+        return {
+            **counts,
+            "unfamiliar_share": round(counts.get("unfamiliar", 0) / n, 4),
+            "fallback_share": round(counts.get("fallback", 0) / n, 4),
+            "epsilon": self._epsilon_today if self._agents else None,
+            "tables": len(tables),
+            "states": len(visits),
+            "median_state_visits": float(np.median(visits)) if visits else 0.0,
+            "mean_state_visits": round(float(np.mean(visits)), 2) if visits else 0.0,
+        }
+
     def mean_reward(self) -> float:
         """Mean per-step, per-intersection reward of the day just simulated."""
         return self._day_reward / self._day_steps if self._day_steps else float("nan")
@@ -198,6 +336,8 @@ class QLearningController:
         return agents
 
     def _policy_encoder(self) -> dict[str, object]:
+        if self.settings.state == "compact":
+            return {**self.settings.compact.to_dict(), "share": self.settings.share}
         return {**self.encoder.to_dict(), "backoff_visits": self.settings.backoff_visits}
 
     def save_policy(self, path: Path) -> None:
@@ -222,20 +362,36 @@ class QLearningController:
         rngs = spawn_rngs(seed, network.ids)
         coarse_rngs = spawn_rngs(seed + 1_000_003, network.ids)
 
-        def new_agent(n_actions: int, rng: np.random.Generator) -> QAgent:
+        shared: dict[str, QTable] = {}
+
+        def new_agent(n_actions: int, rng: np.random.Generator, group: str = "") -> QAgent:
+            table = None
+            if group:
+                table = shared.setdefault(group, QTable(n_actions))
             return QAgent(
                 n_actions,
-                exploration=make_exploration(s.exploration, epsilon=s.epsilon),
+                exploration=self._exploration(s.epsilon_on_day(0)),
                 rng=rng,
-                learning_rate=make_learning_rate(s.alpha_schedule, alpha0=s.alpha0),
+                learning_rate=make_learning_rate(
+                    s.alpha_schedule, alpha0=s.alpha0, floor=s.alpha_floor
+                ),
                 gamma=s.gamma,
+                table=table,
             )
 
+        compact = s.state == "compact"
         for tls_id in network.ids:
             n = len(action_sets[tls_id])
-            coarse = new_agent(n, coarse_rngs[tls_id]) if s.backoff_visits > 0 else None
+            group = share_key(network[tls_id], action_sets[tls_id]) if compact and s.share else ""
+            coarse = (
+                new_agent(n, coarse_rngs[tls_id]) if s.backoff_visits > 0 and not compact else None
+            )
             self._agents[tls_id] = _AgentRun(
-                agent=new_agent(n, rngs[tls_id]), intersection=network[tls_id], coarse=coarse
+                agent=new_agent(n, rngs[tls_id], group),
+                intersection=network[tls_id],
+                coarse=coarse,
+                action_set=action_sets[tls_id],
+                group=group,
             )
         names = sorted({a.name for a in action_sets.values()})
         self._action_set_name = "+".join(names)
@@ -244,31 +400,82 @@ class QLearningController:
             policy.require(self._action_set_name, self._policy_encoder())
             policy.install(self._policy_agents())
             self._pending_policy = None
+            self._relink_shared_tables()
+
+    def _relink_shared_tables(self) -> None:
+        """A policy file stores a shared table once per member: make them one again."""
+        first: dict[str, QTable] = {}
+        for run in self._agents.values():
+            if run.group:
+                run.agent.table = first.setdefault(run.group, run.agent.table)
+
+    def _exploration(self, epsilon: float) -> Exploration:
+        s = self.settings
+        return make_exploration(
+            s.exploration, epsilon=epsilon, temperature=s.temperature, ucb_c=s.ucb_c,
+            scaled=s.scaled_exploration,
+        )  # fmt: skip
 
     def _coarse_state(self, run: _AgentRun, obs: Observation) -> tuple[int, ...] | None:
         if run.coarse is None:
             return None
         return self._coarse_encoder.encode(run.intersection, obs.snapshot, obs.signal.action)
 
-    def _reward(self, inter: Intersection, obs: Observation, time: float) -> float:
+    def _reward(
+        self, inter: Intersection, obs: Observation, messages: tuple[NeighbourMessage, ...]
+    ) -> float:
         if not self.settings.pedestrians and not self.settings.neighbours:
             return vehicle_queue_reward(inter, obs.snapshot)
-        messages = self._bus.inbox(inter.id, time) if self._bus is not None else ()
         snapshot = obs.snapshot
         if not self.settings.pedestrians:
             snapshot = _without_pedestrians(snapshot)
-        return pedestrian_aware_reward(inter, snapshot, messages, self.settings.weights)
+        return pedestrian_aware_reward(
+            inter, snapshot, messages, self.settings.weights, per_person=self.settings.per_person
+        )
 
 
 def _without_pedestrians(snapshot: IntersectionSnapshot) -> IntersectionSnapshot:
     return replace(snapshot, ped_waiting=tuple((0, 0) for _ in snapshot.ped_waiting))
 
 
-def _settings(options: ControllerOptions, *, pedestrians: bool) -> QLearningSettings:
+PAPER_BINS = "0,1,3,6,10"
+
+
+def from_options(options: ControllerOptions, *, pedestrians: bool) -> QLearningSettings:
+    """The settings of ``maql`` (pedestrians) or ``marl`` from the command-line options.
+
+    ``options.paper_literal`` gives the paper's own settings (section V): its S_i with five
+    bins per queue and both crosswalk ends, γ = 0.5 per decision, ε = 0.3 throughout, α0 = 0.5
+    decaying per visit, no sharing and no fallback.
+    """
+    weights = RewardWeights.parse(options.weights)
+    if options.paper_literal:
+        return QLearningSettings(
+            pedestrians=pedestrians,
+            neighbours=pedestrians,
+            weights=weights,
+            exploration=options.exploration,
+            epsilon=0.3,
+            decision_interval_s=options.decision_interval_s,
+            greedy=options.greedy,
+            vehicle_bins=parse_bin_edges(PAPER_BINS),
+            pedestrian_bins=parse_bin_edges(PAPER_BINS),
+            pedestrian_ends=True,
+            state="queues",
+        )
+    semi_mdp = options.semi_mdp
+    gamma = options.gamma if options.gamma is not None else (0.95 if semi_mdp else 0.5)
+    compact = CompactStateSettings(
+        pedestrians=pedestrians,
+        pressure=options.pressure_state,
+        long_wait_s=options.long_wait_s,
+        elapsed_bins=(0.0, 10.0, 30.0) if options.elapsed_state else (),
+        neighbour_downstream=pedestrians,  # marl has no messages: its local detector's count
+    )
     return QLearningSettings(
         pedestrians=pedestrians,
         neighbours=pedestrians,
-        weights=RewardWeights.parse(options.weights),
+        weights=weights,
         exploration=options.exploration,
         epsilon=options.epsilon,
         decision_interval_s=options.decision_interval_s,
@@ -277,14 +484,27 @@ def _settings(options: ControllerOptions, *, pedestrians: bool) -> QLearningSett
         pedestrian_bins=parse_bin_edges(options.ped_bins),
         pedestrian_ends=options.ped_ends,
         backoff_visits=options.backoff_visits if pedestrians else 0,
+        gamma=gamma,
+        state=options.learner_state,
+        compact=compact,
+        share=options.share,
+        semi_mdp=semi_mdp,
+        alpha_floor=options.alpha_floor,
+        epsilon_final=options.epsilon_final,
+        epsilon_decay_days=options.epsilon_decay_days,
+        scaled_exploration=options.scaled_exploration,
+        temperature=options.temperature,
+        ucb_c=options.ucb_c,
+        fallback_visits=options.fallback_visits,
+        per_person=options.per_person and pedestrians,
     )
 
 
 def maql(options: ControllerOptions) -> QLearningController:
     """The paper's method: pedestrians and neighbours, equation (1)."""
-    return QLearningController("maql", _settings(options, pedestrians=True))
+    return QLearningController("maql", from_options(options, pedestrians=True))
 
 
 def marl(options: ControllerOptions) -> QLearningController:
     """The paper's baseline [8]: independent, vehicle-only Q-learning (same shield)."""
-    return QLearningController("marl", _settings(options, pedestrians=False))
+    return QLearningController("marl", from_options(options, pedestrians=False))

@@ -27,6 +27,24 @@ class ControllerOptions:
     ped_ends: bool = False  # m_L + m_R summed per crosswalk (True: both ends apart)
     epsilon: float = 0.3
     backoff_visits: int = 0  # maql: act on a vehicle-only table until a state is this familiar
+    # The learners' machinery beyond the paper's literal settings (issue 12; control/
+    # qlearning.py, control/compact_state.py, docs/results.md "A learner that wins").
+    paper_literal: bool = False  # the paper's own S_i, γ, ε, α: everything below ignored
+    learner_state: str = "compact"  # compact (phase-relative) or queues (S_i of IV-B)
+    pressure_state: bool = True  # the pressure-difference feature of the compact state
+    elapsed_state: bool = True  # the elapsed-green feature
+    long_wait_s: float = 60.0  # long-wait flag threshold; 0 = no flag
+    share: bool = True  # one table per intersection shape and action set
+    semi_mdp: bool = True  # rewards summed over the committed interval, γ per second
+    gamma: float | None = None  # None: 0.95 per second (semi-MDP) or 0.5 per decision
+    alpha_floor: float = 0.05
+    epsilon_final: float | None = 0.05  # None: ε constant
+    epsilon_decay_days: int = 4
+    scaled_exploration: bool = True  # Boltzmann τ and UCB c relative to the Q spread
+    temperature: float = 0.25
+    ucb_c: float = 0.5
+    fallback_visits: int = 3  # act as max-pressure in states seen fewer times; 0 = off
+    per_person: bool = False  # eq. (1): a waiting person weighs one queued vehicle, not half
 
 
 Factory = Callable[[ControllerOptions], Controller]
@@ -74,6 +92,12 @@ def _max_pressure(options: ControllerOptions) -> Controller:
     return MaxPressure(n_actions=options.actions)
 
 
+def _max_pressure_ped(options: ControllerOptions) -> Controller:
+    from crosslight.control.maxpressure_ped import MaxPressurePed
+
+    return MaxPressurePed(n_actions=options.actions)
+
+
 def _sumo_actuated(options: ControllerOptions) -> Controller:
     from crosslight.control.native import SumoAdaptive
 
@@ -97,6 +121,7 @@ _FACTORIES: dict[str, Factory] = {
     "actuated-6": _actuated(6),
     "actuated-8": _actuated(8),
     "max-pressure": _max_pressure,
+    "max-pressure-ped": _max_pressure_ped,
     "sumo-actuated": _sumo_actuated,
     "sumo-delay": _sumo_delay,
 }

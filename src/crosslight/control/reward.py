@@ -59,6 +59,8 @@ def equation_1(
     neighbour_mean_queues: Iterable[float],
     ped_waiting: Sequence[tuple[float, float]],
     weights: RewardWeights | None = None,
+    *,
+    per_person: bool = False,
 ) -> float:
     """R_i of equation (1), from plain numbers.
 
@@ -70,6 +72,10 @@ def equation_1(
       divides by its own degree before broadcasting (Algorithm 1), so the middle term is
       w2/|N_i| · Σ_j T_j; a neighbour whose message did not arrive contributes 0;
     - ``ped_waiting`` are (m_ji,L, m_ji,R), pedestrians waiting at both ends of each crosswalk.
+
+    In eq. (1) a waiting pedestrian weighs half a queued vehicle (w3/(2|N_i|) against
+    w1/|N_i|). ``per_person`` (beyond the paper) drops the 2: each waiting person counts as
+    much as a queued vehicle, i.e. as the one person in it.
     """
     if degree < 1:
         raise ValueError(f"|N_i| must be >= 1, got {degree}")
@@ -77,7 +83,8 @@ def equation_1(
     local = sum(approach_queues)
     neighbours = sum(neighbour_mean_queues)
     pedestrians = sum(left + right for left, right in ped_waiting)
-    return -(w.w1 * local / degree + w.w2 * neighbours / degree + w.w3 * pedestrians / (2 * degree))
+    ped_divisor = degree if per_person else 2 * degree
+    return -(w.w1 * local / degree + w.w2 * neighbours / degree + w.w3 * pedestrians / ped_divisor)
 
 
 def pedestrian_aware_reward(
@@ -85,6 +92,8 @@ def pedestrian_aware_reward(
     snapshot: IntersectionSnapshot,
     messages: Iterable[NeighbourMessage],
     weights: RewardWeights | None = None,
+    *,
+    per_person: bool = False,
 ) -> float:
     """Equation (1) for ``intersection`` from its snapshot and the neighbour messages received.
 
@@ -104,6 +113,7 @@ def pedestrian_aware_reward(
         (m.mean_queue for m in latest.values()),
         snapshot.ped_waiting,
         weights,
+        per_person=per_person,
     )
 
 

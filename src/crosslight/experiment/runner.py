@@ -87,7 +87,12 @@ class RunSettings:
             f"d{self.duration_s}",
             f"t{self.train_days}",
         ]
-        if self.controller in {"maql", "marl", "max-pressure"}:  # the others fix their own size
+        if self.controller in {
+            "maql",
+            "marl",
+            "max-pressure",
+            "max-pressure-ped",
+        }:  # the others fix their own size
             parts.append(f"a{o.actions or 'p'}")  # a4, a6, a8; ap: the program's phases
         if self.controller in {"maql", "marl"}:
             parts.append(f"{o.exploration}-i{o.decision_interval_s}")
@@ -414,6 +419,9 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
             },
             "status": "done",
         }
+        controller_stats = getattr(controller, "stats", None)
+        if callable(controller_stats):  # learners: fallback share, state visits (measured day)
+            meta["controller_stats"] = controller_stats()
         (partial / "run.json").write_text(json.dumps(meta, indent=2))
         if run_dir.exists():
             shutil.rmtree(run_dir)

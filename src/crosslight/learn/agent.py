@@ -97,15 +97,21 @@ class QAgent:
         reward: float,
         next_state: State,
         legal_next: Sequence[int] | None = None,
+        *,
+        discount: float | None = None,
     ) -> None:
         """Q(s,a) ← (1−α)Q(s,a) + α(R + γ·max_{a'∈legal_next} Q(s',a')) (section III).
 
         The max runs over the actions the shield will allow next, when given: an action that
-        can never follow is no part of the value of ``next_state``.
+        can never follow is no part of the value of ``next_state``. ``discount`` replaces γ
+        for this update (the semi-MDP's γ^τ, :mod:`crosslight.learn.semi_mdp`).
         """
         if not math.isfinite(reward):
             raise ValueError(f"reward must be finite, got {reward}")
-        target = reward + self.gamma * self.table.max_value(next_state, legal_next)
+        factor = self.gamma if discount is None else discount
+        if not 0.0 <= factor < 1.0:
+            raise ValueError(f"discount must be in [0, 1), got {factor}")
+        target = reward + factor * self.table.max_value(next_state, legal_next)
         visits = self.table.visit_count(state, action) + 1
         # ``step`` counts earlier updates, so a time-decayed α starts exactly at α0.
         alpha = self.learning_rate(visits, self.updates)

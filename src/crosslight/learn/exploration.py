@@ -104,11 +104,24 @@ class EpsilonGreedy:
         return _argmax_random_tie(q_values[index], index, rng)
 
 
+def q_spread(q_values: npt.NDArray[np.float64], legal: Sequence[int]) -> float:
+    """max − min of Q(s, ·) over the legal actions: the scale exploration is measured in."""
+    row = q_values[_legal_index(legal, q_values.shape[0])]
+    return float(row.max() - row.min())
+
+
 @dataclass(frozen=True)
 class Boltzmann:
-    """Softmax over legal actions: P(a) ∝ exp(Q(s,a)/τ), τ from a temperature schedule."""
+    """Softmax over legal actions: P(a) ∝ exp(Q(s,a)/τ), τ from a temperature schedule.
+
+    With ``scaled`` the temperature is relative to the spread of the legal Q-values
+    (τ·(max Q − min Q)): a fixed τ = 1 on Q-values of tens (queues summed over seconds) is
+    near-greedy on one state and near-uniform on another; relative, τ means the same
+    everywhere (τ = 0.25: the worst action is e^-4 ≈ 2 % as likely as the best).
+    """
 
     temperature: Schedule = field(default_factory=partial(Constant, 1.0))
+    scaled: bool = False
     name: str = field(default="boltzmann", init=False)
 
     def probabilities(
@@ -119,6 +132,11 @@ class Boltzmann:
         tau = self.temperature(step)
         if not tau > 0.0:
             raise ValueError(f"Boltzmann temperature must be > 0, got {tau}")
+        if self.scaled:
+            spread = q_spread(q_values, legal)
+            if spread <= 0.0:
+                return np.full(len(index), 1.0 / len(index))
+            tau *= spread
         # Subtracting the max keeps exp() finite however large |Q|/τ grows.
         logits = q_values[index] / tau
         weights = np.exp(logits - logits.max())
@@ -143,9 +161,12 @@ class UCB:
 
     ``t`` is N(s) = Σ_a N(s,a), the visits of this state (a bandit per state); ``c = 1`` is
     the paper's form. Untried actions are tried in random order before the bound applies.
+    With ``scaled`` the bonus is c·(max Q − min Q over legal actions): c = 1 on Q-values of
+    tens would otherwise be no exploration at all, and on Q-values below 1 nearly uniform.
     """
 
     c: float = 1.0
+    scaled: bool = False
     name: str = field(default="ucb", init=False)
 
     def __post_init__(self) -> None:
@@ -164,7 +185,8 @@ class UCB:
         t = max(float(visits.sum()), 1.0)
         with np.errstate(divide="ignore"):
             bonus = np.where(n > 0, np.sqrt(2.0 * math.log(t) / np.maximum(n, 1.0)), np.inf)
-        result: npt.NDArray[np.float64] = q_values[index] + self.c * bonus
+        c = self.c * q_spread(q_values, legal) if self.scaled else self.c
+        result: npt.NDArray[np.float64] = q_values[index] + c * np.where(n > 0, bonus, 0.0)
         return np.where(n > 0, result, np.inf)
 
     def choose(
@@ -191,11 +213,13 @@ def make_exploration(
     final_temperature: float | None = None,
     decay_steps: int = 10_000,
     ucb_c: float = 1.0,
+    scaled: bool = False,
 ) -> Exploration:
     """The strategy called ``name`` (eps, boltzmann, ucb, greedy), with validated settings.
 
     ``final_epsilon`` / ``final_temperature`` make ε / τ decay linearly over ``decay_steps``
-    decisions; left out, they stay constant.
+    decisions; left out, they stay constant. ``scaled``: Boltzmann's τ and UCB's c are
+    relative to the spread of the legal Q-values.
     """
     key = name.strip().lower()
     if key == "eps":
@@ -210,9 +234,9 @@ def make_exploration(
         ):
             if value is not None and not (math.isfinite(value) and value > 0.0):
                 raise ConfigError(f"Boltzmann {label} must be > 0, got {value!r}")
-        return Boltzmann(_schedule(temperature, final_temperature, decay_steps))
+        return Boltzmann(_schedule(temperature, final_temperature, decay_steps), scaled)
     if key == "ucb":
-        return UCB(ucb_c)
+        return UCB(ucb_c, scaled)
     if key == "greedy":
         return Greedy()
     raise ConfigError(f"unknown exploration {name!r}: use one of {', '.join(EXPLORATIONS)}")

@@ -147,6 +147,31 @@ class TimeDecayRate:
         return linear_schedule(self.alpha0, self.final, self.steps, step)
 
 
+@dataclass(frozen=True)
+class FlooredRate:
+    """Another schedule, never below ``floor``: α keeps tracking a non-stationary day (the
+    demand profile changes hour by hour) instead of freezing once a pair is well visited."""
+
+    inner: LearningRate
+    floor: float = 0.05
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.floor <= 1.0:
+            raise ConfigError(f"learning-rate floor must be in [0, 1], got {self.floor!r}")
+
+    def __call__(self, visits: int, step: int) -> float:
+        return max(self.floor, self.inner(visits, step))
+
+
+def day_epsilon(start: float, end: float, decay_days: int, day: int) -> float:
+    """ε of training day ``day`` (0-based): linear from ``start`` to ``end`` over
+    ``decay_days`` days, then ``end`` (cleanrl's ``linear_schedule``, counted in days)."""
+    for label, value in (("ε", start), ("final ε", end)):
+        if not 0.0 <= value <= 1.0:
+            raise ConfigError(f"{label} must be in [0, 1], got {value!r}")
+    return linear_schedule(start, end, decay_days, day)
+
+
 LEARNING_RATES = ("constant", "visits", "power", "time")
 
 
@@ -158,17 +183,24 @@ def make_learning_rate(
     omega: float = 0.8,
     final: float = 0.05,
     steps: int = 100_000,
+    floor: float = 0.0,
 ) -> LearningRate:
-    """The α schedule called ``name``: constant, visits (α0/(1+k·n)), power (α0·n^-ω), time."""
+    """The α schedule called ``name``: constant, visits (α0/(1+k·n)), power (α0·n^-ω), time;
+    with ``floor`` > 0 it never falls below ``floor``."""
     key = name.strip().lower()
+    rate: LearningRate | None
     if key == "constant":
-        return ConstantRate(alpha0)
-    if key == "visits":
-        return VisitHarmonicRate(alpha0, k)
-    if key == "power":
-        return VisitPowerRate(alpha0, omega)
-    if key == "time":
-        return TimeDecayRate(alpha0, final, steps)
+        rate = ConstantRate(alpha0)
+    elif key == "visits":
+        rate = VisitHarmonicRate(alpha0, k)
+    elif key == "power":
+        rate = VisitPowerRate(alpha0, omega)
+    elif key == "time":
+        rate = TimeDecayRate(alpha0, final, steps)
+    else:
+        rate = None
+    if rate is not None:
+        return FlooredRate(rate, floor) if floor > 0.0 else rate
     raise ConfigError(
         f"unknown learning-rate schedule {name!r}: use one of {', '.join(LEARNING_RATES)}"
     )

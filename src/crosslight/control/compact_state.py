@@ -1,0 +1,379 @@
+"""A compact, phase-relative learner state, shared tables by symmetry, and the max-pressure
+fallback: what lets a tabular agent per intersection see each state tens of times a day.
+
+The paper's S_i (section IV-B) is one binned queue per approach and per crosswalk end plus
+the action; on the grid that left ~840 states after 4 days with a median of one visit each
+(docs/results.md). The paper itself shortens the state for large intersections (IV-B). This
+state keeps the paper's ingredients — vehicle and pedestrian queues, the current action, the
+neighbours' broadcast — but describes them *relative to the current phase*:
+
+- ``c``: the current action, in the canonical frame of the action set (below);
+- ``served``: the largest lane queue served by the current green (halting vehicles);
+- ``red``: the largest lane queue on red;
+- ``ped``: pedestrians waiting at crosswalks that a legal next phase serves and the current
+  one does not (pedestrian variant only);
+- ``long``: 1 when a lane or crosswalk with somebody waiting has had no green for
+  ``long_wait_s`` seconds;
+- ``dp``: the best legal successor's pressure minus the current phase's (max-pressure's own
+  statistic, Varaiya 2013, binned so that 0 is a bin edge: Δ ≤ 0 is "max-pressure would
+  stay"), with the downstream lanes' load taken from the neighbours' messages;
+- ``el``: the elapsed green, binned.
+
+**Shared tables.** Intersections with the same shape and action set learn into one Q-table;
+each still decides on its own observation. For that, "the phase being served" must mean the
+same everywhere: every state is expressed in a canonical frame, a relabelling of the actions
+by an automorphism of the transition table (a permutation that maps legal successors onto
+legal successors) chosen so the current action gets the smallest label in its orbit. On a
+NEMA-4 "+" the table's symmetry swaps the NS and EW pairs — a 90° rotation — so an EW green
+reads as an NS green. The state features are phase-relative, so they are unchanged by it.
+
+Everything here is a pure function of a snapshot, a signal status and received messages.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, replace
+from functools import cache
+from typing import Any
+
+from crosslight.comm.bus import NeighbourMessage
+from crosslight.control.actions import ActionSet
+from crosslight.control.base import SignalStatus
+from crosslight.control.maxpressure import MaxPressureSettings, lane_upstream_queues, pressure
+from crosslight.control.state import check_bin_edges, discretise
+from crosslight.errors import ConfigError
+from crosslight.model.snapshot import IntersectionSnapshot
+from crosslight.model.topology import Intersection
+
+Permutation = tuple[int, ...]
+
+
+# -- symmetry ---------------------------------------------------------------------------------
+@cache
+def automorphisms(allowed: tuple[tuple[bool, ...], ...]) -> tuple[Permutation, ...]:
+    """Every permutation σ of the actions with allowed[a][b] == allowed[σa][σb] (backtracking).
+
+    The identity comes first; the list is sorted, so choices made from it are deterministic.
+    """
+    n = len(allowed)
+    found: list[Permutation] = []
+
+    def extend(partial: list[int], used: set[int]) -> None:
+        k = len(partial)
+        if k == n:
+            found.append(tuple(partial))
+            return
+        for image in range(n):
+            if image in used:
+                continue
+            if (
+                all(
+                    allowed[k][j] == allowed[image][partial[j]]
+                    and allowed[j][k] == allowed[partial[j]][image]
+                    for j in range(k)
+                )
+                and allowed[k][k] == allowed[image][image]
+            ):
+                partial.append(image)
+                used.add(image)
+                extend(partial, used)
+                partial.pop()
+                used.discard(image)
+
+    extend([], set())
+    return tuple(sorted(found))
+
+
+def canonical_frame(action_set: ActionSet, current: int) -> Permutation:
+    """σ mapping real action indices to canonical ones: σ(current) as small as possible."""
+    perms = automorphisms(action_set.allowed)
+    return min(perms, key=lambda p: (p[current], p))
+
+
+def invert(perm: Permutation) -> Permutation:
+    inverse = [0] * len(perm)
+    for real, canon in enumerate(perm):
+        inverse[canon] = real
+    return tuple(inverse)
+
+
+def share_key(intersection: Intersection, action_set: ActionSet) -> str:
+    """Intersections with the same key learn into one table: same shape, action-set name,
+    number of actions and transition table (so the canonical frames agree)."""
+    table = "".join("1" if ok else "0" for row in action_set.allowed for ok in row)
+    return f"{intersection.shape.value}|{action_set.name}|{len(action_set)}|{table}"
+
+
+# -- messages ---------------------------------------------------------------------------------
+def lane_loads(
+    intersection: Intersection, snapshot: IntersectionSnapshot
+) -> tuple[tuple[str, float], ...]:
+    """Vehicles per incoming lane, for the neighbours' pressure: every stop-line lane its own
+    vehicles plus its share of the approach upstream of it; every upstream detector lane the
+    approach's mean per stop-line lane."""
+    per_lane = lane_upstream_queues(intersection, snapshot, "present")
+    loads = dict(per_lane)
+    counts = snapshot.veh_approaching
+    for ap in intersection.approaches:
+        total = float(counts[ap.index]) if ap.index < len(counts) else 0.0
+        mean = total / max(1, len(ap.lanes))
+        for lane in ap.detector_lanes:
+            loads.setdefault(lane, mean)
+    return tuple(sorted(loads.items()))
+
+
+def downstream_from_messages(
+    intersection: Intersection,
+    snapshot: IntersectionSnapshot,
+    messages: Iterable[NeighbourMessage],
+) -> tuple[int, ...]:
+    """Vehicles on each outgoing lane: from the neighbour that reports the lane as one of its
+    incoming lanes, else (no message, border, unmatched lane) the local detector's count."""
+    reported: dict[str, float] = {}
+    for message in messages:
+        if message.sender in intersection.neighbours:
+            reported.update(message.lane_loads)
+    local = snapshot.downstream_present
+    result = []
+    for k, lane in enumerate(intersection.outgoing_lanes):
+        if lane in reported:
+            result.append(round(reported[lane]))
+        else:
+            result.append(local[k] if k < len(local) else 0)
+    return tuple(result)
+
+
+# -- max-pressure, the fallback ---------------------------------------------------------------
+def phase_pressures(
+    intersection: Intersection,
+    action_set: ActionSet,
+    snapshot: IntersectionSnapshot,
+    actions: Sequence[int],
+    settings: MaxPressureSettings,
+) -> dict[int, float]:
+    return {
+        b: pressure(
+            intersection,
+            snapshot,
+            action_set.actions[b],
+            settings.count,
+            settings.permissive_weight,
+            settings.upstream,
+        )
+        for b in actions
+    }
+
+
+def max_pressure_choice(
+    current: int, legal: Sequence[int], pressures: Mapping[int, float], n_actions: int
+) -> int:
+    """Max-pressure's rule (control/maxpressure.py): the legal action of largest pressure,
+    the current one on a tie, other ties in cyclic order after the current."""
+    best, best_p = current, -math.inf
+    for b in sorted(legal, key=lambda b: (b - current) % n_actions):
+        p = pressures[b]
+        if p > best_p + 1e-9:
+            best, best_p = b, p
+    return best
+
+
+def signed_bin(value: float, edges: Sequence[float]) -> int:
+    """How many edges lie strictly below ``value``: bins (-inf, e0], (e0, e1], ..., (e_last, inf).
+
+    With 0 among the edges, "≤ 0" and "> 0" always fall in different bins.
+    """
+    return bisect.bisect_left(edges, value)
+
+
+# -- the state --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class CompactStateSettings:
+    """Which features the compact state has, and their bins (module docstring)."""
+
+    queues: bool = True  # served / red largest lane queues
+    queue_bins: tuple[float, ...] = (0.0, 3.0, 8.0)
+    pedestrians: bool = True
+    ped_bins: tuple[float, ...] = (0.0, 1.0, 6.0)
+    long_wait_s: float = 60.0  # 0: no long-wait flag
+    pressure: bool = True
+    pressure_edges: tuple[float, ...] = (-4.0, 0.0, 4.0, 10.0)
+    elapsed_bins: tuple[float, ...] = (0.0, 10.0, 30.0)  # () : no elapsed-green feature
+    neighbour_downstream: bool = True  # downstream load from the neighbours' messages
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "queue_bins", check_bin_edges(self.queue_bins, "queue bins"))
+        object.__setattr__(self, "ped_bins", check_bin_edges(self.ped_bins, "pedestrian bins"))
+        if self.elapsed_bins:
+            object.__setattr__(
+                self, "elapsed_bins", check_bin_edges(self.elapsed_bins, "elapsed-green bins")
+            )
+        edges = tuple(float(e) for e in self.pressure_edges)
+        if list(edges) != sorted(set(edges)) or not all(math.isfinite(e) for e in edges):
+            raise ConfigError(f"pressure edges {self.pressure_edges} must increase strictly")
+        object.__setattr__(self, "pressure_edges", edges)
+        if self.long_wait_s < 0:
+            raise ConfigError("the long-wait threshold must be >= 0 s")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": "compact",
+            "queues": self.queues,
+            "queue_bins": list(self.queue_bins),
+            "pedestrians": self.pedestrians,
+            "ped_bins": list(self.ped_bins),
+            "long_wait_s": self.long_wait_s,
+            "pressure": self.pressure,
+            "pressure_edges": list(self.pressure_edges),
+            "elapsed_bins": list(self.elapsed_bins),
+            "neighbour_downstream": self.neighbour_downstream,
+        }
+
+
+class GreenClock:
+    """When each signal link was last green (or WALK), from the states shown; for ``long``."""
+
+    def __init__(self, n_links: int) -> None:
+        self.last_green = [0.0] * n_links
+        self._started = False
+
+    def update(self, time: float, signal_state: str) -> None:
+        if not self._started:  # a day starts with every link "just served"
+            self.last_green = [time] * len(self.last_green)
+            self._started = True
+        for i, c in enumerate(signal_state[: len(self.last_green)]):
+            if c in "Gg":
+                self.last_green[i] = time
+
+
+def long_wait(
+    intersection: Intersection,
+    snapshot: IntersectionSnapshot,
+    time: float,
+    last_green: Sequence[float],
+    threshold_s: float,
+    pedestrians: bool,
+) -> bool:
+    """Somebody waits on a link that has not been green for ``threshold_s`` seconds."""
+    if threshold_s <= 0 or len(last_green) != intersection.n_links:
+        return False
+    by_link = snapshot.veh_queue_by_link
+    for link in intersection.links:
+        if time - last_green[link.index] < threshold_s:
+            continue
+        if link.crosswalk is not None:
+            if pedestrians and link.crosswalk < len(snapshot.ped_waiting):
+                left, right = snapshot.ped_waiting[link.crosswalk]
+                if left + right > 0:
+                    return True
+        elif link.index < len(by_link) and by_link[link.index] > 0:
+            return True
+    return False
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What the learner needs at one decision point: state and frame, legal actions in it,
+    and what max-pressure would do (the fallback)."""
+
+    state: tuple[int, ...]
+    frame: Permutation  # real action -> canonical
+    legal: tuple[int, ...]  # canonical legal actions
+    fallback: int  # max-pressure's choice, real index
+
+
+def lane_queue_extremes(
+    intersection: Intersection, snapshot: IntersectionSnapshot, green: str
+) -> tuple[float, float]:
+    """(largest halting queue on a lane the green serves, largest on a lane it does not)."""
+    queues = lane_upstream_queues(intersection, snapshot, "halting")
+    served_lanes = {
+        link.from_lane
+        for link in intersection.links
+        if link.turn is not None and green[link.index] in "Gg"
+    }
+    served = [q for lane, q in queues.items() if lane in served_lanes]
+    red = [q for lane, q in queues.items() if lane not in served_lanes]
+    return (max(served, default=0.0), max(red, default=0.0))
+
+
+def waiting_for_next(
+    intersection: Intersection,
+    snapshot: IntersectionSnapshot,
+    action_set: ActionSet,
+    current: int,
+    legal: Sequence[int],
+) -> int:
+    """The most pedestrians waiting at crosswalks one legal next phase serves (WALK) and the
+    current phase does not."""
+    now = action_set.actions[current].green
+    best = 0
+    for b in legal:
+        if b == current:
+            continue
+        green = action_set.actions[b].green
+        total = 0
+        for cw in intersection.crosswalks:
+            if cw.index >= len(snapshot.ped_waiting):
+                continue
+            walk_next = any(green[i] == "G" for i in cw.links)
+            walk_now = any(now[i] == "G" for i in cw.links)
+            if walk_next and not walk_now:
+                total += sum(snapshot.ped_waiting[cw.index])
+        best = max(best, total)
+    return best
+
+
+def encode_compact(
+    settings: CompactStateSettings,
+    intersection: Intersection,
+    action_set: ActionSet,
+    snapshot: IntersectionSnapshot,
+    signal: SignalStatus,
+    *,
+    messages: Iterable[NeighbourMessage] = (),
+    last_green: Sequence[float] = (),
+    mp_settings: MaxPressureSettings | None = None,
+) -> Decision:
+    """The compact state at a decision point (module docstring), its frame and the fallback."""
+    mp = mp_settings or MaxPressureSettings()
+    a = signal.action
+    legal_real = tuple(signal.legal_next) or (a,)
+    frame = canonical_frame(action_set, a)
+    features: list[int] = [frame[a]]
+    if settings.queues:
+        served, red = lane_queue_extremes(intersection, snapshot, action_set.actions[a].green)
+        features += [discretise(served, settings.queue_bins), discretise(red, settings.queue_bins)]
+    if settings.pedestrians:
+        waiting = waiting_for_next(intersection, snapshot, action_set, a, legal_real)
+        features.append(discretise(waiting, settings.ped_bins))
+    if settings.long_wait_s > 0:
+        flag = long_wait(
+            intersection, snapshot, signal_time(snapshot), last_green, settings.long_wait_s,
+            settings.pedestrians,
+        )  # fmt: skip
+        features.append(int(flag))
+    pressure_snapshot = snapshot
+    if settings.neighbour_downstream:
+        messages = tuple(messages)
+        if messages:
+            downstream = downstream_from_messages(intersection, snapshot, messages)
+            pressure_snapshot = replace(snapshot, downstream_present=downstream)
+    pressures = phase_pressures(
+        intersection, action_set, pressure_snapshot, sorted({a, *legal_real}), mp
+    )
+    if settings.pressure:
+        others = [pressures[b] for b in legal_real if b != a]
+        delta = max(others) - pressures[a] if others else 0.0
+        features.append(signed_bin(delta, settings.pressure_edges))
+    if settings.elapsed_bins:
+        features.append(discretise(signal.green_elapsed_s, settings.elapsed_bins))
+    fallback = max_pressure_choice(a, legal_real, pressures, len(action_set))
+    legal = tuple(sorted(frame[b] for b in legal_real))
+    return Decision(tuple(features), frame, legal, fallback)
+
+
+def signal_time(snapshot: IntersectionSnapshot) -> float:
+    return snapshot.time
