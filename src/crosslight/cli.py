@@ -154,7 +154,7 @@ def run_command(
     epsilon_final: Annotated[
         float, typer.Option(help="ε at the end of its decay (negative: ε constant).")
     ] = 0.05,
-    epsilon_decay_days: Annotated[int, typer.Option(help="Days ε decays over.")] = 4,
+    epsilon_decay_days: Annotated[int, typer.Option(help="Days ε decays over.")] = 3,
     scaled_exploration: Annotated[
         bool, typer.Option(help="Boltzmann τ / UCB c relative to the spread of Q-values.")
     ] = True,

@@ -50,3 +50,27 @@ def test_saved_policy_evaluates_greedily(tmp_path: Path) -> None:
     )  # fmt: skip
     run_dir = run(evaluate, tmp_path / "eval")
     assert json.loads((run_dir / "run.json").read_text())["shield"]["violations"] == 0
+
+
+def test_frozen_evaluation_changes_no_q_value(tmp_path: Path) -> None:
+    from crosslight.learn.policy import load_policy
+
+    train = RunSettings(controller="maql", seed=6, duration_s=200, train_days=1,
+                        save_policy=tmp_path / "p.npz")  # fmt: skip
+    run(train, tmp_path / "train")
+    frozen = RunSettings(
+        controller="maql", seed=7, duration_s=200, load_policy=tmp_path / "p.npz",
+        options=ControllerOptions(greedy=True),
+    )  # fmt: skip
+    run_dir = run(frozen, tmp_path / "eval")
+    before, after = load_policy(tmp_path / "p.npz"), load_policy(run_dir / "policy.npz")
+    assert set(before.agents) == set(after.agents)
+    for tls_id, saved in before.agents.items():
+        table = after.agents[tls_id].table
+        assert len(table) == len(saved.table)
+        for state in saved.table.states():
+            assert list(table.values(state)) == list(saved.table.values(state))
+            assert list(table.visits(state)) == list(saved.table.visits(state))
+    stats = json.loads((run_dir / "run.json").read_text())["controller_stats"]
+    assert stats["decisions"] > 0 and 0.0 <= stats["fallback_share"] <= 1.0
+    assert stats["explored"] == 0  # frozen: no exploration

@@ -39,7 +39,7 @@ class ControllerOptions:
     gamma: float | None = None  # None: 0.95 per second (semi-MDP) or 0.5 per decision
     alpha_floor: float = 0.05
     epsilon_final: float | None = 0.05  # None: ε constant
-    epsilon_decay_days: int = 4
+    epsilon_decay_days: int = 3
     scaled_exploration: bool = True  # Boltzmann τ and UCB c relative to the Q spread
     temperature: float = 0.25
     ucb_c: float = 0.5
