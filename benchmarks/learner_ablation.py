@@ -51,6 +51,8 @@ CONFIGS: dict[str, tuple[str, tuple[str, ...]]] = {
     "maql-boltzmann": ("maql", ("--exploration", "boltzmann")),
     "maql-gamma-0.9": ("maql", ("--gamma", "0.9")),
     "maql-gamma-0.98": ("maql", ("--gamma", "0.98")),
+    "maql-ped-pressure": ("maql", ("--ped-pressure", "1")),
+    "maql-ped-pressure-per-person": ("maql", ("--ped-pressure", "1", "--per-person")),
 }
 LEARNERS = {"maql", "marl"}
 
@@ -87,6 +89,8 @@ def _chain(job: tuple[str, str, int, int, str]) -> list[dict[str, object]]:
             "config": name, "scenario": scenario, "seed": seed,
             "veh_wait_mean_s": metrics["veh_wait_mean_s"],
             "ped_wait_mean_s": metrics["ped_wait_mean_s"],
+            "veh_wait_total_s": metrics["veh_wait_total_s"],
+            "ped_wait_total_s": metrics["ped_wait_total_s"],
             "veh_arrived": metrics["veh_arrived"], "ped_arrived": metrics["ped_arrived"],
             "teleports": metrics["teleports"],
             "shield_violations": metrics["shield_violations"],
@@ -101,17 +105,26 @@ def _chain(job: tuple[str, str, int, int, str]) -> list[dict[str, object]]:
     return rows
 
 
+def combined_wait(group: pd.DataFrame) -> float:
+    """Waiting per person, vehicles (one occupant each) and pedestrians together:
+    Σ waiting / Σ persons, where each run's count is its total over its mean."""
+    totals = group["veh_wait_total_s"] + group["ped_wait_total_s"]
+    persons = group["veh_wait_total_s"] / group["veh_wait_mean_s"] + (
+        group["ped_wait_total_s"] / group["ped_wait_mean_s"]
+    )
+    return float(totals.sum() / persons.sum())
+
+
 def table(df: pd.DataFrame) -> str:
     """Markdown: per config, means over the validation seeds."""
     lines = [
-        "| config | veh wait (s) | ped wait (s) | person-weighted (s) | fallback share | "
+        "| config | veh wait (s) | ped wait (s) | per person (s) | fallback share | "
         "states | median visits | chain wall (s) |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for name, group in df.groupby("config", sort=False):
         veh, ped = group["veh_wait_mean_s"].mean(), group["ped_wait_mean_s"].mean()
-        nv, np_ = group["veh_arrived"].sum(), group["ped_arrived"].sum()
-        combined = (veh * nv + ped * np_) / max(1, nv + np_)
+        combined = combined_wait(group)
         share = group["fallback_share"].mean()
         states = group["states"].mean()
         visits = group["median_state_visits"].mean()

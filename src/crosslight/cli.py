@@ -166,6 +166,10 @@ def run_command(
     per_person: Annotated[
         bool, typer.Option(help="Eq. (1): a waiting person weighs a queued vehicle, not half.")
     ] = False,
+    ped_pressure: Annotated[
+        float,
+        typer.Option(help="maql: pressure feature and fallback count each waiting person so."),
+    ] = 0.0,
     load_policy: Annotated[Path | None, typer.Option(help="Policy file to start from.")] = None,
     save_policy: Annotated[Path | None, typer.Option(help="Write the learned policy here.")] = None,
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("results"),
@@ -223,6 +227,7 @@ def run_command(
         ucb_c=ucb_c,
         fallback_visits=fallback_visits,
         per_person=per_person,
+        ped_pressure=ped_pressure,
     )
     settings = RunSettings(
         scenario=scenario,

@@ -43,6 +43,7 @@ from crosslight.comm.bus import NeighbourMessage
 from crosslight.control.actions import ActionSet
 from crosslight.control.base import SignalStatus
 from crosslight.control.maxpressure import MaxPressureSettings, lane_upstream_queues, pressure
+from crosslight.control.maxpressure_ped import pedestrian_pressure
 from crosslight.control.state import check_bin_edges, discretise
 from crosslight.errors import ConfigError
 from crosslight.model.snapshot import IntersectionSnapshot
@@ -153,18 +154,25 @@ def phase_pressures(
     snapshot: IntersectionSnapshot,
     actions: Sequence[int],
     settings: MaxPressureSettings,
+    ped_weight: float = 0.0,
 ) -> dict[int, float]:
-    return {
-        b: pressure(
+    """Max-pressure's pressure of each action; with ``ped_weight`` > 0, max-pressure-ped's
+    (each person waiting at a crosswalk the action shows WALK on adds ``ped_weight``)."""
+    result = {}
+    for b in actions:
+        action = action_set.actions[b]
+        p = pressure(
             intersection,
             snapshot,
-            action_set.actions[b],
+            action,
             settings.count,
             settings.permissive_weight,
             settings.upstream,
         )
-        for b in actions
-    }
+        if ped_weight > 0.0:
+            p += ped_weight * pedestrian_pressure(intersection, snapshot, action)
+        result[b] = p
+    return result
 
 
 def max_pressure_choice(
@@ -202,6 +210,9 @@ class CompactStateSettings:
     pressure_edges: tuple[float, ...] = (-4.0, 0.0, 4.0, 10.0)
     elapsed_bins: tuple[float, ...] = (0.0, 10.0, 30.0)  # () : no elapsed-green feature
     neighbour_downstream: bool = True  # downstream load from the neighbours' messages
+    # Per waiting person at a crosswalk a phase serves, added to that phase's pressure in the
+    # pressure feature and the fallback (max-pressure-ped's rule); 0: vehicles only.
+    ped_pressure: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "queue_bins", check_bin_edges(self.queue_bins, "queue bins"))
@@ -216,6 +227,8 @@ class CompactStateSettings:
         object.__setattr__(self, "pressure_edges", edges)
         if self.long_wait_s < 0:
             raise ConfigError("the long-wait threshold must be >= 0 s")
+        if not self.ped_pressure >= 0.0:
+            raise ConfigError("the pedestrian weight in the pressure must be >= 0")
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -229,6 +242,7 @@ class CompactStateSettings:
             "pressure_edges": list(self.pressure_edges),
             "elapsed_bins": list(self.elapsed_bins),
             "neighbour_downstream": self.neighbour_downstream,
+            "ped_pressure": self.ped_pressure,
         }
 
 
@@ -362,8 +376,9 @@ def encode_compact(
             downstream = downstream_from_messages(intersection, snapshot, messages)
             pressure_snapshot = replace(snapshot, downstream_present=downstream)
     pressures = phase_pressures(
-        intersection, action_set, pressure_snapshot, sorted({a, *legal_real}), mp
-    )
+        intersection, action_set, pressure_snapshot, sorted({a, *legal_real}), mp,
+        settings.ped_pressure if settings.pedestrians else 0.0,
+    )  # fmt: skip
     if settings.pressure:
         others = [pressures[b] for b in legal_real if b != a]
         delta = max(others) - pressures[a] if others else 0.0

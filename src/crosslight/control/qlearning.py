@@ -317,7 +317,7 @@ class QLearningController:
             **counts,
             "unfamiliar_share": round(counts.get("unfamiliar", 0) / n, 4),
             "fallback_share": round(counts.get("fallback", 0) / n, 4),
-            "epsilon": self._epsilon_today if self._agents else None,
+            "epsilon": 0.0 if self.settings.greedy else self._epsilon_today,
             "tables": len(tables),
             "states": len(visits),
             "median_state_visits": float(np.median(visits)) if visits else 0.0,
@@ -471,6 +471,7 @@ def from_options(options: ControllerOptions, *, pedestrians: bool) -> QLearningS
         long_wait_s=options.long_wait_s,
         elapsed_bins=(0.0, 10.0, 30.0) if options.elapsed_state else (),
         neighbour_downstream=pedestrians,  # marl has no messages: its local detector's count
+        ped_pressure=options.ped_pressure if pedestrians else 0.0,
     )
     return QLearningSettings(
         pedestrians=pedestrians,
