@@ -52,6 +52,15 @@ CONFIGS: dict[str, tuple[str, tuple[str, ...]]] = {
     "maql-gamma-0.9": ("maql", ("--gamma", "0.9")),
     "maql-gamma-0.98": ("maql", ("--gamma", "0.98")),
     "maql-ped-pressure": ("maql", ("--ped-pressure", "1")),
+    # second round, around the compact state without the pressure feature
+    "marl-no-pressure": ("marl", ("--no-pressure-state",)),
+    "maql-pressure-sign": ("maql", ("--pressure-edges", "0")),  # only: would max-pressure switch
+    "maql-pressure-sign-no-elapsed": ("maql", ("--pressure-edges", "0", "--no-elapsed-state")),
+    "maql-no-pressure-no-long-wait": ("maql", ("--no-pressure-state", "--long-wait", "0")),
+    "maql-no-pressure-no-elapsed": ("maql", ("--no-pressure-state", "--no-elapsed-state")),
+    "maql-no-pressure-ped-fallback": ("maql", ("--no-pressure-state", "--ped-pressure", "1")),
+    "maql-no-pressure-per-person": ("maql", ("--no-pressure-state", "--per-person")),
+    "maql-no-pressure-boltzmann": ("maql", ("--no-pressure-state", "--exploration", "boltzmann")),
     "maql-ped-pressure-per-person": ("maql", ("--ped-pressure", "1", "--per-person")),
 }
 LEARNERS = {"maql", "marl"}

@@ -137,6 +137,9 @@ def run_command(
     pressure_state: Annotated[
         bool, typer.Option(help="Compact state: the binned pressure difference.")
     ] = True,
+    pressure_edges: Annotated[
+        str, typer.Option(help="Compact state: bin edges of the pressure difference.")
+    ] = "-4,0,4,10",
     elapsed_state: Annotated[bool, typer.Option(help="Compact state: elapsed green.")] = True,
     long_wait: Annotated[
         float, typer.Option(help="Compact state: long-wait flag after S s red (0: off).")
@@ -214,6 +217,7 @@ def run_command(
         paper_literal=paper_literal,
         learner_state=learner_state,
         pressure_state=pressure_state,
+        pressure_edges=pressure_edges,
         elapsed_state=elapsed_state,
         long_wait_s=long_wait,
         share=share,

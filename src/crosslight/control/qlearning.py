@@ -468,6 +468,7 @@ def from_options(options: ControllerOptions, *, pedestrians: bool) -> QLearningS
     compact = CompactStateSettings(
         pedestrians=pedestrians,
         pressure=options.pressure_state,
+        pressure_edges=_parse_edges(options.pressure_edges),
         long_wait_s=options.long_wait_s,
         elapsed_bins=(0.0, 10.0, 30.0) if options.elapsed_state else (),
         neighbour_downstream=pedestrians,  # marl has no messages: its local detector's count
@@ -499,6 +500,13 @@ def from_options(options: ControllerOptions, *, pedestrians: bool) -> QLearningS
         fallback_visits=options.fallback_visits,
         per_person=options.per_person and pedestrians,
     )
+
+
+def _parse_edges(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(part) for part in text.split(","))
+    except ValueError:
+        raise ConfigError(f"pressure edges {text!r}: give numbers like -4,0,4,10") from None
 
 
 def maql(options: ControllerOptions) -> QLearningController:
