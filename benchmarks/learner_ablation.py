@@ -24,6 +24,7 @@ import multiprocessing as mp
 import subprocess
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import pandas as pd
@@ -162,8 +163,9 @@ def main() -> int:
     if unknown:
         parser.error(f"unknown configs {unknown}; choose from {', '.join(CONFIGS)}")
     jobs = [(n, args.scenario, args.duration, args.train_days, str(args.out)) for n in names]
-    with mp.get_context("spawn").Pool(max(1, args.jobs)) as pool:
-        results = pool.map(_chain, jobs, chunksize=1)
+    # An executor, not a Pool: a worker that dies raises BrokenProcessPool instead of hanging.
+    with ProcessPoolExecutor(max(1, args.jobs), mp_context=mp.get_context("spawn")) as pool:
+        results = list(pool.map(_chain, jobs))
     df = pd.DataFrame([row for rows in results for row in rows])
     args.out.mkdir(parents=True, exist_ok=True)
     df.to_csv(args.out / f"ablation-{args.scenario}.csv", index=False)
