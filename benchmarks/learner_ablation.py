@@ -32,7 +32,7 @@ import pandas as pd
 VALIDATION_SEEDS = (201, 202, 203)
 TRAIN_SEED = 101
 
-# name -> (controller, extra options of `crosslight run`)
+# name -> (controller, extra options of `crosslight run`), each relative to the defaults
 CONFIGS: dict[str, tuple[str, tuple[str, ...]]] = {
     "max-pressure": ("max-pressure", ()),
     "max-pressure-ped": ("max-pressure-ped", ()),
@@ -40,29 +40,36 @@ CONFIGS: dict[str, tuple[str, tuple[str, ...]]] = {
     "marl": ("marl", ()),
     "maql-paper-literal": ("maql", ("--paper-literal",)),
     "marl-paper-literal": ("marl", ("--paper-literal",)),
-    "maql-no-pressure": ("maql", ("--no-pressure-state",)),
-    "maql-no-elapsed": ("maql", ("--no-elapsed-state",)),
-    "maql-no-long-wait": ("maql", ("--long-wait", "0")),
+    # one option changed at a time
     "maql-no-share": ("maql", ("--no-share",)),
     "maql-no-semi-mdp": ("maql", ("--no-semi-mdp",)),
     "maql-no-fallback": ("maql", ("--fallback-visits", "0")),
     "maql-no-schedules": ("maql", ("--epsilon-final", "-1", "--alpha-floor", "0")),
-    "maql-per-person": ("maql", ("--per-person",)),
     "maql-queues-state": ("maql", ("--learner-state", "queues")),
+    "maql-no-long-wait": ("maql", ("--long-wait", "0")),
+    "maql-no-elapsed": ("maql", ("--no-elapsed-state",)),
+    "maql-per-person": ("maql", ("--per-person",)),
+    "maql-ped-fallback": ("maql", ("--ped-pressure", "1")),
     "maql-boltzmann": ("maql", ("--exploration", "boltzmann")),
-    "maql-gamma-0.9": ("maql", ("--gamma", "0.9")),
-    "maql-gamma-0.98": ("maql", ("--gamma", "0.98")),
-    "maql-ped-pressure": ("maql", ("--ped-pressure", "1")),
-    # second round, around the compact state without the pressure feature
-    "marl-no-pressure": ("marl", ("--no-pressure-state",)),
-    "maql-pressure-sign": ("maql", ("--pressure-edges", "0")),  # only: would max-pressure switch
-    "maql-pressure-sign-no-elapsed": ("maql", ("--pressure-edges", "0", "--no-elapsed-state")),
-    "maql-no-pressure-no-long-wait": ("maql", ("--no-pressure-state", "--long-wait", "0")),
-    "maql-no-pressure-no-elapsed": ("maql", ("--no-pressure-state", "--no-elapsed-state")),
-    "maql-no-pressure-ped-fallback": ("maql", ("--no-pressure-state", "--ped-pressure", "1")),
-    "maql-no-pressure-per-person": ("maql", ("--no-pressure-state", "--per-person")),
-    "maql-no-pressure-boltzmann": ("maql", ("--no-pressure-state", "--exploration", "boltzmann")),
-    "maql-ped-pressure-per-person": ("maql", ("--ped-pressure", "1", "--per-person")),
+    "maql-ucb": ("maql", ("--exploration", "ucb")),
+    # the pressure feature, and the first round's base (then the default) with it
+    "maql-pressure": ("maql", ("--pressure-state",)),
+    "marl-pressure": ("marl", ("--pressure-state",)),
+    "maql-pressure-sign": ("maql", ("--pressure-state", "--pressure-edges", "0")),
+    "maql-pressure-sign-no-elapsed": (
+        "maql",
+        ("--pressure-state", "--pressure-edges", "0", "--no-elapsed-state"),
+    ),
+    "maql-pressure-ped": ("maql", ("--pressure-state", "--ped-pressure", "1")),
+    "maql-pressure-no-share": ("maql", ("--pressure-state", "--no-share")),
+    "maql-pressure-no-semi-mdp": ("maql", ("--pressure-state", "--no-semi-mdp")),
+    "maql-pressure-no-fallback": ("maql", ("--pressure-state", "--fallback-visits", "0")),
+    "maql-pressure-no-schedules": (
+        "maql",
+        ("--pressure-state", "--epsilon-final", "-1", "--alpha-floor", "0"),
+    ),
+    "maql-pressure-per-person": ("maql", ("--pressure-state", "--per-person")),
+    "maql-pressure-queues-state": ("maql", ("--pressure-state", "--learner-state", "queues")),
 }
 LEARNERS = {"maql", "marl"}
 

@@ -136,7 +136,7 @@ def run_command(
     ] = "compact",
     pressure_state: Annotated[
         bool, typer.Option(help="Compact state: the binned pressure difference.")
-    ] = True,
+    ] = False,
     pressure_edges: Annotated[
         str, typer.Option(help="Compact state: bin edges of the pressure difference.")
     ] = "-4,0,4,10",

@@ -31,7 +31,7 @@ class ControllerOptions:
     # qlearning.py, control/compact_state.py, docs/results.md "A learner that wins").
     paper_literal: bool = False  # the paper's own S_i, γ, ε, α: everything below ignored
     learner_state: str = "compact"  # compact (phase-relative) or queues (S_i of IV-B)
-    pressure_state: bool = True  # the pressure-difference feature of the compact state
+    pressure_state: bool = False  # the pressure-difference feature (measured: it hurts)
     pressure_edges: str = "-4,0,4,10"  # its bin edges: bins (-inf,-4], (-4,0], (0,4], ...
     elapsed_state: bool = True  # the elapsed-green feature
     long_wait_s: float = 60.0  # long-wait flag threshold; 0 = no flag
