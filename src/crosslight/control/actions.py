@@ -538,8 +538,8 @@ def check_action_set(intersection: Intersection, action_set: ActionSet) -> list[
 
     Every action: the right length, no two conflicting priority greens (WALK counts as one;
     I1), every lane all green or all red (lane-aware). Together: every vehicle link and every
-    crossing link green in some action; no yellow-trap transition (I7); every action reachable from every other (I4: no phase with
-    demand waits forever).
+    crossing link green in some action; no yellow-trap transition (I7); every action
+    reachable from every other (I4: no phase with demand waits forever).
     """
     inter = intersection
     problems: list[str] = []
