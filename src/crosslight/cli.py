@@ -140,7 +140,7 @@ def run_command(
     pressure_edges: Annotated[
         str, typer.Option(help="Compact state: bin edges of the pressure difference.")
     ] = "-4,0,4,10",
-    elapsed_state: Annotated[bool, typer.Option(help="Compact state: elapsed green.")] = True,
+    elapsed_state: Annotated[bool, typer.Option(help="Compact state: elapsed green.")] = False,
     long_wait: Annotated[
         float, typer.Option(help="Compact state: long-wait flag after S s red (0: off).")
     ] = 60.0,

@@ -33,7 +33,7 @@ class ControllerOptions:
     learner_state: str = "compact"  # compact (phase-relative) or queues (S_i of IV-B)
     pressure_state: bool = False  # the pressure-difference feature (measured: it hurts)
     pressure_edges: str = "-4,0,4,10"  # its bin edges: bins (-inf,-4], (-4,0], (0,4], ...
-    elapsed_state: bool = True  # the elapsed-green feature
+    elapsed_state: bool = False  # the elapsed-green feature (measured: it hurts)
     long_wait_s: float = 60.0  # long-wait flag threshold; 0 = no flag
     share: bool = True  # one table per intersection shape and action set
     semi_mdp: bool = True  # rewards summed over the committed interval, γ per second
