@@ -19,6 +19,8 @@ neighbours' broadcast — but describes them *relative to the current phase*:
   stay"), with the downstream lanes' load taken from the neighbours' messages;
 - ``el``: the elapsed green, binned.
 
+(``dp`` and ``el`` are options, off in ``maql``/``marl`` by default: docs/results.md.)
+
 **Shared tables.** Intersections with the same shape and action set learn into one Q-table;
 each still decides on its own observation. For that, "the phase being served" must mean the
 same everywhere: every state is expressed in a canonical frame, a relabelling of the actions
