@@ -234,13 +234,17 @@ def compare(
     timing: str = "mutcd",
     routes: Sequence[str | Path] | None = None,
     counts: str | Path | None = None,
+    evals: str = "frozen",
+    train_runs: int | None = None,
     report: bool = True,
 ) -> Comparison:
     """Run an experiment as ``crosslight compare`` does (parallel, resumable) and write
     ``summary.csv`` and, if ``report``, ``report.md``/``report.html``.
 
-    ``None`` means the preset's value (``paper``: 5,400 s days, 3 seeds, 5 training days; or
-    ``demo``). Runs execute in spawned processes: a script calling this needs an
+    ``None`` means the preset's value (``paper``: 5,400 s days, 3 seeds, 5 training days, 3
+    training runs; or ``demo``). ``evals``: how learners are measured, ``"frozen"`` (trained
+    ``train_runs`` times, each frozen policy evaluated on every seed), ``"online"`` (the
+    paper's protocol) or ``"frozen,online"``. Runs execute in spawned processes: a script calling this needs an
     ``if __name__ == "__main__":`` guard.
     """
     resolved = make_plan(
@@ -259,6 +263,8 @@ def compare(
             out=Path(out),
             routes=list(routes or ()),
             counts=Path(counts) if counts is not None else None,
+            evals=evals,
+            train_runs=train_runs,
         )
     )
     plan = resolved.plan
