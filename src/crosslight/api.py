@@ -244,8 +244,8 @@ def compare(
     ``None`` means the preset's value (``paper``: 5,400 s days, 3 seeds, 5 training days, 3
     training runs; or ``demo``). ``evals``: how learners are measured, ``"frozen"`` (trained
     ``train_runs`` times, each frozen policy evaluated on every seed), ``"online"`` (the
-    paper's protocol) or ``"frozen,online"``. Runs execute in spawned processes: a script calling this needs an
-    ``if __name__ == "__main__":`` guard.
+    paper's protocol) or ``"frozen,online"``. Runs execute in spawned processes: a script
+    calling this needs an ``if __name__ == "__main__":`` guard.
     """
     resolved = make_plan(
         PlanRequest(
