@@ -28,7 +28,7 @@ from crosslight.experiment.intersections import write_detectors
 from crosslight.model.build import build_network_model
 from crosslight.model.observe import Observer
 from crosslight.model.topology import NetworkModel
-from crosslight.scenarios.base import DemandSpec, PedRate, Scenario, params_key
+from crosslight.scenarios.base import DemandSpec, PedRate, Scenario, ScenarioSource, params_key
 from crosslight.scenarios.registry import get_source
 from crosslight.scenarios.user_demand import UserDemand, with_user_demand
 from crosslight.sim.simulation import Backend, SimConfig, Simulation
@@ -392,6 +392,26 @@ def _training_seed(seed: int, day: int) -> int:
     return 1000 * (seed + 1) + day
 
 
+def _training_day(
+    source: ScenarioSource,
+    network: NetworkModel,
+    controller: Controller,
+    settings: RunSettings,
+    day: int,
+    progress: ProgressFn | None,
+) -> DayResult:
+    """Simulate training day ``day`` (0-based) on its own demand seed; no outputs written."""
+    demand = DemandSpec(
+        settings.ped_rate, _training_seed(settings.seed, day), settings.duration_s,
+        settings.demand_scale,
+    )  # fmt: skip
+    scenario = source.materialise(demand)
+    trainer = Day(scenario, network, controller, settings, day=day, out_dir=None,
+                  progress=progress)  # fmt: skip
+    trainer.run()
+    return trainer.result
+
+
 def training_dir(out_root: Path, settings: RunSettings) -> Path:
     """Where a training run keeps its checkpoint, policy and learning curve."""
     return out_root / TRAINING_DIR / settings.run_id
@@ -450,15 +470,8 @@ def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None 
             first_day, rows = 0, []  # a damaged checkpoint: start again
             controller = make_controller(settings.controller, settings.options)
     for day in range(first_day, settings.train_days):
-        demand = DemandSpec(
-            settings.ped_rate, _training_seed(settings.seed, day), settings.duration_s,
-            settings.demand_scale,
-        )  # fmt: skip
-        scenario = source.materialise(demand)
-        trainer = Day(scenario, network, controller, settings, day=day, out_dir=None,
-                      progress=progress)  # fmt: skip
-        trainer.run()
-        rows.append(_day_row(trainer.result))
+        result = _training_day(source, network, controller, settings, day, progress)
+        rows.append(_day_row(result))
         controller.save_policy(checkpoint)
         _write_atomic(progress_file, json.dumps({"days_done": day + 1, "rows": rows}))
     controller.save_policy(folder / "policy.npz")
@@ -503,17 +516,10 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
     partial.mkdir(parents=True)
 
     try:
-        days: list[DayResult] = []
-        for day in range(settings.train_days):
-            demand = DemandSpec(
-                settings.ped_rate, _training_seed(settings.seed, day), settings.duration_s,
-                settings.demand_scale,
-            )  # fmt: skip
-            scenario = source.materialise(demand)
-            trainer = Day(scenario, network, controller, settings, day=day, out_dir=None,
-                          progress=progress)  # fmt: skip
-            trainer.run()
-            days.append(trainer.result)
+        days = [
+            _training_day(source, network, controller, settings, day, progress)
+            for day in range(settings.train_days)
+        ]
 
         demand = DemandSpec(
             settings.ped_rate, settings.seed, settings.duration_s, settings.demand_scale
