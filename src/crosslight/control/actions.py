@@ -386,8 +386,9 @@ def _complete_lanes(inter: Intersection, chars: list[str]) -> tuple[list[int], l
     """
     completed: list[int] = []
     trimmed: list[int] = []
+    by_lane = lane_links(inter)
     for lane in partial_lanes(inter, "".join(chars)):
-        links = lane_links(inter)[lane]
+        links = by_lane[lane]
         red = [i for i in links if chars[i] not in GREEN]
         ok = all(
             not (inter.foes[i][j] and chars[j] in GREEN and not inter.links[j].is_pedestrian)
@@ -422,7 +423,6 @@ def _drop_redundant_walk_only(inter: Intersection, greens: list[str]) -> list[st
 def _split_phases(inter: Intersection, greens: list[str]) -> list[tuple[str, str]]:
     """A phase per approach whose links no full-lane phase serves: all its lanes green.
     Returns (approach edge, state) pairs."""
-    added: list[str] = []
     named: list[tuple[str, str]] = []
     for approach in inter.approaches:
         links = [
@@ -430,7 +430,8 @@ def _split_phases(inter: Intersection, greens: list[str]) -> list[tuple[str, str
             for link in inter.links
             if link.approach == approach.index and not link.is_pedestrian
         ]
-        if not links or all(any(g[i] in GREEN for g in greens + added) for i in links):
+        served = greens + [state for _edge, state in named]
+        if not links or all(any(g[i] in GREEN for g in served) for i in links):
             continue
         chars = ["r"] * inter.n_links
         for i in links:
@@ -441,8 +442,7 @@ def _split_phases(inter: Intersection, greens: list[str]) -> list[tuple[str, str
             crossed = any(chars[j] == "G" and inter.foes[i][j] for j in range(inter.n_links))
             if c == "G" and not inter.links[i].is_pedestrian and crossed:
                 chars[i] = "g"
-        added.append("".join(chars))
-        named.append((approach.edge, added[-1]))
+        named.append((approach.edge, "".join(chars)))
     return named
 
 

@@ -48,7 +48,7 @@ def lane_upstream_queues(
     intersection: Intersection,
     snapshot: IntersectionSnapshot,
     count: Count = "halting",
-    upstream: Upstream | bool = "share",
+    upstream: Upstream = "share",
 ) -> dict[str, float]:
     """Per incoming stop-line lane: its vehicles (halting ones, or all present) plus those
     upstream of it: ``lanes`` the vehicles on the lanes feeding it back to the detection range
@@ -56,9 +56,8 @@ def lane_upstream_queues(
     its stop-line lanes, ``none`` nothing."""
     inter = intersection
     n = inter.n_links
-    mode = upstream if not isinstance(upstream, bool) else ("share" if upstream else "none")
     feeding = snapshot.veh_upstream_by_link
-    if mode == "lanes" and count == "present" and len(feeding) == n:
+    if upstream == "lanes" and count == "present" and len(feeding) == n:
         by_lane: dict[str, float] = {}
         for link in inter.links:
             if link.turn is not None and link.index < len(snapshot.veh_present_by_link):
@@ -66,7 +65,6 @@ def lane_upstream_queues(
                     snapshot.veh_present_by_link[link.index] + feeding[link.index]
                 )
         return by_lane
-    upstream = mode != "none"
     if count == "present":
         by_link, queues = snapshot.veh_present_by_link, snapshot.veh_approaching
     else:
@@ -82,7 +80,7 @@ def lane_upstream_queues(
         if not lanes:
             continue
         total = float(queues[ap.index]) if ap.index < len(queues) else 0.0
-        share = max(0.0, total - sum(lanes.values())) / len(lanes) if upstream else 0.0
+        share = max(0.0, total - sum(lanes.values())) / len(lanes) if upstream != "none" else 0.0
         for lane, q in lanes.items():
             result[lane] = q + share
     return result
@@ -94,7 +92,7 @@ def pressure(
     action: Action,
     count: Count = "halting",
     permissive_weight: float = PERMISSIVE_WEIGHT,
-    upstream_share: Upstream | bool = "share",
+    upstream_share: Upstream = "share",
     per_movement: bool = False,
 ) -> float:
     """Pressure of ``action`` on this snapshot (module docstring). ``per_movement``: sum over
