@@ -109,6 +109,9 @@ def _register_optional_commands() -> None:
     except ImportError:  # being written
         return
     register_compare(app)
+    from crosslight.cli_faults import register as register_faults
+
+    register_faults(app)
 
 
 @app.command("run")
@@ -219,6 +222,39 @@ def run_command(
         Path | None,
         typer.Option(help="CSV begin,end,edge,count: edge counts routed by SUMO's routeSampler."),
     ] = None,
+    fault: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="Inject a fault, KIND[:key=value,...] (repeat it): stuck-on, stuck-off, "
+            "dropout, noise, message-loss, message-delay, agent-exception, agent-hang."
+        ),
+    ] = None,
+    faults: Annotated[
+        Path | None, typer.Option(help="TOML file of [[fault]] tables (kind and keys).")
+    ] = None,
+    fault_seed: Annotated[int, typer.Option(help="Seed of the faults (mixed with --seed).")] = 0,
+    fallback_plan: Annotated[
+        str, typer.Option(help="Plan of an intersection whose agent failed: actuated or fixed.")
+    ] = "actuated",
+    agent_budget_ms: Annotated[
+        float | None, typer.Option(help="Watchdog: wall ms a decision step may take (off).")
+    ] = None,
+    recover_after: Annotated[
+        float,
+        typer.Option(
+            help="Simulated s on the fallback plan before the agent is asked "
+            "again (0: the rest of the day)."
+        ),
+    ] = 60.0,
+    detector_diagnostics: Annotated[
+        bool, typer.Option(help="NTCIP 1202-style detector checks; a failed one calls its phase.")
+    ] = True,
+    message_max_age: Annotated[
+        int,
+        typer.Option(
+            help="Learners: decision intervals before a neighbour message ages out (0: never)."
+        ),
+    ] = 3,
 ) -> None:
     """Run one simulation and write its outputs under OUT/runs/<run id>/."""
     from crosslight.control.registry import ControllerOptions, parse_actions, resolve_factory
@@ -268,6 +304,12 @@ def run_command(
         fallback_visits=fallback_visits,
         per_person=per_person,
         ped_pressure=ped_pressure,
+        message_max_age=message_max_age,
+    )
+    from crosslight.cli_faults import failsafe_options
+
+    fault_plan, watchdog = failsafe_options(
+        fault, faults, fault_seed, fallback_plan, agent_budget_ms, recover_after
     )
     settings = RunSettings(
         scenario=scenario,
@@ -286,6 +328,9 @@ def run_command(
         load_policy=load_policy,
         save_policy=save_policy,
         user_demand=UserDemand.from_options(routes, counts),
+        faults=fault_plan,
+        watchdog=watchdog,
+        detector_diagnostics=detector_diagnostics,
     )
     progress = Progress(
         TextColumn("[bold]{task.description}"),

@@ -21,7 +21,8 @@ Two forms, chosen by ``QLearningSettings.state``:
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -84,6 +85,9 @@ class QLearningSettings:
     greedy: bool = False  # evaluate without exploring or learning
     message_delay_s: float = 0.0
     message_loss: float = 0.0
+    # A neighbour's message older than this many decision intervals no longer counts: the
+    # reward then uses the local terms only (counted in stats()). 0: messages never age out.
+    message_max_age_periods: int = 3
     vehicle_bins: tuple[float, ...] = (0.0, 3.0, 8.0)
     pedestrian_bins: tuple[float, ...] = (0.0, 1.0)
     pedestrian_ends: bool = False
@@ -111,6 +115,8 @@ class QLearningSettings:
             raise ConfigError(f"gamma must be in [0, 1), not {self.gamma}")
         if self.state not in STATE_KINDS:
             raise ConfigError(f"learner state must be one of {', '.join(STATE_KINDS)}")
+        if self.message_max_age_periods < 0:
+            raise ConfigError("--message-max-age must be 0 (never) or more decision intervals")
         if self.fallback_visits < 0 or self.epsilon_decay_days < 0:
             raise ConfigError("--fallback-visits and --epsilon-decay-days must be >= 0")
         if self.epsilon_final is not None and not 0.0 <= self.epsilon_final <= 1.0:
@@ -166,6 +172,8 @@ class QLearningController:
         self._agents: dict[str, _AgentRun] = {}
         self._action_set_name = ""
         self._bus: MessageBus | None = None
+        # set by the runner before reset to put message faults in front of the bus
+        self.bus_wrapper: Callable[[MessageBus], MessageBus] | None = None
         self._bus_rng: np.random.Generator | None = None
         self._pending_policy: Path | None = None
         self._day_reward = 0.0
@@ -188,12 +196,18 @@ class QLearningController:
             run.agent.exploration = self._exploration(epsilon)
         self._epsilon_today = epsilon
         self._explore_rng = np.random.default_rng(np.random.SeedSequence([seed, 11]))
-        self._counts = {"decisions": 0, "unfamiliar": 0, "fallback": 0, "explored": 0}
+        self._counts = {
+            "decisions": 0, "unfamiliar": 0, "fallback": 0, "explored": 0,
+            "neighbour_steps": 0, "stale_neighbour_steps": 0, "local_only_steps": 0,
+        }  # fmt: skip
         if self.settings.neighbours:
             rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
-            self._bus = InProcessBus(
-                delay_s=self.settings.message_delay_s, loss=self.settings.message_loss, rng=rng
-            )
+            periods = s.message_max_age_periods
+            bus: MessageBus = InProcessBus(
+                delay_s=s.message_delay_s, loss=s.message_loss, rng=rng,
+                max_age_s=periods * s.decision_interval_s if periods else math.inf,
+            )  # fmt: skip
+            self._bus = self.bus_wrapper(bus) if self.bus_wrapper is not None else bus
         self._day_reward, self._day_steps = 0.0, 0
 
     def decide(self, time: float, observations: Mapping[str, Observation]) -> Mapping[str, int]:
@@ -212,6 +226,8 @@ class QLearningController:
         for tls_id, obs in observations.items():
             run = self._agents[tls_id]
             messages = self._bus.inbox(tls_id, time) if self._bus is not None else ()
+            if self._bus is not None and run.intersection.neighbours:
+                self._count_fresh(run.intersection, messages)
             reward = self._reward(run.intersection, obs, messages)
             run.reward_sum += reward
             run.reward_steps += 1
@@ -231,6 +247,17 @@ class QLearningController:
             run.last_decision = time
             proposals[tls_id] = action
         return proposals
+
+    def _count_fresh(self, inter: Intersection, messages: tuple[NeighbourMessage, ...]) -> None:
+        """Steps on which some neighbour's message had aged out, or every one had (the
+        reward's neighbour term then has nothing: local terms only)."""
+        fresh = len({m.sender for m in messages if m.sender in inter.neighbours})
+        counts = self._counts
+        counts["neighbour_steps"] += 1
+        if fresh < len(inter.neighbours):
+            counts["stale_neighbour_steps"] += 1
+            if fresh == 0:
+                counts["local_only_steps"] += 1
 
     def _decide_queues(self, run: _AgentRun, obs: Observation) -> int:
         """The paper's form: S_i of IV-B, mean reward over the interval, γ per decision."""
@@ -317,6 +344,9 @@ class QLearningController:
             **counts,
             "unfamiliar_share": round(counts.get("unfamiliar", 0) / n, 4),
             "fallback_share": round(counts.get("fallback", 0) / n, 4),
+            "local_only_share": round(
+                counts.get("local_only_steps", 0) / max(1, counts.get("neighbour_steps", 0)), 4
+            ),
             "epsilon": 0.0 if self.settings.greedy else self._epsilon_today,
             "tables": len(tables),
             "states": len(visits),
@@ -458,6 +488,7 @@ def from_options(options: ControllerOptions, *, pedestrians: bool) -> QLearningS
             epsilon=0.3,
             decision_interval_s=options.decision_interval_s,
             greedy=options.greedy,
+            message_max_age_periods=options.message_max_age,
             vehicle_bins=parse_bin_edges(PAPER_BINS),
             pedestrian_bins=parse_bin_edges(PAPER_BINS),
             pedestrian_ends=True,
@@ -482,6 +513,7 @@ def from_options(options: ControllerOptions, *, pedestrians: bool) -> QLearningS
         epsilon=options.epsilon,
         decision_interval_s=options.decision_interval_s,
         greedy=options.greedy,
+        message_max_age_periods=options.message_max_age,
         vehicle_bins=parse_bin_edges(options.state_bins),
         pedestrian_bins=parse_bin_edges(options.ped_bins),
         pedestrian_ends=options.ped_ends,

@@ -64,6 +64,7 @@ class ControllerOptions:
     fallback_visits: int = 3  # act as max-pressure in states seen fewer times; 0 = off
     per_person: bool = False  # eq. (1): a waiting person weighs one queued vehicle, not half
     ped_pressure: float = 0.0  # maql: persons waiting add this to a phase's pressure feature
+    message_max_age: int = 3  # learners: decision intervals before a neighbour message ages out
 
 
 Factory = Callable[[ControllerOptions], Controller]

@@ -11,7 +11,7 @@ import json
 import shutil
 import tempfile
 import time as wallclock
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -21,10 +21,12 @@ import pandas as pd
 
 from crosslight import __version__
 from crosslight.control.base import Controller, Observation, SignalStatus
+from crosslight.control.failsafe import Watchdog, WatchdogSettings
 from crosslight.control.registry import ControllerOptions, builtin_names, make_controller
 from crosslight.control.shield import TimingProfile
 from crosslight.errors import ConfigError
 from crosslight.experiment.intersections import write_detectors
+from crosslight.faults.plan import FaultPlan
 from crosslight.model.build import build_network_model
 from crosslight.model.observe import Observer
 from crosslight.model.topology import NetworkModel
@@ -80,6 +82,9 @@ class RunSettings:
     trained_by: str = ""  # the training run whose policy this run loads (part of the run id)
     label: str = ""  # the name results show (e.g. "maql-online"); the controller's by default
     user_demand: UserDemand | None = None  # --routes / --counts: the user's own vehicles
+    faults: FaultPlan | None = None  # injected faults (crosslight.faults), every day of the run
+    watchdog: WatchdogSettings = field(default_factory=WatchdogSettings)  # agent fail-safe
+    detector_diagnostics: bool = True  # NTCIP 1202-style checks, constant call on failure
 
     def __post_init__(self) -> None:
         if self.duration_s <= 0:
@@ -133,6 +138,11 @@ class RunSettings:
             parts.append(f"p{params_key({'trained_by': self.trained_by})[:8]}")
         if self.user_demand is not None:
             parts.append(f"u{self.user_demand.key}")
+        if self.faults is not None:
+            parts.append(f"f{params_key(self.faults.describe())[:8]}")
+        if self.watchdog != WatchdogSettings() or not self.detector_diagnostics:
+            failsafe = {**asdict(self.watchdog), "diagnostics": self.detector_diagnostics}
+            parts.append(f"w{params_key(failsafe)[:8]}")
         return "_".join(parts)
 
     def describe(self) -> dict[str, Any]:
@@ -143,6 +153,7 @@ class RunSettings:
         for key in ("load_policy", "save_policy"):
             data[key] = str(data[key]) if data[key] else None
         data["user_demand"] = self.user_demand.describe() if self.user_demand else None
+        data["faults"] = self.faults.describe() if self.faults else None
         return data
 
 
@@ -237,6 +248,9 @@ class Day:
         self.result = DayResult(day=day)
         self.shields: dict[str, Any] = {}
         self.monitor: Any = None
+        self.watchdog: Watchdog | None = None
+        self.faults: Any = None  # crosslight.faults.runtime.DayFaults when faults are injected
+        self.diagnostics: Any = None  # crosslight.control.detector_diagnostics
 
     def sim_config(self) -> SimConfig:
         extra: list[Path] = list(self.scenario.additional_files)
@@ -359,19 +373,59 @@ class Day:
             action_sets[tls_id] = build_action_set(inter, n_actions)
             self.shields[tls_id] = Shield(inter, action_sets[tls_id], config)
         self.monitor = ConflictMonitor(self.network, config)
-        self.controller.reset(self.network, action_sets, self.settings.seed * 1000 + self.day)
+        self._prepare_failsafe()
+        seed = self.settings.seed * 1000 + self.day
+        self.controller.reset(self.network, action_sets, seed)
+        guarded = self.faults.wrap_agents(self.controller) if self.faults else self.controller
+        self.watchdog = Watchdog(guarded, self.settings.watchdog)
+        self.watchdog.reset(self.network, action_sets, seed)
+
+    def _prepare_failsafe(self) -> None:
+        """Faults of the day, detector diagnostics, and the message faults in front of a
+        learner's bus (set before its reset, which builds the bus)."""
+        if self.settings.faults is not None:
+            from crosslight.faults.runtime import DayFaults
+
+            self.faults = DayFaults(
+                self.settings.faults, self.network, self.settings.seed, self.day,
+                self.scenario.begin_s,
+            )  # fmt: skip
+        if self.settings.detector_diagnostics:
+            from crosslight.control.detector_diagnostics import DetectorDiagnostics
+
+            self.diagnostics = DetectorDiagnostics(self.network)
+        if hasattr(self.controller, "bus_wrapper"):
+            self.controller.bus_wrapper = self.faults.wrap_bus if self.faults else None
+
+    def failsafe_summary(self) -> dict[str, Any]:
+        """Detector diagnostics, agent watchdog and message counters, as run.json stores
+        them under ``failsafe``; with faults, what was injected under ``faults``."""
+        out: dict[str, Any] = {}
+        if self.watchdog is not None:
+            out["agents"] = self.watchdog.summary()
+        if self.diagnostics is not None:
+            out["detectors"] = self.diagnostics.summary()
+        return out
 
     def _control(
         self, sim: Simulation, now: float, snaps: dict[str, Any], last_state: dict[str, str]
     ) -> dict[str, int]:
+        # What the cabinet sees: the detectors' (possibly faulty) readings, conditioned by
+        # the diagnostics; the metrics and the monitor keep the true snapshots.
+        seen = self.faults.observe(snaps) if self.faults is not None else snaps
+        if self.diagnostics is not None:
+            seen = {k: self.diagnostics.condition(v) for k, v in seen.items()}
         observations: dict[str, Observation] = {}
         for tls_id, shield in self.shields.items():
-            status: SignalStatus = shield.status(now, snaps[tls_id])
-            observations[tls_id] = Observation(snaps[tls_id], status)
-        proposals = self.controller.decide(now, observations)
+            status: SignalStatus = shield.status(now, seen[tls_id])
+            observations[tls_id] = Observation(seen[tls_id], status)
+        if self.watchdog is not None:
+            proposals: Mapping[str, int] = self.watchdog.decide(now, observations)
+        else:
+            proposals = self.controller.decide(now, observations)
         actions: dict[str, int] = {}
         for tls_id, shield in self.shields.items():
-            state = shield.step(now, proposals.get(tls_id), snaps[tls_id])
+            state = shield.step(now, proposals.get(tls_id), seen[tls_id])
             if self.monitor is not None:
                 state = self.monitor.check(tls_id, now, state, snaps[tls_id])
             if last_state.get(tls_id) != state:
@@ -564,6 +618,8 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
             "scenario_description": scenario.description,
             "attribution": scenario.attribution,
             "shield": _shield_summary(measured),
+            "failsafe": measured.failsafe_summary(),
+            "faults": measured.faults.describe() if measured.faults is not None else None,
             "emergency_stops_steps": measured.result.emergency_stops,
             "timing_s": {
                 "sumo_step": round(measured.result.sumo_s, 3),
