@@ -156,10 +156,10 @@ def run_fault_matrix(plan: object) -> int:
     console.print(f"faults: {path} ({_n(len(frame), 'row')})", markup=False)
     if summary.path is not None:
         _build_report(plan.out)
-    table = frame.groupby(["fault", "controller"], sort=False)["degradation_pct"].mean()
-    for key, value in table.items():
-        fault, controller = key  # type: ignore[misc]  # a two-level index
-        console.print(f"{fault:36s} {controller:16s} {value:+6.1f} %", markup=False)
+    means = frame.groupby(["fault", "controller"], sort=False)["degradation_pct"].mean()
+    for row in means.reset_index().to_dict("records"):
+        line = f"{row['fault']!s:36s} {row['controller']!s:16s} {row['degradation_pct']:+6.1f} %"
+        console.print(line, markup=False)
     violations = int(frame["shield_violations"].fillna(0).sum())
     aborted = int(frame["aborted"].sum())
     console.print(f"shield violations {violations}, aborted runs {aborted}", markup=False)
