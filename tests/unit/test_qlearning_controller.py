@@ -152,3 +152,43 @@ def test_backoff_acts_on_the_vehicle_table_until_a_state_is_familiar(tmp_path: P
     _ready(again)
     assert again._agents["A"].coarse is not None
     assert again._agents["A"].coarse.updates == 11
+
+
+def _timed(network: NetworkModel, t: float, queue: int) -> dict[str, Observation]:
+    return {
+        tls_id: Observation(
+            snapshot_for(network[tls_id], veh_queue=(queue, 0, queue, 0), time=t),
+            _status(0, may_switch=False, legal=(0,)),
+        )
+        for tls_id in network.ids
+    }
+
+
+def test_messages_age_out_and_the_reward_falls_back_to_local_terms() -> None:
+    """A neighbour silent for more than --message-max-age intervals stops counting in eq. (1);
+    the steps with no fresh neighbour message are counted."""
+    import numpy as np
+
+    from crosslight.faults.messages import FaultyBus
+    from crosslight.faults.plan import parse_fault
+
+    def day(bus_fault: str | None, max_age: int) -> tuple[float, dict[str, object]]:
+        controller = maql(ControllerOptions(decision_interval_s=5, message_max_age=max_age))
+        if bus_fault is not None:
+            fault = parse_fault(bus_fault)
+            controller.bus_wrapper = lambda bus: FaultyBus(bus, [fault], np.random.SeedSequence(1))
+        network = _ready(controller)
+        for t in range(100):
+            controller.decide(float(t), _timed(network, float(t), queue=4))
+        return controller.mean_reward(), controller.stats()
+
+    clean_reward, clean = day(None, 3)
+    lost_reward, lost = day("message-loss:p=1", 3)
+    late_reward, late = day("message-delay:s=20", 3)  # 20 s > 3 x 5 s: always too old
+    usable_reward, usable = day("message-delay:s=20", 0)  # 0: never age out
+    assert clean["local_only_steps"] == 0 and clean["neighbour_steps"] == 200
+    assert lost["local_only_steps"] == 200 and lost["local_only_share"] == 1.0
+    assert late["local_only_steps"] == 200
+    assert usable["local_only_steps"] == 2 * 20  # until the first delayed message arrives
+    assert lost_reward == late_reward > clean_reward  # neighbour queues no longer count
+    assert clean_reward < usable_reward < lost_reward

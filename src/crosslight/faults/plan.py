@@ -195,7 +195,7 @@ def load_fault_file(path: Path) -> FaultPlan:
     try:
         data: Any = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
     except (ValueError, tomllib.TOMLDecodeError) as exc:
-        kind = path.suffix[1:] or "TOML"
+        kind = "JSON" if path.suffix.lower() == ".json" else "TOML"
         raise ConfigError(f"fault file {path} is not valid {kind}: {exc}") from None
     if isinstance(data, dict) and "fault" in data:  # TOML: [[fault]] tables
         data = {"faults": data.pop("fault"), **data}

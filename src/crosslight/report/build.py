@@ -147,6 +147,7 @@ def build_report(results_dir: Path, *, attribution: str | None = None) -> tuple[
         *_shield_section(summary, runs),
         *_safety_section(summary),
         *_figures_section(summary, runs, figures_dir, attribution),
+        *_faults_section(results_dir),
         *_definitions_section(),
     ]
     md_path = results_dir / "report.md"
@@ -154,6 +155,13 @@ def build_report(results_dir: Path, *, attribution: str | None = None) -> tuple[
     md_path.write_text(render_markdown(blocks, results_dir), encoding="utf-8")
     html_path.write_text(render_html(blocks), encoding="utf-8")
     return md_path, html_path
+
+
+def _faults_section(results_dir: Path) -> list[Block]:
+    """The fault matrix of ``crosslight faults``, if the folder holds one."""
+    from crosslight.report.faults import faults_section
+
+    return faults_section(results_dir)
 
 
 def _n_sentence(summary: pd.DataFrame) -> str:
