@@ -91,8 +91,14 @@ def faults_command(
     names = tuple(dict.fromkeys(parse_list(controllers)))
     if not names:
         raise ConfigError("--controllers is empty")
+    from crosslight.control.registry import make_controller
+
     for name in names:
         resolve_factory(name)
+        if not make_controller(name, ControllerOptions()).drives_signals:
+            raise ConfigError(
+                f"faults need a controller crosslight drives; {name!r} runs SUMO's own programs"
+            )
     if seeds < 1:
         raise ConfigError(f"--seeds must be 1 or more, not {seeds}")
     if agent_budget_ms <= 0:

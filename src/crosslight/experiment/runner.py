@@ -435,6 +435,19 @@ class Day:
         return actions
 
 
+def check_faults(settings: RunSettings, network: NetworkModel, controller: Controller) -> None:
+    """Faults act on what crosslight drives: the run's fault plan must name intersections of
+    the network and the controller must be one whose decisions pass through crosslight."""
+    if settings.faults is None:
+        return
+    if not controller.drives_signals:
+        raise ConfigError(
+            f"faults need a controller crosslight drives; {settings.controller!r} runs SUMO's "
+            "own programs (use e.g. max-pressure, actuated-4 or maql)"
+        )
+    settings.faults.check_intersections(network.ids)
+
+
 def _is_plugin(controller: str) -> bool:
     """A controller from outside crosslight (module:Name or an entry point): its action set
     follows the run's --actions, so the run id names it."""
@@ -558,6 +571,7 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
     source = with_user_demand(get_source(settings.scenario), settings.user_demand)
     network = build_network_model(source.network())
     controller = make_controller(settings.controller, settings.options)
+    check_faults(settings, network, controller)
     if settings.load_policy is not None:
         loader = getattr(controller, "load_policy", None)
         if loader is None:
