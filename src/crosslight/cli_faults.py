@@ -72,6 +72,9 @@ def faults_command(
     agent_budget_ms: Annotated[
         float, typer.Option(help="Watchdog budget per decision step, wall ms.")
     ] = 250.0,
+    detector_diagnostics: Annotated[
+        bool, typer.Option(help="NTCIP 1202-style detector checks in every run.")
+    ] = True,
     jobs: Annotated[int | None, typer.Option(help="Runs at once. Default: cores.")] = None,
     out: Annotated[Path, typer.Option(help="Results folder (resumable).")] = Path("faults"),
 ) -> None:
@@ -118,6 +121,7 @@ def faults_command(
         train_runs=train_runs,
         faults=parse_faults(list(fault or DEFAULT_FAULTS), seed=fault_seed),
         watchdog=WatchdogSettings(agent_budget_s=agent_budget_ms / 1000.0),
+        detector_diagnostics=detector_diagnostics,
     )
     sys.exit(run_fault_matrix(plan))
 

@@ -63,8 +63,13 @@ class FaultMatrixPlan(ComparePlan):
         default_factory=lambda: WatchdogSettings(agent_budget_s=MATRIX_BUDGET_S)
     )
 
+    detector_diagnostics: bool = True
+
     def clean_runs(self) -> list[RunSettings]:
-        return [replace(r, watchdog=self.watchdog) for r in super().runs()]
+        return [
+            replace(r, watchdog=self.watchdog, detector_diagnostics=self.detector_diagnostics)
+            for r in super().runs()
+        ]
 
     def runs(self) -> list[RunSettings]:
         clean = self.clean_runs()
