@@ -237,7 +237,7 @@ def run_command(
         str, typer.Option(help="Plan of an intersection whose agent failed: actuated or fixed.")
     ] = "actuated",
     agent_budget_ms: Annotated[
-        float | None, typer.Option(help="Watchdog: wall ms a decision step may take (off).")
+        float | None, typer.Option(help="Watchdog: CPU ms a decision step may use (off).")
     ] = None,
     recover_after: Annotated[
         float,

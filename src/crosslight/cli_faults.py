@@ -70,7 +70,7 @@ def faults_command(
     ] = 5,
     train_runs: Annotated[int, typer.Option(help="Training runs per learner.")] = 1,
     agent_budget_ms: Annotated[
-        float, typer.Option(help="Watchdog budget per decision step, wall ms.")
+        float, typer.Option(help="Watchdog budget per decision step, CPU ms.")
     ] = 250.0,
     detector_diagnostics: Annotated[
         bool, typer.Option(help="NTCIP 1202-style detector checks in every run.")

@@ -106,13 +106,20 @@ def test_the_fallback_plan_drives_a_failed_intersection() -> None:
 def test_a_slow_decide_is_a_timeout_and_its_answer_is_thrown_away() -> None:
     def script(t: float, obs: Mapping[str, Observation]) -> object:
         if t == 2:
-            time.sleep(0.06)
+            until = time.thread_time() + 0.06  # spin: the budget counts CPU time
+            while time.thread_time() < until:
+                pass
+        if t == 3:
+            time.sleep(0.06)  # blocked, not using the CPU: not a timeout
         return dict.fromkeys(obs, 3)
 
     dog, _ctrl, net = _watchdog(script, agent_budget_s=0.03)
     assert dog.decide(1.0, _observations(net, 1.0)) == {"A": 3, "B": 3}
     assert 3 not in dog.decide(2.0, _observations(net, 2.0)).values()
     assert dog.summary()["timeouts"] == 2  # no slow_agents(): every intersection
+    blocked, _ctrl, net = _watchdog(script, agent_budget_s=0.03)
+    assert blocked.decide(3.0, _observations(net, 3.0)) == {"A": 3, "B": 3}
+    assert blocked.summary()["timeouts"] == 0
 
 
 @pytest.mark.parametrize("bad", [-1, 4, 99, 1.5, "2", None, True])

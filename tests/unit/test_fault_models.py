@@ -160,9 +160,9 @@ def test_agent_hang_sleeps_and_reports_itself() -> None:
     (target,) = faulty.targets[0][1]
     import time
 
-    started = time.perf_counter()
+    started = time.thread_time()
     faulty.decide(0, _obs(net))
-    assert time.perf_counter() - started >= 0.05
+    assert time.thread_time() - started >= 0.05  # CPU time: a spinning agent
     assert faulty.slow_agents() == (target,)
 
 

@@ -8,11 +8,16 @@ the same between a :class:`~crosslight.control.base.Controller` and the shields:
 - an exception from ``decide`` is caught. An :class:`AgentFailure` names the intersections
   whose agent failed (and may carry the other agents' proposals of the step); any other
   exception means the whole controller failed, so every intersection falls back;
-- a ``decide`` call that takes longer than the wall-clock budget (``agent_budget_s``) has
-  its proposals thrown away and the intersections it names (``slow_agents()``, if the
-  controller keeps a clock per agent, else all) fall back. A call that never returns is not
-  pre-empted: Python cannot stop a running thread (``compare`` runs each run in its own
-  process, so one hung run never blocks the others);
+- a ``decide`` call that uses more than its budget of CPU time (``agent_budget_s``: an
+  agent spinning in a loop) has its proposals thrown away and the intersections it names
+  (``slow_agents()``, if the controller keeps a clock per agent, else all) fall back. The
+  budget counts the calling thread's CPU time, not wall time: on a loaded machine a wall
+  clock trips on a descheduled process (measured: 0.4–1.1 s of wall time for a decide call
+  that normally takes milliseconds, on 2 shared cores), which would make results depend on
+  the load. An agent blocked without using the CPU (waiting on I/O) is therefore not
+  caught, and a call that never returns is not pre-empted: Python cannot stop a running
+  thread (``compare`` runs each run in its own process, so one hung run never blocks the
+  others);
 - an intersection on fallback is driven by the fallback plan (``actuated``: the gap-out
   controller of :mod:`crosslight.control.actuated`, or ``fixed``: the time-of-day plan of
   :mod:`crosslight.control.fixed`) through the same shield, for ``recover_after_s``
@@ -70,7 +75,7 @@ class WatchdogSettings:
     """How the watchdog treats a failing agent."""
 
     fallback: FallbackPlan = "actuated"
-    agent_budget_s: float | None = None  # wall seconds per decide call; None: no time limit
+    agent_budget_s: float | None = None  # CPU seconds per decide call; None: no limit
     recover_after_s: float | None = 60.0  # simulated s on fallback; None: the rest of the day
 
     def __post_init__(self) -> None:
@@ -145,7 +150,7 @@ class Watchdog:
         return self._valid(time, proposals)
 
     def _ask_agent(self, time: float, observations: Mapping[str, Observation]) -> dict[str, int]:
-        started = wallclock.perf_counter()
+        started = wallclock.thread_time()
         try:
             proposals = dict(self.controller.decide(time, observations))
         except AgentFailure as failure:
@@ -159,13 +164,13 @@ class Watchdog:
                 self._fail(time, tls_id, "exception", detail)
             return {}
         budget = self.settings.agent_budget_s
-        took = wallclock.perf_counter() - started
+        took = wallclock.thread_time() - started
         if budget is not None and took > budget:
             slow = getattr(self.controller, "slow_agents", None)
             named = tuple(slow()) if callable(slow) else ()
             culprits = [t for t in named if t in observations] or list(observations)
             for tls_id in culprits:
-                self._fail(time, tls_id, "timeout", f"decide took {took * 1000:.0f} ms")
+                self._fail(time, tls_id, "timeout", f"decide used {took * 1000:.0f} ms of CPU")
             proposals = {k: v for k, v in proposals.items() if k not in culprits}
         return proposals
 

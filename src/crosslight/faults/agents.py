@@ -4,8 +4,9 @@ An agent here is one intersection's part of the controller. Each chosen agent co
 *decision points* (steps at which it is asked while its phase may end); at every
 ``every``-th one it either throws (:class:`~crosslight.control.failsafe.AgentFailure`,
 naming it and carrying the other agents' proposals, as a distributed controller loses only
-the failed agent) or hangs for ``seconds`` of wall time (``slow_agents()`` names it: a
-cabinet's watchdog times its own agent). The watchdog then puts it on its fallback plan.
+the failed agent) or hangs, spinning for ``seconds`` of CPU time as an agent stuck in a
+loop does (``slow_agents()`` names it: a cabinet's watchdog times its own agent). The
+watchdog then puts it on its fallback plan.
 """
 
 from __future__ import annotations
@@ -25,6 +26,13 @@ def pick_agents(ids: Sequence[str], fault: Fault, rng: np.random.Generator) -> t
     pool = list(fault.at or ids)
     n = min(len(pool), fault.agents)
     return tuple(sorted(pool[i] for i in rng.choice(len(pool), size=n, replace=False)))
+
+
+def _spin(seconds: float) -> None:
+    """Burn ``seconds`` of this thread's CPU time (the watchdog counts CPU, not wall time)."""
+    until = wallclock.thread_time() + seconds
+    while wallclock.thread_time() < until:
+        pass
 
 
 class FaultyAgents:
@@ -73,7 +81,7 @@ class FaultyAgents:
                     hang_s = max(hang_s, fault.seconds)
         proposals = dict(self.controller.decide(time, observations))
         if hang:
-            wallclock.sleep(hang_s)
+            _spin(hang_s)
             self._slow = tuple(hang)
         if throw:
             rest = {k: v for k, v in proposals.items() if k not in throw}
