@@ -247,8 +247,12 @@ def run_command(
         ),
     ] = 60.0,
     detector_diagnostics: Annotated[
-        bool, typer.Option(help="NTCIP 1202-style detector checks; a failed one calls its phase.")
-    ] = True,
+        bool | None,
+        typer.Option(
+            help="NTCIP 1202-style detector checks; a failed one calls its phase. "
+            "Default: on with --fault/--faults, else off."
+        ),
+    ] = None,
     message_max_age: Annotated[
         int,
         typer.Option(

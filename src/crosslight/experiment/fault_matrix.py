@@ -63,7 +63,7 @@ class FaultMatrixPlan(ComparePlan):
         default_factory=lambda: WatchdogSettings(agent_budget_s=MATRIX_BUDGET_S)
     )
 
-    detector_diagnostics: bool = True
+    detector_diagnostics: bool = True  # in every run, the fault-free ones too
 
     def clean_runs(self) -> list[RunSettings]:
         return [

@@ -84,7 +84,10 @@ class RunSettings:
     user_demand: UserDemand | None = None  # --routes / --counts: the user's own vehicles
     faults: FaultPlan | None = None  # injected faults (crosslight.faults), every day of the run
     watchdog: WatchdogSettings = field(default_factory=WatchdogSettings)  # agent fail-safe
-    detector_diagnostics: bool = True  # NTCIP 1202-style checks, constant call on failure
+    # NTCIP 1202-style detector checks, a constant call on failure. None: on when faults are
+    # injected; off otherwise, because on Sunnyvale 7 approaches see no vehicle for 300 s
+    # in a fault-free day and would get a constant call (docs/safety.md).
+    detector_diagnostics: bool | None = None
 
     def __post_init__(self) -> None:
         if self.duration_s <= 0:
@@ -95,6 +98,13 @@ class RunSettings:
             raise ConfigError("--seed must be 0 or more")
         if self.role == "train" and self.train_days < 1:
             raise ConfigError("a training run needs --train-days 1 or more")
+
+    @property
+    def diagnostics_on(self) -> bool:
+        """Whether the detector diagnostics run (by default: when faults are injected)."""
+        if self.detector_diagnostics is None:
+            return self.faults is not None
+        return self.detector_diagnostics
 
     @property
     def shown_as(self) -> str:
@@ -140,7 +150,7 @@ class RunSettings:
             parts.append(f"u{self.user_demand.key}")
         if self.faults is not None:
             parts.append(f"f{params_key(self.faults.describe())[:8]}")
-        if self.watchdog != WatchdogSettings() or not self.detector_diagnostics:
+        if self.watchdog != WatchdogSettings() or self.detector_diagnostics is not None:
             failsafe = {**asdict(self.watchdog), "diagnostics": self.detector_diagnostics}
             parts.append(f"w{params_key(failsafe)[:8]}")
         return "_".join(parts)
@@ -390,7 +400,7 @@ class Day:
                 self.settings.faults, self.network, self.settings.seed, self.day,
                 self.scenario.begin_s,
             )  # fmt: skip
-        if self.settings.detector_diagnostics:
+        if self.settings.diagnostics_on:
             from crosslight.control.detector_diagnostics import DetectorDiagnostics
 
             self.diagnostics = DetectorDiagnostics(self.network)
