@@ -145,9 +145,11 @@ def test_agent_exception_every_nth_decision_point_names_the_agent() -> None:
                           np.random.SeedSequence(0))  # fmt: skip
     assert faulty.decide(0, _obs(net, may_switch=False)) == {"A": 1, "B": 1, "C": 1}
     faulty.decide(1, _obs(net))
-    faulty.decide(2, _obs(net))
     with pytest.raises(AgentFailure) as info:
-        faulty.decide(3, _obs(net))
+        faulty.decide(2, _obs(net))  # the third time it is asked
+    without_b = {k: v for k, v in _obs(net).items() if k != "B"}
+    for t in range(3, 10):  # on its fallback plan, B is not asked, so it does not count
+        faulty.decide(t, without_b)
     assert info.value.tls_ids == ("B",)
     assert info.value.proposals == {"A": 1, "C": 1}
     assert faulty.injected == 1

@@ -1,8 +1,8 @@
 """Agent faults: a wrapper around a controller's ``decide`` that makes chosen agents fail.
 
 An agent here is one intersection's part of the controller. Each chosen agent counts its
-*decision points* (steps at which it is asked while its phase may end); at every
-``every``-th one it either throws (:class:`~crosslight.control.failsafe.AgentFailure`,
+decisions (the steps at which it is asked: every simulated second, whether or not it then
+changes its proposal); at every ``every``-th one it either throws (:class:`~crosslight.control.failsafe.AgentFailure`,
 naming it and carrying the other agents' proposals, as a distributed controller loses only
 the failed agent) or hangs, spinning for ``seconds`` of CPU time as an agent stuck in a
 loop does (``slow_agents()`` names it: a cabinet's watchdog times its own agent). The
@@ -66,9 +66,8 @@ class FaultyAgents:
         hang_s = 0.0
         for i, (fault, agents) in enumerate(self.targets):
             for tls_id in agents:
-                obs = observations.get(tls_id)
-                if obs is None or not obs.signal.may_switch:
-                    continue
+                if tls_id not in observations:
+                    continue  # on its fallback plan: not asked
                 key = (i, tls_id)
                 self._decisions[key] = self._decisions.get(key, 0) + 1
                 if self._decisions[key] % fault.every:
@@ -85,5 +84,5 @@ class FaultyAgents:
             self._slow = tuple(hang)
         if throw:
             rest = {k: v for k, v in proposals.items() if k not in throw}
-            raise AgentFailure(throw, f"injected exception at decision point of {time:g} s", rest)
+            raise AgentFailure(throw, f"injected exception at its decision of {time:g} s", rest)
         return proposals

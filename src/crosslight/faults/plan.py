@@ -13,7 +13,7 @@ kind's main parameter (``message-loss:0.3``, ``message-delay:5``):
 - ``message-loss``: each neighbour message lost with probability ``p`` (0.3);
 - ``message-delay``: every neighbour message arrives ``s`` (5) seconds late; both take
   ``at`` (the senders);
-- ``agent-exception``: the agent throws at every ``every``-th (100) decision point;
+- ``agent-exception``: the agent throws at every ``every``-th (100) step it is asked;
 - ``agent-hang``: the agent spins ``seconds`` (0.5) of CPU time at every ``every``-th; both
   take ``agents`` (how many, 1) and ``at``.
 
