@@ -3,10 +3,11 @@
 An agent here is one intersection's part of the controller. Each chosen agent counts its
 decisions (the steps at which it is asked: every simulated second, whether or not it then
 changes its proposal); at every ``every``-th one it either throws
-(:class:`~crosslight.control.failsafe.AgentFailure`, naming it and carrying the other agents' proposals, as a distributed controller loses only
-the failed agent) or hangs, spinning for ``seconds`` of CPU time as an agent stuck in a
-loop does (``slow_agents()`` names it: a cabinet's watchdog times its own agent). The
-watchdog then puts it on its fallback plan.
+(:class:`~crosslight.control.failsafe.AgentFailure`, naming it and carrying the other
+agents' proposals, as a distributed controller loses only the failed agent) or hangs,
+spinning for ``seconds`` of CPU time as an agent stuck in a loop does (``slow_agents()``
+names it: a cabinet's watchdog times its own agent). The watchdog then puts it on its
+fallback plan, where it is not asked and does not count.
 """
 
 from __future__ import annotations
