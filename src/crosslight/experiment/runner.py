@@ -11,7 +11,7 @@ import json
 import shutil
 import tempfile
 import time as wallclock
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -21,11 +21,12 @@ import pandas as pd
 
 from crosslight import __version__
 from crosslight.control.base import Controller, Observation, SignalStatus
-from crosslight.control.failsafe import Watchdog, WatchdogSettings
+from crosslight.control.failsafe import WatchdogSettings
 from crosslight.control.registry import ControllerOptions, builtin_names, make_controller
 from crosslight.control.shield import TimingProfile
 from crosslight.errors import ConfigError
 from crosslight.experiment.intersections import write_detectors
+from crosslight.faults.cabinet import Cabinet
 from crosslight.faults.plan import FaultPlan
 from crosslight.model.build import build_network_model
 from crosslight.model.observe import Observer
@@ -258,9 +259,7 @@ class Day:
         self.result = DayResult(day=day)
         self.shields: dict[str, Any] = {}
         self.monitor: Any = None
-        self.watchdog: Watchdog | None = None
-        self.faults: Any = None  # crosslight.faults.runtime.DayFaults when faults are injected
-        self.diagnostics: Any = None  # crosslight.control.detector_diagnostics
+        self.cabinet: Cabinet | None = None  # faults, detector diagnostics, watchdog
 
     def sim_config(self) -> SimConfig:
         extra: list[Path] = list(self.scenario.additional_files)
@@ -383,56 +382,27 @@ class Day:
             action_sets[tls_id] = build_action_set(inter, n_actions)
             self.shields[tls_id] = Shield(inter, action_sets[tls_id], config)
         self.monitor = ConflictMonitor(self.network, config)
-        self._prepare_failsafe()
-        seed = self.settings.seed * 1000 + self.day
-        self.controller.reset(self.network, action_sets, seed)
-        guarded = self.faults.wrap_agents(self.controller) if self.faults else self.controller
-        self.watchdog = Watchdog(guarded, self.settings.watchdog)
-        self.watchdog.reset(self.network, action_sets, seed)
-
-    def _prepare_failsafe(self) -> None:
-        """Faults of the day, detector diagnostics, and the message faults in front of a
-        learner's bus (set before its reset, which builds the bus)."""
-        if self.settings.faults is not None:
-            from crosslight.faults.runtime import DayFaults
-
-            self.faults = DayFaults(
-                self.settings.faults, self.network, self.settings.seed, self.day,
-                self.scenario.begin_s,
-            )  # fmt: skip
-        if self.settings.diagnostics_on:
-            from crosslight.control.detector_diagnostics import DetectorDiagnostics
-
-            self.diagnostics = DetectorDiagnostics(self.network)
-        if hasattr(self.controller, "bus_wrapper"):
-            self.controller.bus_wrapper = self.faults.wrap_bus if self.faults else None
-
-    def failsafe_summary(self) -> dict[str, Any]:
-        """Detector diagnostics, agent watchdog and message counters, as run.json stores
-        them under ``failsafe``; with faults, what was injected under ``faults``."""
-        out: dict[str, Any] = {}
-        if self.watchdog is not None:
-            out["agents"] = self.watchdog.summary()
-        if self.diagnostics is not None:
-            out["detectors"] = self.diagnostics.summary()
-        return out
+        st = self.settings
+        self.cabinet = Cabinet(
+            self.network, self.controller, faults=st.faults, watchdog=st.watchdog,
+            diagnostics=st.diagnostics_on, run_seed=st.seed, day=self.day,
+            begin_s=self.scenario.begin_s,
+        )  # fmt: skip
+        self.cabinet.reset(action_sets, st.seed * 1000 + self.day)  # resets the controller
 
     def _control(
         self, sim: Simulation, now: float, snaps: dict[str, Any], last_state: dict[str, str]
     ) -> dict[str, int]:
-        # What the cabinet sees: the detectors' (possibly faulty) readings, conditioned by
-        # the diagnostics; the metrics and the monitor keep the true snapshots.
-        seen = self.faults.observe(snaps) if self.faults is not None else snaps
-        if self.diagnostics is not None:
-            seen = {k: self.diagnostics.condition(v) for k, v in seen.items()}
+        # The controller and the shields see what the cabinet's detectors report (faults,
+        # diagnostics); the metrics and the monitor keep the true snapshots.
+        cabinet = self.cabinet
+        seen = cabinet.observe(snaps) if cabinet is not None else snaps
         observations: dict[str, Observation] = {}
         for tls_id, shield in self.shields.items():
             status: SignalStatus = shield.status(now, seen[tls_id])
             observations[tls_id] = Observation(seen[tls_id], status)
-        if self.watchdog is not None:
-            proposals: Mapping[str, int] = self.watchdog.decide(now, observations)
-        else:
-            proposals = self.controller.decide(now, observations)
+        decide = cabinet.decide if cabinet is not None else self.controller.decide
+        proposals = decide(now, observations)
         actions: dict[str, int] = {}
         for tls_id, shield in self.shields.items():
             state = shield.step(now, proposals.get(tls_id), seen[tls_id])
@@ -642,8 +612,8 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
             "scenario_description": scenario.description,
             "attribution": scenario.attribution,
             "shield": _shield_summary(measured),
-            "failsafe": measured.failsafe_summary(),
-            "faults": measured.faults.describe() if measured.faults is not None else None,
+            "failsafe": measured.cabinet.failsafe_summary() if measured.cabinet else {},
+            "faults": measured.cabinet.faults_summary() if measured.cabinet else None,
             "emergency_stops_steps": measured.result.emergency_stops,
             "timing_s": {
                 "sumo_step": round(measured.result.sumo_s, 3),
