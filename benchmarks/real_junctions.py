@@ -53,7 +53,8 @@ def _seeds(text: str) -> list[int]:
 def _register_variant(name: str) -> tuple[str, int | None]:
     """Register a max-pressure variant under ``name``; returns (name, its action set)."""
     from crosslight.control.maxpressure import MaxPressure, MaxPressureSettings
-    from crosslight.control.registry import ControllerOptions, parse_actions, register
+    from crosslight.control.options import ControllerOptions, parse_actions
+    from crosslight.control.registry import register
 
     match = _VARIANT.match(name)
     if match is None:
@@ -80,9 +81,9 @@ def _register_variant(name: str) -> tuple[str, int | None]:
 
 def _one(job: tuple[str, str, str, int, int, int, str, str]) -> dict[str, object]:
     scenario, controller, timing, seed, duration, train_days, ped_rate, out = job
-    from crosslight.control.registry import ControllerOptions
+    from crosslight.control.options import ControllerOptions
+    from crosslight.control.registry import controller_learns
     from crosslight.control.shield import TimingProfile
-    from crosslight.experiment.compare import controller_learns
     from crosslight.experiment.metrics import compute_run_metrics
     from crosslight.experiment.runner import RunSettings, run
     from crosslight.scenarios.base import PedRate

@@ -25,7 +25,7 @@ _EXPORTS: dict[str, str] = {
     "RunResult": "crosslight.api",
     "Comparison": "crosslight.api",
     # settings and scenarios
-    "ControllerOptions": "crosslight.control.registry",
+    "ControllerOptions": "crosslight.control.options",
     "PedRate": "crosslight.scenarios.base",
     "Scenario": "crosslight.scenarios.base",
     "UserDemand": "crosslight.scenarios.user_demand",
@@ -95,7 +95,8 @@ if TYPE_CHECKING:
     from crosslight.control.actions import ActionSet
     from crosslight.control.base import Controller, Observation, SignalStatus, Stage
     from crosslight.control.conformance import check_controller
-    from crosslight.control.registry import ControllerOptions, controller_names, make_controller
+    from crosslight.control.options import ControllerOptions
+    from crosslight.control.registry import controller_names, make_controller
     from crosslight.control.registry import register as register_controller
     from crosslight.env import SingleIntersectionEnv, parallel_env
     from crosslight.errors import ConfigError, CrosslightError

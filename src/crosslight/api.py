@@ -11,8 +11,8 @@ data frames. Everything here is also exported from :mod:`crosslight` itself.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -20,7 +20,8 @@ from typing import Any
 import pandas as pd
 
 from crosslight.control.actions import ActionSet, build_action_set
-from crosslight.control.registry import ControllerOptions, parse_actions, resolve_factory
+from crosslight.control.options import ControllerOptions, parse_actions
+from crosslight.control.registry import resolve_factory
 from crosslight.control.shield import parse_timing
 from crosslight.experiment.compare import (
     CompareOutcome,
@@ -158,7 +159,7 @@ def run(
     resolve_factory(controller)
     opts = options or ControllerOptions()
     if actions is not None:
-        opts = ControllerOptions(**{**opts.__dict__, "actions": parse_actions(actions)})
+        opts = replace(opts, actions=parse_actions(actions))
     settings = RunSettings(
         scenario=scenario,
         controller=controller,
@@ -237,6 +238,7 @@ def compare(
     evals: str = "frozen",
     train_runs: int | None = None,
     report: bool = True,
+    options: Mapping[str, Any] | None = None,
 ) -> Comparison:
     """Run an experiment as ``crosslight compare`` does (parallel, resumable) and write
     ``summary.csv`` and, if ``report``, ``report.md``/``report.html``.
@@ -245,7 +247,9 @@ def compare(
     training runs; or ``demo``). ``evals``: how learners are measured, ``"frozen"`` (trained
     ``train_runs`` times, each frozen policy evaluated on every seed), ``"online"`` (the
     paper's protocol) or ``"frozen,online"``. Runs execute in spawned processes: a script
-    calling this needs an ``if __name__ == "__main__":`` guard.
+    calling this needs an ``if __name__ == "__main__":`` guard. ``options``: any other
+    controller option by name, as ``crosslight run`` takes them (e.g. ``{"epsilon": 0.1}``;
+    :class:`~crosslight.control.options.ControllerOptions`).
     """
     resolved = make_plan(
         PlanRequest(
@@ -257,8 +261,7 @@ def compare(
             train_days=train_days,
             jobs=jobs,
             preset=preset,
-            actions=actions,
-            exploration=exploration,
+            options={"actions": actions, "exploration": exploration, **(options or {})},
             timing=timing,
             out=Path(out),
             routes=list(routes or ()),

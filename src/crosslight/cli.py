@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -16,6 +16,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 from typer.exceptions import TyperException
 
+from crosslight.cli_options import with_controller_options
 from crosslight.errors import ConfigError, CrosslightError
 
 app = typer.Typer(
@@ -65,7 +66,7 @@ def scenario_show(
     """Show a scenario's intersections (shapes, approaches, crosswalks, neighbours) and the
     action set each one gets, with the reason where it differs from the one asked for."""
     from crosslight.control.actions import build_action_set
-    from crosslight.control.registry import parse_actions
+    from crosslight.control.options import parse_actions
     from crosslight.model.build import build_network_model
     from crosslight.scenarios.registry import get_source
 
@@ -99,19 +100,17 @@ def scenario_show(
         )  # fmt: skip
 
 
-def _register_optional_commands() -> None:
-    """Commands of optional modules (scenario build/fetch) register themselves if present."""
+def _register_commands() -> None:
+    """The commands of the other CLI modules (scenario build/fetch, compare, report)."""
+    from crosslight.cli_compare import register as register_compare
     from crosslight.cli_scenarios import register
 
     register(scenario_app)
-    try:
-        from crosslight.cli_compare import register as register_compare
-    except ImportError:  # being written
-        return
     register_compare(app)
 
 
 @app.command("run")
+@with_controller_options
 def run_command(
     scenario: Annotated[str, typer.Option(help="Scenario name (see `scenario list`).")] = "grid",
     controller: Annotated[str, typer.Option(help="Controller name.")] = "sumo-static",
@@ -121,76 +120,6 @@ def run_command(
     seed: Annotated[int, typer.Option(help="Seed of demand and SUMO.")] = 1,
     duration: Annotated[int, typer.Option(help="Simulated seconds of the measured day.")] = 5400,
     train_days: Annotated[int, typer.Option(help="Training days before the measured day.")] = 0,
-    actions: Annotated[
-        str,
-        typer.Option(help="Action set of + intersections: 4, 6, 8 (NEMA, lane-aware) or program."),
-    ] = "4",
-    exploration: Annotated[str, typer.Option(help="eps, boltzmann or ucb.")] = "eps",
-    weights: Annotated[
-        str, typer.Option(help="Reward weights w1,w2,w3 of eq. (1).")
-    ] = "1/3,1/3,1/3",
-    decision_interval: Annotated[int, typer.Option(help="Seconds between decisions.")] = 5,
-    epsilon: Annotated[float, typer.Option(help="ε of ε-greedy exploration.")] = 0.3,
-    state_bins: Annotated[
-        str, typer.Option(help="Vehicle queue bin edges of the learners' state.")
-    ] = "0,3,8",
-    ped_bins: Annotated[str, typer.Option(help="Pedestrian queue bin edges.")] = "0,1",
-    ped_ends: Annotated[
-        bool, typer.Option(help="Pedestrians at both crosswalk ends apart (the paper's S_i).")
-    ] = False,
-    backoff: Annotated[
-        int,
-        typer.Option(help="maql: act on a vehicle-only table until a state was seen N times."),
-    ] = 0,
-    greedy: Annotated[
-        bool, typer.Option("--greedy", help="Learners act greedily and do not learn.")
-    ] = False,
-    # -- the learners' machinery beyond the paper (issue 12, docs/results.md) ---------------
-    paper_literal: Annotated[
-        bool, typer.Option("--paper-literal", help="Learners: the paper's own settings (sec. V).")
-    ] = False,
-    learner_state: Annotated[
-        str, typer.Option(help="Learners' state: compact (phase-relative) or queues (S_i).")
-    ] = "compact",
-    pressure_state: Annotated[
-        bool, typer.Option(help="Compact state: the binned pressure difference.")
-    ] = False,
-    pressure_edges: Annotated[
-        str, typer.Option(help="Compact state: bin edges of the pressure difference.")
-    ] = "-4,0,4,10",
-    elapsed_state: Annotated[bool, typer.Option(help="Compact state: elapsed green.")] = False,
-    long_wait: Annotated[
-        float, typer.Option(help="Compact state: long-wait flag after S s red (0: off).")
-    ] = 60.0,
-    share: Annotated[
-        bool, typer.Option(help="One Q-table per intersection shape and action set.")
-    ] = True,
-    semi_mdp: Annotated[
-        bool, typer.Option(help="Rewards summed over the committed interval, γ per second.")
-    ] = True,
-    gamma: Annotated[
-        float | None, typer.Option(help="Discount (default 0.95/s semi-MDP, 0.5/decision).")
-    ] = None,
-    alpha_floor: Annotated[float, typer.Option(help="Lowest learning rate α.")] = 0.05,
-    epsilon_final: Annotated[
-        float, typer.Option(help="ε at the end of its decay (negative: ε constant).")
-    ] = 0.05,
-    epsilon_decay_days: Annotated[int, typer.Option(help="Days ε decays over.")] = 3,
-    scaled_exploration: Annotated[
-        bool, typer.Option(help="Boltzmann τ / UCB c relative to the spread of Q-values.")
-    ] = True,
-    temperature: Annotated[float, typer.Option(help="Boltzmann temperature τ.")] = 0.25,
-    ucb_c: Annotated[float, typer.Option(help="UCB constant c.")] = 0.5,
-    fallback_visits: Annotated[
-        int, typer.Option(help="Act as max-pressure in states seen fewer times (0: off).")
-    ] = 3,
-    per_person: Annotated[
-        bool, typer.Option(help="Eq. (1): a waiting person weighs a queued vehicle, not half.")
-    ] = False,
-    ped_pressure: Annotated[
-        float,
-        typer.Option(help="maql: pressure feature and fallback count each waiting person so."),
-    ] = 0.0,
     load_policy: Annotated[Path | None, typer.Option(help="Policy file to start from.")] = None,
     save_policy: Annotated[Path | None, typer.Option(help="Write the learned policy here.")] = None,
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("results"),
@@ -219,9 +148,11 @@ def run_command(
         Path | None,
         typer.Option(help="CSV begin,end,edge,count: edge counts routed by SUMO's routeSampler."),
     ] = None,
+    controller_options: dict[str, Any] | None = None,
 ) -> None:
     """Run one simulation and write its outputs under OUT/runs/<run id>/."""
-    from crosslight.control.registry import ControllerOptions, parse_actions, resolve_factory
+    from crosslight.control.options import build_options
+    from crosslight.control.registry import resolve_factory
     from crosslight.control.shield import parse_timing
     from crosslight.experiment.runner import RunSettings, StepProgress, run
     from crosslight.scenarios.base import PedRate
@@ -229,9 +160,9 @@ def run_command(
     from crosslight.scenarios.user_demand import UserDemand
     from crosslight.sim.simulation import Backend
 
+    options = build_options(controller_options)  # a bad option fails before any other work
     get_source(scenario)  # fail on an unknown scenario before anything starts
     resolve_factory(controller)  # built-in, module:Name or entry point; else one error line
-    action_set = parse_actions(actions)
     timing_profile = parse_timing(timing)
     if gui_delay < 0:
         raise ConfigError(f"--gui-delay must be 0 or more milliseconds, not {gui_delay:g}")
@@ -239,36 +170,6 @@ def run_command(
         backend_value = Backend(backend)
     except ValueError:
         raise ConfigError(f"unknown backend {backend!r}: use libsumo or traci") from None
-    options = ControllerOptions(
-        actions=action_set,
-        exploration=exploration,
-        weights=weights,
-        decision_interval_s=decision_interval,
-        epsilon=epsilon,
-        state_bins=state_bins,
-        ped_bins=ped_bins,
-        ped_ends=ped_ends,
-        backoff_visits=backoff,
-        greedy=greedy,
-        paper_literal=paper_literal,
-        learner_state=learner_state,
-        pressure_state=pressure_state,
-        pressure_edges=pressure_edges,
-        elapsed_state=elapsed_state,
-        long_wait_s=long_wait,
-        share=share,
-        semi_mdp=semi_mdp,
-        gamma=gamma,
-        alpha_floor=alpha_floor,
-        epsilon_final=epsilon_final if epsilon_final >= 0 else None,
-        epsilon_decay_days=epsilon_decay_days,
-        scaled_exploration=scaled_exploration,
-        temperature=temperature,
-        ucb_c=ucb_c,
-        fallback_visits=fallback_visits,
-        per_person=per_person,
-        ped_pressure=ped_pressure,
-    )
     settings = RunSettings(
         scenario=scenario,
         controller=controller,
@@ -364,7 +265,7 @@ def _main_options(
 
 def main() -> None:
     """Entry point: run the app, turning user errors into one line and exit code 2."""
-    _register_optional_commands()
+    _register_commands()
     try:
         # Without standalone mode typer returns (not raises) the code of typer.Exit and 130
         # on Ctrl-C; pass it on.

@@ -11,7 +11,7 @@ import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -25,6 +25,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
+from crosslight.cli_options import with_controller_options
 from crosslight.errors import ConfigError
 from crosslight.experiment.compare import (
     DEFAULT_CONTROLLERS,
@@ -57,6 +58,7 @@ def register(app: typer.Typer) -> None:
 _PRESET_HELP = "; ".join(f"{p.name}: {p.description}" for p in PRESETS.values())
 
 
+@with_controller_options
 def compare_command(
     ctx: typer.Context,
     scenario: Annotated[
@@ -98,13 +100,6 @@ def compare_command(
     preset: Annotated[
         str, typer.Option(help=f"Experiment size: {_PRESET_HELP}. Explicit options override it.")
     ] = DEFAULT_PRESET,
-    actions: Annotated[
-        str,
-        typer.Option(
-            help="Action set of + intersections for max-pressure and the learners: 4, 6, 8 "
-            "(NEMA, lane-aware) or program."
-        ),
-    ] = "4",
     timing: Annotated[
         str,
         typer.Option(help="Change intervals: mutcd (ITE/MUTCD) or program (the network's own)."),
@@ -124,9 +119,6 @@ def compare_command(
             help="Independent training runs per learner and rate (frozen). Default: preset's."
         ),
     ] = None,
-    exploration: Annotated[
-        str, typer.Option(help="Exploration of the learning controllers: eps, boltzmann, ucb.")
-    ] = "eps",
     routes: Annotated[
         list[str] | None,
         typer.Option(help="Your own SUMO route files for the vehicles (repeat or comma-separate)."),
@@ -139,6 +131,7 @@ def compare_command(
         Path | None,
         typer.Option(help="Experiment file (TOML) with these options; given ones override it."),
     ] = None,
+    controller_options: dict[str, Any] | None = None,
 ) -> None:
     """Run every controller at every pedestrian rate and seed; write summary.csv and the report."""
     request = PlanRequest(
@@ -150,8 +143,7 @@ def compare_command(
         train_days=train_days,
         jobs=jobs,
         preset=preset,
-        actions=actions,
-        exploration=exploration,
+        options=controller_options or {},
         timing=timing,
         evals=evals,
         train_runs=train_runs,

@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from crosslight.control.registry import ControllerOptions
+from crosslight.control.options import ControllerOptions
 from crosslight.experiment.metrics import read_pedestrian_hits, read_statistics
 from crosslight.experiment.runner import RunSettings, run
 from crosslight.scenarios.base import PedRate

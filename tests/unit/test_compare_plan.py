@@ -7,14 +7,13 @@ from pathlib import Path
 
 import pytest
 
-from crosslight.control.registry import controller_names
+from crosslight.control.registry import controller_learns, controller_names
 from crosslight.errors import ConfigError, CrosslightError
 from crosslight.experiment.compare import (
     DEFAULT_CONTROLLERS,
     PRESETS,
     ComparePlan,
     PlanRequest,
-    controller_learns,
     error_line,
     is_finished,
     make_plan,
@@ -113,8 +112,11 @@ def test_duplicates_are_dropped_in_order() -> None:
         ({"controllers": STATIC, "jobs": 0}, ("--jobs",)),
         ({"controllers": STATIC, "duration_s": -5}, ("--duration",)),
         ({"controllers": STATIC, "train_days": -1}, ("--train-days",)),
-        ({"controllers": STATIC, "actions": 5}, ("--actions", "4, 6, 8 or program")),
-        ({"controllers": STATIC, "exploration": "random"}, ("random", "eps", "ucb")),
+        ({"controllers": STATIC, "options": {"actions": 5}}, ("--actions", "4, 6, 8 or program")),
+        ({"controllers": STATIC, "options": {"exploration": "random"}}, ("random", "eps", "ucb")),
+        ({"controllers": STATIC, "options": {"epsilon": 1.5}}, ("--epsilon", "[0, 1]")),
+        ({"controllers": STATIC, "options": {"decision_interval": 0}}, ("--decision-interval",)),
+        ({"controllers": STATIC, "options": {"no_such": 1}}, ("no_such", "epsilon")),
         ({"controllers": STATIC, "preset": "huge"}, ("huge", "demo", "paper")),
         ({"controllers": []}, ("--controllers",)),
         ({"controllers": STATIC, "ped_rates": []}, ("--ped-rates",)),
@@ -137,7 +139,9 @@ def test_plan_validates_itself() -> None:
 
 
 def test_exploration_and_actions_reach_the_runs() -> None:
-    plan = make_plan(request(controllers=STATIC, actions=8, exploration="UCB")).plan
+    plan = make_plan(
+        request(controllers=STATIC, options={"actions": 8, "exploration": "UCB", "epsilon": 0.1})
+    ).plan
     assert {(r.options.actions, r.options.exploration) for r in plan.runs()} == {(8, "ucb")}
 
 

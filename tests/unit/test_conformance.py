@@ -11,7 +11,8 @@ from _shield_fixtures import plus, tee
 from crosslight.control.actions import ActionSet, build_action_set
 from crosslight.control.base import Observation
 from crosslight.control.conformance import ConformanceError, check_controller
-from crosslight.control.registry import ControllerOptions, controller_names, make_controller
+from crosslight.control.options import ControllerOptions
+from crosslight.control.registry import controller_names, make_controller
 from crosslight.model.topology import NetworkModel
 
 

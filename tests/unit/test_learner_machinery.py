@@ -12,8 +12,9 @@ from crosslight.control.actions import build_action_set
 from crosslight.control.base import Observation, SignalStatus, Stage
 from crosslight.control.maxpressure import MaxPressure
 from crosslight.control.maxpressure_ped import MaxPressurePed, pedestrian_pressure
+from crosslight.control.options import ControllerOptions
 from crosslight.control.qlearning import QLearningController, from_options, maql, marl
-from crosslight.control.registry import ControllerOptions, make_controller
+from crosslight.control.registry import make_controller
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import Intersection, NetworkModel
 

@@ -9,8 +9,8 @@ from _hand_made import plus_intersection, snapshot_for
 
 from crosslight.control.actions import build_action_set
 from crosslight.control.base import Observation, SignalStatus, Stage
+from crosslight.control.options import ControllerOptions
 from crosslight.control.qlearning import QLearningController, maql, marl
-from crosslight.control.registry import ControllerOptions
 from crosslight.model.topology import NetworkModel
 
 

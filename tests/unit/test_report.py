@@ -221,10 +221,11 @@ def test_controller_order_and_colours_are_stable() -> None:
 
 
 def test_every_registered_controller_has_a_place_and_a_colour() -> None:
-    from crosslight.control.registry import controller_names
-    from crosslight.report.figures import _COLOURS, CONTROLLER_ORDER
+    from crosslight.control.registry import controller_names, figure_style
 
-    assert set(controller_names()) == set(CONTROLLER_ORDER) == set(_COLOURS)
+    styles = [figure_style(name) for name in controller_names()]
+    assert None not in styles
+    assert len({s.colour for s in styles if s is not None}) == len(styles)
 
 
 def test_results_table_uses_one_precision_per_column_and_marks_best(

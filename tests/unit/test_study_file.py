@@ -52,3 +52,28 @@ def test_explicit_cli_options_override_the_file(tmp_path: Path) -> None:
     assert merged.scenario == "grid" and merged.seeds == 5
     assert merged.duration_s == 600 and list(merged.controllers or ()) == ["a", "b"]
     assert merged.out == Path("x")
+
+
+def test_controller_options_in_a_study_file_reach_the_plan_under_the_cli(tmp_path: Path) -> None:
+    from crosslight.experiment.compare import make_plan
+
+    path = tmp_path / "study.toml"
+    path.write_text(
+        'scenario = "grid"\ncontrollers = ["maql"]\ndecision_interval = 10\nepsilon = 0.2\n'
+        "share = false\n"
+    )
+    cli = PlanRequest(scenario="", options={"epsilon": 0.1, "decision_interval_s": 5})
+    merged = apply_study(cli, read_study(path), explicit={"epsilon"})
+    options = make_plan(merged).plan.options
+    assert options.decision_interval_s == 10  # from the file
+    assert options.epsilon == 0.1  # given on the command line: wins
+    assert options.share is False
+
+
+def test_a_bad_controller_option_in_a_study_file_is_one_config_error(tmp_path: Path) -> None:
+    from crosslight.experiment.compare import make_plan
+
+    path = tmp_path / "study.toml"
+    path.write_text('scenario = "grid"\ncontrollers = ["maql"]\nexploration = "sometimes"\n')
+    with pytest.raises(ConfigError, match=r"--exploration.*sometimes"):
+        make_plan(apply_study(PlanRequest(scenario=""), read_study(path), explicit=set()))

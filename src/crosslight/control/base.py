@@ -4,6 +4,13 @@ Every controller only *proposes* an action (an index into the intersection's act
 the shield (:mod:`crosslight.control.shield`) decides what the signal actually shows.
 Controllers that let SUMO run its own programs (``sumo-static``, ``sumo-actuated``) set
 ``drives_signals = False`` and are never asked to decide.
+
+:class:`Controller` is all a controller must have. What else one can do is declared by the
+small capability protocols below, which the runner asks with ``isinstance`` (never by
+probing attribute names): :class:`RunsSumoProgram`, :class:`PreparesProgram`,
+:class:`ShapesShield`, :class:`Learner` and :class:`ReportsStats`. What the experiment needs
+to know *before* building a controller (whether it learns, which options change its result,
+its place and colour in figures) is in its registry entry (:mod:`crosslight.control.registry`).
 """
 
 from __future__ import annotations
@@ -12,7 +19,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import NetworkModel
@@ -79,3 +86,50 @@ class SumoProgram:
 
     additional: tuple[Path, ...] = ()
     program_id: str | None = None
+
+
+@runtime_checkable
+class RunsSumoProgram(Protocol):
+    """A controller SUMO runs (``drives_signals = False``): the program to switch to."""
+
+    program: SumoProgram | None
+
+
+@runtime_checkable
+class PreparesProgram(Protocol):
+    """A SUMO-run program that depends on the network (``sumo-actuated``): written into
+    ``out_dir`` before the simulation starts."""
+
+    def prepare(self, network: NetworkModel, out_dir: Path) -> SumoProgram:
+        """Write the program's files for ``network`` and return the program."""
+        ...
+
+
+@runtime_checkable
+class ShapesShield(Protocol):
+    """A controller that fixes its own action-set size (``fixed-4``, ``actuated-8``; None:
+    the run's ``--actions``) and adjusts the shield, e.g. push-button pedestrians (WALK only
+    on request); ``shield_options`` are fields of ``ShieldConfig``."""
+
+    n_actions: int | None
+    shield_options: Mapping[str, Any]  # ShieldConfig's fields, each of its own type
+
+
+@runtime_checkable
+class Learner(Protocol):
+    """A controller that learns across days: a policy to save and load, a learning curve."""
+
+    def save_policy(self, path: Path) -> None: ...
+
+    def load_policy(self, path: Path) -> None: ...
+
+    def mean_reward(self) -> float:
+        """Mean reward of the day just ended (the learning curve)."""
+        ...
+
+
+@runtime_checkable
+class ReportsStats(Protocol):
+    """A controller with statistics of its day for ``run.json`` (``controller_stats``)."""
+
+    def stats(self) -> dict[str, object]: ...

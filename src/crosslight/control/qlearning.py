@@ -24,7 +24,6 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -40,6 +39,7 @@ from crosslight.control.compact_state import (
     lane_loads,
     share_key,
 )
+from crosslight.control.options import STATE_KINDS, ControllerOptions
 from crosslight.control.reward import (
     RewardWeights,
     pedestrian_aware_reward,
@@ -55,12 +55,6 @@ from crosslight.learn.schedules import day_epsilon, make_learning_rate
 from crosslight.learn.semi_mdp import DiscountedSum
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import Intersection, NetworkModel
-
-if TYPE_CHECKING:
-    from crosslight.control.registry import ControllerOptions
-
-
-STATE_KINDS = ("compact", "queues")
 
 
 @dataclass(frozen=True)
@@ -448,7 +442,7 @@ def from_options(options: ControllerOptions, *, pedestrians: bool) -> QLearningS
     bins per queue and both crosswalk ends, γ = 0.5 per decision, ε = 0.3 throughout, α0 = 0.5
     decaying per visit, no sharing and no fallback.
     """
-    weights = RewardWeights.parse(options.weights)
+    weights = options.reward_weights
     if options.paper_literal:
         return QLearningSettings(
             pedestrians=pedestrians,
@@ -468,7 +462,7 @@ def from_options(options: ControllerOptions, *, pedestrians: bool) -> QLearningS
     compact = CompactStateSettings(
         pedestrians=pedestrians,
         pressure=options.pressure_state,
-        pressure_edges=_parse_edges(options.pressure_edges),
+        pressure_edges=options.pressure_bin_edges,
         long_wait_s=options.long_wait_s,
         elapsed_bins=(0.0, 10.0, 30.0) if options.elapsed_state else (),
         neighbour_downstream=pedestrians,  # marl has no messages: its local detector's count
@@ -482,8 +476,8 @@ def from_options(options: ControllerOptions, *, pedestrians: bool) -> QLearningS
         epsilon=options.epsilon,
         decision_interval_s=options.decision_interval_s,
         greedy=options.greedy,
-        vehicle_bins=parse_bin_edges(options.state_bins),
-        pedestrian_bins=parse_bin_edges(options.ped_bins),
+        vehicle_bins=options.vehicle_bins,
+        pedestrian_bins=options.pedestrian_bins,
         pedestrian_ends=options.ped_ends,
         backoff_visits=options.backoff_visits if pedestrians else 0,
         gamma=gamma,
@@ -500,13 +494,6 @@ def from_options(options: ControllerOptions, *, pedestrians: bool) -> QLearningS
         fallback_visits=options.fallback_visits,
         per_person=options.per_person and pedestrians,
     )
-
-
-def _parse_edges(text: str) -> tuple[float, ...]:
-    try:
-        return tuple(float(part) for part in text.split(","))
-    except ValueError:
-        raise ConfigError(f"pressure edges {text!r}: give numbers like -4,0,4,10") from None
 
 
 def maql(options: ControllerOptions) -> QLearningController:

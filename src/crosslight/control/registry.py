@@ -1,5 +1,11 @@
 """Controllers by name. A new controller is one module plus one entry here.
 
+An entry (:class:`ControllerEntry`) is the factory plus what the experiment needs to know
+without building the controller: whether it learns across days (``compare`` trains it and
+evaluates it frozen), which option families change its result (they go into its run id),
+whether the default experiment runs it, and its place, colour, marker and hatch in the
+report's tables and figures.
+
 Other people's controllers need no entry here. A name resolves, in this order, to
 
 1. a built-in controller (the table below) or one added with :func:`register`;
@@ -10,7 +16,9 @@ Other people's controllers need no entry here. A name resolves, in this order, t
    (``[project.entry-points."crosslight.controllers"] my-agent = "mypkg.agents:MyController"``).
 
 Forms 2 and 3 are looked up afresh in every process, so they work in the spawned workers of
-``crosslight compare``; :func:`register` only changes the current process.
+``crosslight compare``. :func:`register` adds an entry in this process; ``compare`` hands the
+registered entries to its workers (:func:`registered_entries`, :func:`restore_registered`),
+so the factory must be importable by name (a module-level function or class, not a lambda).
 """
 
 from __future__ import annotations
@@ -19,51 +27,21 @@ import importlib
 import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache
 from importlib.metadata import entry_points
-from typing import Any
+from typing import Any, Final
 
-from crosslight.control.base import Controller
+from crosslight.control.base import Controller, Learner
+from crosslight.control.options import (
+    ControllerOptions,
+    LearnerOptions,
+    OptionsFamily,
+    SignalOptions,
+    parse_actions,
+)
 from crosslight.errors import ConfigError
 
-
-@dataclass(frozen=True)
-class ControllerOptions:
-    """Options shared by all controllers (each uses the ones that apply to it)."""
-
-    actions: int | None = 4  # NEMA 4/6/8 on "+" intersections; None: the program's phases
-    exploration: str = "eps"
-    weights: str = "1/3,1/3,1/3"
-    decision_interval_s: int = 5
-    learning: bool = True
-    greedy: bool = False
-    # The learners' state bins. Coarse by default: on the grid, the paper's finer state left
-    # nearly every state seen once after days of training (docs/results.md); the literal
-    # S_i is --state-bins 0,1,3,6,10 --ped-bins 0,1,3,6,10 --ped-ends.
-    state_bins: str = "0,3,8"  # vehicle queue bin edges: 0, 1-2, 3-7, 8+
-    ped_bins: str = "0,1"  # pedestrian bin edges: nobody / somebody waiting
-    ped_ends: bool = False  # m_L + m_R summed per crosswalk (True: both ends apart)
-    epsilon: float = 0.3
-    backoff_visits: int = 0  # maql: act on a vehicle-only table until a state is this familiar
-    # The learners' machinery beyond the paper's literal settings (issue 12; control/
-    # qlearning.py, control/compact_state.py, docs/results.md "A learner that wins").
-    paper_literal: bool = False  # the paper's own S_i, γ, ε, α: everything below ignored
-    learner_state: str = "compact"  # compact (phase-relative) or queues (S_i of IV-B)
-    pressure_state: bool = False  # the pressure-difference feature (measured: it hurts)
-    pressure_edges: str = "-4,0,4,10"  # its bin edges: bins (-inf,-4], (-4,0], (0,4], ...
-    elapsed_state: bool = False  # the elapsed-green feature (measured: it hurts)
-    long_wait_s: float = 60.0  # long-wait flag threshold; 0 = no flag
-    share: bool = True  # one table per intersection shape and action set
-    semi_mdp: bool = True  # rewards summed over the committed interval, γ per second
-    gamma: float | None = None  # None: 0.95 per second (semi-MDP) or 0.5 per decision
-    alpha_floor: float = 0.05
-    epsilon_final: float | None = 0.05  # None: ε constant
-    epsilon_decay_days: int = 3
-    scaled_exploration: bool = True  # Boltzmann τ and UCB c relative to the Q spread
-    temperature: float = 0.25
-    ucb_c: float = 0.5
-    fallback_visits: int = 3  # act as max-pressure in states seen fewer times; 0 = off
-    per_person: bool = False  # eq. (1): a waiting person weighs one queued vehicle, not half
-    ped_pressure: float = 0.0  # maql: persons waiting add this to a phase's pressure feature
+__all__ = ["ControllerEntry", "ControllerOptions", "FigureStyle", "parse_actions", "register"]
 
 
 Factory = Callable[[ControllerOptions], Controller]
@@ -131,35 +109,64 @@ def _sumo_delay(options: ControllerOptions) -> Controller:
     return SumoAdaptive("delay_based")
 
 
-_FACTORIES: dict[str, Factory] = {
-    "sumo-static": _sumo_static,
-    "maql": _maql,
-    "marl": _marl,
-    "fixed-4": _fixed_4,
-    "actuated-4": _actuated(4),
-    "actuated-6": _actuated(6),
-    "actuated-8": _actuated(8),
-    "max-pressure": _max_pressure,
-    "max-pressure-ped": _max_pressure_ped,
-    "sumo-actuated": _sumo_actuated,
-    "sumo-delay": _sumo_delay,
-}
+@dataclass(frozen=True)
+class FigureStyle:
+    """How a controller is drawn: colour, marker (lines) and hatch (bars)."""
+
+    colour: str
+    marker: str
+    hatch: str = ""
 
 
-def parse_actions(text: str | int | None) -> int | None:
-    """``--actions``: 4, 6 or 8 (lane-aware NEMA sets) or ``program`` (the program's greens)."""
-    if text is None:
-        return None
-    value = str(text).strip().lower()
-    if value == "program":
-        return None
-    if value in ("4", "6", "8"):
-        return int(value)
-    raise ConfigError(f"--actions must be 4, 6, 8 or program, not {text!r}")
+_LEARNER: Final[tuple[OptionsFamily, ...]] = (SignalOptions, LearnerOptions)
+_SIGNAL: Final[tuple[OptionsFamily, ...]] = (SignalOptions,)
+PLUGIN_ORDER: Final = 1000  # controllers without an entry come after the built-in ones
+
+
+@dataclass(frozen=True)
+class ControllerEntry:
+    """One registered controller: its factory and its traits."""
+
+    factory: Factory
+    learns: bool = False  # learns across days: trained, then evaluated frozen (compare)
+    options: tuple[OptionsFamily, ...] = ()  # option families that change its result
+    default: bool = False  # the default experiment of `compare` runs it
+    order: int = PLUGIN_ORDER  # place in tables and figures (lower first)
+    style: FigureStyle | None = None  # None: a spare colour and marker
+
+
+# Okabe & Ito's colour-blind-safe palette (plus grey and brown for the last two), each
+# controller also with its own marker (lines) and hatch (bars), so no pair depends on colour
+# alone. Related controllers get unrelated colours on purpose: they are the ones compared.
+# The default experiment runs its controllers in this order.
+_ENTRIES: dict[str, ControllerEntry] = {
+    "fixed-4": ControllerEntry(_fixed_4, default=True, order=10,
+                               style=FigureStyle("#999999", "s")),
+    "actuated-4": ControllerEntry(_actuated(4), default=True, order=20,
+                                  style=FigureStyle("#56B4E9", "v", "//")),
+    "actuated-6": ControllerEntry(_actuated(6), default=True, order=30,
+                                  style=FigureStyle("#0072B2", "^", "\\\\")),
+    "actuated-8": ControllerEntry(_actuated(8), default=True, order=40,
+                                  style=FigureStyle("#009E73", "<", "xx")),
+    "marl": ControllerEntry(_marl, learns=True, options=_LEARNER, default=True, order=100,
+                            style=FigureStyle("#E69F00", "o", "oo")),
+    "maql": ControllerEntry(_maql, learns=True, options=_LEARNER, default=True, order=110,
+                            style=FigureStyle("#D55E00", "*")),
+    "max-pressure": ControllerEntry(_max_pressure, options=_SIGNAL, default=True, order=50,
+                                    style=FigureStyle("#CC79A7", "P", "..")),
+    "sumo-actuated": ControllerEntry(_sumo_actuated, default=True, order=70,
+                                     style=FigureStyle("#F0E442", "X", "--")),
+    "max-pressure-ped": ControllerEntry(_max_pressure_ped, options=_SIGNAL, order=60,
+                                        style=FigureStyle("#882255", "p", "**")),
+    "sumo-delay": ControllerEntry(_sumo_delay, order=80, style=FigureStyle("#000000", "D", "++")),
+    "sumo-static": ControllerEntry(_sumo_static, order=90,
+                                   style=FigureStyle("#8C510A", "h", "||")),
+}  # fmt: skip
+_REGISTERED: dict[str, ControllerEntry] = {}  # added by register() in this process
 
 
 ENTRY_POINT_GROUP = "crosslight.controllers"
-_BUILTIN: frozenset[str] = frozenset(_FACTORIES)
+_BUILTIN: frozenset[str] = frozenset(_ENTRIES)
 
 
 def builtin_names() -> frozenset[str]:
@@ -167,10 +174,24 @@ def builtin_names() -> frozenset[str]:
     return _BUILTIN
 
 
-def register(name: str, factory: Factory) -> None:
-    """Add a controller under ``name`` in this process (spawned workers do not see it: use
-    ``module:Name`` or an entry point there)."""
-    _FACTORIES[name] = factory
+def register(name: str, entry: ControllerEntry | Factory) -> None:
+    """Add a controller under ``name`` (an entry with its traits, or just a factory: a
+    baseline that takes the run's --actions). ``compare`` passes it on to its workers, so
+    the factory must be importable by name (module-level)."""
+    made = entry if isinstance(entry, ControllerEntry) else ControllerEntry(entry, options=_SIGNAL)
+    _ENTRIES[name] = made
+    _REGISTERED[name] = made
+
+
+def registered_entries() -> dict[str, ControllerEntry]:
+    """The entries :func:`register` added in this process (for spawned workers)."""
+    return dict(_REGISTERED)
+
+
+def restore_registered(entries: dict[str, ControllerEntry]) -> None:
+    """In a spawned worker: the parent's :func:`register` calls."""
+    for name, made in entries.items():
+        register(name, made)
 
 
 def _entry_points() -> dict[str, Any]:
@@ -179,7 +200,51 @@ def _entry_points() -> dict[str, Any]:
 
 def controller_names() -> list[str]:
     """Built-in and registered controllers, then those installed packages declare."""
-    return [*_FACTORIES, *(n for n in sorted(_entry_points()) if n not in _FACTORIES)]
+    return [*_ENTRIES, *(n for n in sorted(_entry_points()) if n not in _ENTRIES)]
+
+
+def default_controllers() -> tuple[str, ...]:
+    """The controllers the default experiment of ``compare`` runs, in run order."""
+    return tuple(name for name, found in _ENTRIES.items() if found.default)
+
+
+def entry(name: str) -> ControllerEntry:
+    """The entry of ``name``; a controller from outside crosslight (``module:Name``, an entry
+    point) gets one built from what it makes: it learns if it is a :class:`Learner`, and its
+    result follows the run's --actions. A :class:`ConfigError` if it resolves to nothing."""
+    found = _ENTRIES.get(name)
+    return found if found is not None else _plugin_entry(name)
+
+
+@cache
+def _plugin_entry(name: str) -> ControllerEntry:
+    factory = resolve_factory(name)
+    learns = isinstance(factory(ControllerOptions()), Learner)
+    return ControllerEntry(factory, learns=learns, options=_SIGNAL)
+
+
+def controller_learns(name: str) -> bool:
+    """Whether ``name`` learns across days (its entry says so; a plugin: it is a Learner)."""
+    return entry(name).learns
+
+
+def result_families(name: str) -> tuple[OptionsFamily, ...]:
+    """The option families that change ``name``'s result (its run id names them), without
+    building it: a controller without an entry takes the run's --actions."""
+    found = _ENTRIES.get(name)
+    return found.options if found is not None else _SIGNAL
+
+
+def figure_rank(name: str) -> int:
+    """Place of ``name`` in tables and figures (names without an entry: last)."""
+    found = _ENTRIES.get(name)
+    return found.order if found is not None else PLUGIN_ORDER
+
+
+def figure_style(name: str) -> FigureStyle | None:
+    """Colour, marker and hatch of ``name``; None for names without one."""
+    found = _ENTRIES.get(name)
+    return found.style if found is not None else None
 
 
 def _unknown(name: str) -> ConfigError:
@@ -209,9 +274,9 @@ def _import_object(spec: str) -> Any:
 def resolve_factory(name: str) -> Factory:
     """The factory behind a controller name (module docstring: built-in, ``module:Name``,
     entry point), or a :class:`ConfigError` naming the choices."""
-    factory = _FACTORIES.get(name)
-    if factory is not None:
-        return factory
+    found = _ENTRIES.get(name)
+    if found is not None:
+        return found.factory
     if ":" in name:
         target = _import_object(name)
     else:

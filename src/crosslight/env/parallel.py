@@ -25,7 +25,8 @@ from crosslight.comm.bus import mean_incoming_queue
 from crosslight.control.actions import ActionSet, build_action_set
 from crosslight.control.base import Controller, Observation, SignalStatus, Stage
 from crosslight.control.maxpressure import lane_upstream_queues
-from crosslight.control.registry import ControllerOptions, make_controller, parse_actions
+from crosslight.control.options import ControllerOptions, parse_actions
+from crosslight.control.registry import make_controller
 from crosslight.control.reward import RewardWeights, equation_1, vehicle_queue_reward
 from crosslight.control.shield import parse_timing
 from crosslight.errors import ConfigError

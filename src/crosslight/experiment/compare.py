@@ -10,8 +10,8 @@ pending future ``BrokenProcessPool``).
 
 Resuming is safe because the runner renames a run folder into place only once it is complete:
 a run whose ``runs/<run_id>/run.json`` says ``status: done`` is finished and is not run again.
-Training days apply only to controllers that learn (those with a policy to save, the same
-test the runner uses to write ``training.csv``); the others would just repeat the same day.
+Training days apply only to controllers that learn (their registry entry says so); the others
+would just repeat the same day.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import queue
 import signal
 import traceback
 from collections import deque
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
@@ -31,11 +31,11 @@ from multiprocessing.process import BaseProcess
 from pathlib import Path
 from typing import Any, Final, Protocol
 
+from crosslight.control.options import ControllerOptions, build_options
 from crosslight.control.registry import (
-    ControllerOptions,
+    controller_learns,
     controller_names,
-    make_controller,
-    parse_actions,
+    default_controllers,
     resolve_factory,
 )
 from crosslight.control.shield import TimingProfile, parse_timing
@@ -54,16 +54,7 @@ SUMMARY_CSV: Final = "summary.csv"
 RUNS_DIR: Final = "runs"
 FAILED_DIR: Final = "failed"  # one traceback file per failed run, for debugging
 
-DEFAULT_CONTROLLERS: Final[tuple[str, ...]] = (
-    "fixed-4",
-    "actuated-4",
-    "actuated-6",
-    "actuated-8",
-    "marl",
-    "maql",
-    "max-pressure",
-    "sumo-actuated",
-)
+DEFAULT_CONTROLLERS: Final[tuple[str, ...]] = default_controllers()  # registry entries' trait
 DEFAULT_PED_RATES: Final[tuple[PedRate, ...]] = (PedRate.HIGH, PedRate.MEDIUM, PedRate.LOW)
 
 
@@ -145,7 +136,7 @@ class ComparePlan:
             raise ConfigError("--eval is empty: use frozen, online or both")
 
     def _learners(self) -> set[str]:
-        return {c for c in self.controllers if controller_learns(c, self.options)}
+        return {c for c in self.controllers if controller_learns(c)}
 
     def _frozen(self) -> bool:
         """Frozen evaluation needs something to freeze: with no training days the learners
@@ -221,11 +212,6 @@ class ComparePlan:
         return [(t, "") for t in self.trainings()] + [(r, r.trained_by) for r in self.runs()]
 
 
-def controller_learns(name: str, options: ControllerOptions | None = None) -> bool:
-    """Whether ``name`` learns across days (it has a policy to save, as the runner checks)."""
-    return hasattr(make_controller(name, options), "save_policy")
-
-
 def parse_list(text: str) -> list[str]:
     """``"a, b,,c"`` → ``["a", "b", "c"]``."""
     return [item.strip() for item in text.split(",") if item.strip()]
@@ -243,8 +229,9 @@ class PlanRequest:
     train_days: int | None = None
     jobs: int | None = None
     preset: str = DEFAULT_PRESET
-    actions: str | int = 4
-    exploration: str = "eps"
+    # the controllers' options by field or experiment-file key (control/options.py), e.g.
+    # {"actions": "6", "exploration": "ucb"}; the rest keep their defaults
+    options: Mapping[str, Any] = field(default_factory=dict)
     timing: str = "mutcd"
     out: Path = Path("results")
     evals: str = "frozen"
@@ -261,6 +248,7 @@ class ResolvedPlan:
 
 def make_plan(request: PlanRequest) -> ResolvedPlan:
     """Validate ``request`` once and apply the preset under the explicit options."""
+    options = build_options(request.options)  # a bad option fails before any other work
     preset = PRESETS.get(request.preset)
     if preset is None:
         raise ConfigError(f"unknown preset {request.preset!r}: use one of {', '.join(PRESETS)}")
@@ -291,7 +279,6 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
     seeds = preset.seeds if request.seeds is None else request.seeds
     if seeds < 1:
         raise ConfigError(f"--seeds must be 1 or more, not {seeds}")
-    actions = parse_actions(request.actions)
     timing = parse_timing(request.timing)
     evals = []
     for name in parse_list(request.evals):
@@ -301,13 +288,6 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
             raise ConfigError(
                 f"unknown --eval {name!r}: use frozen, online or frozen,online"
             ) from None
-    from crosslight.learn.exploration import EXPLORATIONS
-
-    exploration = request.exploration.strip().lower()
-    if exploration not in EXPLORATIONS:
-        raise ConfigError(
-            f"unknown exploration {request.exploration!r}: use one of {', '.join(EXPLORATIONS)}"
-        )
     plan = ComparePlan(
         scenario=request.scenario,
         controllers=controllers,
@@ -316,7 +296,7 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
         duration_s=preset.duration_s if request.duration_s is None else request.duration_s,
         train_days=preset.train_days if request.train_days is None else request.train_days,
         jobs=default_jobs() if request.jobs is None else request.jobs,
-        options=ControllerOptions(actions=actions, exploration=exploration),
+        options=options,
         timing=timing,
         out=request.out,
         evals=tuple(dict.fromkeys(evals)),

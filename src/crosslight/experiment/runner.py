@@ -11,25 +11,44 @@ import json
 import shutil
 import tempfile
 import time as wallclock
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Protocol, cast
 
 import numpy as np
 import pandas as pd
 
 from crosslight import __version__
-from crosslight.control.base import Controller, Observation, SignalStatus
-from crosslight.control.registry import ControllerOptions, builtin_names, make_controller
-from crosslight.control.shield import TimingProfile
+from crosslight.control.actions import ActionSet, build_action_set
+from crosslight.control.base import (
+    Controller,
+    Learner,
+    Observation,
+    PreparesProgram,
+    ReportsStats,
+    RunsSumoProgram,
+    ShapesShield,
+    SignalStatus,
+)
+from crosslight.control.options import (
+    ControllerOptions,
+    LearnerOptions,
+    OptionsFamily,
+    SignalOptions,
+    learner_fields,
+)
+from crosslight.control.registry import make_controller, result_families
+from crosslight.control.shield import ConflictMonitor, Shield, ShieldConfig, TimingProfile
 from crosslight.errors import ConfigError
 from crosslight.experiment.intersections import write_detectors
 from crosslight.model.build import build_network_model
 from crosslight.model.observe import Observer
+from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import NetworkModel
 from crosslight.scenarios.base import DemandSpec, PedRate, Scenario, ScenarioSource, params_key
 from crosslight.scenarios.registry import get_source
+from crosslight.scenarios.routes import PERSON_TAGS, VEHICLE_TAGS, count_departures
 from crosslight.scenarios.user_demand import UserDemand, with_user_demand
 from crosslight.sim.simulation import Backend, SimConfig, Simulation
 from crosslight.sim.sumo_home import sumo_version
@@ -104,7 +123,6 @@ class RunSettings:
     @property
     def run_id(self) -> str:
         """A folder name unique to everything that changes the result."""
-        o = self.options
         parts = [
             *(["train"] if self.role == "train" else []),
             self.scenario.replace(":", "-"),
@@ -114,17 +132,7 @@ class RunSettings:
             f"d{self.duration_s}",
             f"t{self.train_days}",
         ]
-        if self.controller in {"maql", "marl", "max-pressure", "max-pressure-ped"} or _is_plugin(
-            self.controller
-        ):  # the built-in others fix their own size
-            parts.append(f"a{o.actions or 'p'}")  # a4, a6, a8; ap: the program's phases
-        if self.controller in {"maql", "marl"}:
-            parts.append(f"{o.exploration}-i{o.decision_interval_s}")
-            rest = {k: v for k, v in asdict(o).items()
-                    if k not in ("actions", "exploration", "decision_interval_s")}  # fmt: skip
-            default = {k: v for k, v in asdict(ControllerOptions()).items() if k in rest}
-            if rest != default:
-                parts.append(params_key(rest)[:8])
+        parts.extend(_option_parts(self.options, result_families(self.controller)))
         if self.demand_scale != 1.0:
             parts.append(f"x{self.demand_scale:g}")
         if self.timing is not TimingProfile.MUTCD:
@@ -235,18 +243,16 @@ class Day:
         self.out_dir = out_dir
         self.progress = progress
         self.result = DayResult(day=day)
-        self.shields: dict[str, Any] = {}
-        self.monitor: Any = None
+        self.shields: dict[str, Shield] = {}
+        self.monitor: ConflictMonitor | None = None
 
     def sim_config(self) -> SimConfig:
         extra: list[Path] = list(self.scenario.additional_files)
-        prepare = getattr(self.controller, "prepare", None)
-        if callable(prepare):  # SUMO-run programs that depend on the network (sumo-actuated)
+        if isinstance(self.controller, PreparesProgram):  # depends on the network
             folder = self.out_dir or Path(tempfile.mkdtemp(prefix="crosslight-program-"))
-            prepare(self.network, folder)
-        program = getattr(self.controller, "program", None)
-        if program is not None:
-            extra.extend(program.additional)
+            self.controller.prepare(self.network, folder)
+        if isinstance(self.controller, RunsSumoProgram) and self.controller.program is not None:
+            extra.extend(self.controller.program.additional)
         if self.out_dir is not None:
             extra.append(_noise_additional(self.out_dir, self.scenario))
             # per-intersection counts for the report's delay and level of service
@@ -316,9 +322,8 @@ class Day:
                         )
                     )
         self.controller.end_day()
-        reward = getattr(self.controller, "mean_reward", None)
-        if callable(reward):
-            self.result.mean_reward = float(reward())
+        if isinstance(self.controller, Learner):
+            self.result.mean_reward = float(self.controller.mean_reward())
         return series
 
     # Hooks for step-by-step drivers (crosslight.env): the same set-up and control step as run().
@@ -327,7 +332,11 @@ class Day:
         self._prepare_signals(sim)
 
     def control_step(
-        self, sim: Simulation, now: float, snaps: dict[str, Any], last_state: dict[str, str]
+        self,
+        sim: Simulation,
+        now: float,
+        snaps: Mapping[str, IntersectionSnapshot],
+        last_state: dict[str, str],
     ) -> dict[str, int]:
         """One step of proposals through the shields and the monitor into SUMO."""
         return self._control(sim, now, snaps, last_state)
@@ -337,23 +346,19 @@ class Day:
         return _shield_summary(self)
 
     def _prepare_signals(self, sim: Simulation) -> None:
-        program = getattr(self.controller, "program", None)
-        if not self.controller.drives_signals:
+        controller = self.controller
+        if not controller.drives_signals:
+            program = controller.program if isinstance(controller, RunsSumoProgram) else None
             if program is not None and program.program_id is not None:
                 for tls_id in self.network.ids:
                     sim.set_program(tls_id, program.program_id)
             return
-        from crosslight.control.actions import build_action_set
-        from crosslight.control.shield import ConflictMonitor, Shield, ShieldConfig
-
-        # A controller may fix its own action-set size (fixed-4, actuated-8) and adjust the
-        # shield (e.g. push-button pedestrians: WALK only on request) through attributes.
-        config = replace(
-            ShieldConfig(timing=self.settings.timing),
-            **dict(getattr(self.controller, "shield_options", {})),
-        )
-        n_actions = getattr(self.controller, "n_actions", None) or self.settings.options.actions
-        action_sets = {}
+        config = ShieldConfig(timing=self.settings.timing)
+        n_actions = self.settings.options.actions
+        if isinstance(controller, ShapesShield):  # its own set size, push buttons, ...
+            config = replace(config, **dict(controller.shield_options))
+            n_actions = controller.n_actions or n_actions
+        action_sets: dict[str, ActionSet] = {}
         for tls_id in self.network.ids:
             inter = self.network[tls_id]
             action_sets[tls_id] = build_action_set(inter, n_actions)
@@ -362,7 +367,11 @@ class Day:
         self.controller.reset(self.network, action_sets, self.settings.seed * 1000 + self.day)
 
     def _control(
-        self, sim: Simulation, now: float, snaps: dict[str, Any], last_state: dict[str, str]
+        self,
+        sim: Simulation,
+        now: float,
+        snaps: Mapping[str, IntersectionSnapshot],
+        last_state: dict[str, str],
     ) -> dict[str, int]:
         observations: dict[str, Observation] = {}
         for tls_id, shield in self.shields.items():
@@ -381,10 +390,24 @@ class Day:
         return actions
 
 
-def _is_plugin(controller: str) -> bool:
-    """A controller from outside crosslight (module:Name or an entry point): its action set
-    follows the run's --actions, so the run id names it."""
-    return controller not in builtin_names()
+def _option_parts(options: ControllerOptions, families: tuple[OptionsFamily, ...]) -> list[str]:
+    """Run-id parts of the option families that change a controller's result (its registry
+    entry's): ``a4`` (the action set), ``eps-i5`` and a hash of the other learner options
+    when they differ from the defaults."""
+    parts: list[str] = []
+    if SignalOptions in families:
+        parts.append(f"a{options.actions or 'p'}")  # a4, a6, a8; ap: the program's phases
+    if LearnerOptions in families:
+        parts.append(f"{options.exploration}-i{options.decision_interval_s}")
+        named = ("exploration", "decision_interval_s")
+        keys = [k for k in learner_fields() if k not in named]
+        rest = {k: getattr(options, k) for k in keys}
+        if rest != {k: getattr(_DEFAULT_OPTIONS, k) for k in keys}:
+            parts.append(params_key(rest)[:8])
+    return parts
+
+
+_DEFAULT_OPTIONS = ControllerOptions()
 
 
 def _training_seed(seed: int, day: int) -> int:
@@ -442,6 +465,17 @@ def _day_row(result: DayResult) -> dict[str, Any]:
     return {k: v for k, v in asdict(result).items() if k not in timing}
 
 
+class _LearningController(Controller, Learner, Protocol):
+    """A controller that learns: what :func:`train` drives."""
+
+
+def _learner(settings: RunSettings) -> _LearningController:
+    controller = make_controller(settings.controller, settings.options)
+    if not isinstance(controller, Learner):
+        raise ConfigError(f"controller {settings.controller!r} does not learn: nothing to train")
+    return cast(_LearningController, controller)
+
+
 def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = None) -> Path:
     """Train a learner for ``settings.train_days`` days on training demand seeds.
 
@@ -453,9 +487,7 @@ def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None 
     started = wallclock.perf_counter()
     source = get_source(settings.scenario)
     network = build_network_model(source.network())
-    controller = make_controller(settings.controller, settings.options)
-    if not hasattr(controller, "save_policy"):
-        raise ConfigError(f"controller {settings.controller!r} does not learn: nothing to train")
+    controller = _learner(settings)
     folder = training_dir(out_root, settings)
     folder.mkdir(parents=True, exist_ok=True)
     checkpoint, progress_file = folder / "checkpoint.npz", folder / "progress.json"
@@ -465,10 +497,10 @@ def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None 
         try:
             saved = json.loads(progress_file.read_text(encoding="utf-8"))
             first_day, rows = int(saved["days_done"]), list(saved["rows"])
-            controller.load_policy(checkpoint)  # type: ignore[attr-defined]
+            controller.load_policy(checkpoint)
         except (OSError, ValueError, KeyError, TypeError, ConfigError):
             first_day, rows = 0, []  # a damaged checkpoint: start again
-            controller = make_controller(settings.controller, settings.options)
+            controller = _learner(settings)
     for day in range(first_day, settings.train_days):
         result = _training_day(source, network, controller, settings, day, progress)
         rows.append(_day_row(result))
@@ -504,11 +536,11 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
     source = with_user_demand(get_source(settings.scenario), settings.user_demand)
     network = build_network_model(source.network())
     controller = make_controller(settings.controller, settings.options)
+    learner = controller if isinstance(controller, Learner) else None
     if settings.load_policy is not None:
-        loader = getattr(controller, "load_policy", None)
-        if loader is None:
+        if learner is None:
             raise ConfigError(f"controller {settings.controller!r} has no policy to load")
-        loader(settings.load_policy)
+        learner.load_policy(settings.load_policy)
 
     run_dir = out_root / "runs" / settings.run_id
     partial = run_dir.with_name(run_dir.name + ".partial")
@@ -532,13 +564,12 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
         series.frame().to_parquet(partial / "timeseries.parquet", index=False)
 
         if settings.save_policy is not None:
-            saver = getattr(controller, "save_policy", None)
-            if saver is None:
+            if learner is None:
                 raise ConfigError(f"controller {settings.controller!r} has no policy to save")
-            saver(settings.save_policy)
-        if hasattr(controller, "save_policy"):
-            controller.save_policy(partial / "policy.npz")
-        if settings.train_days > 0 or hasattr(controller, "save_policy"):
+            learner.save_policy(settings.save_policy)
+        if learner is not None:
+            learner.save_policy(partial / "policy.npz")
+        if settings.train_days > 0 or learner is not None:
             pd.DataFrame([_day_row(d) for d in days]).to_csv(partial / "training.csv", index=False)
 
         meta = {
@@ -555,12 +586,8 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
             "settings": settings.describe(),
             "versions": {"crosslight": __version__, "sumo": sumo_version()},
             "wall_s": round(wallclock.perf_counter() - started, 3),
-            "veh_loaded": _count_departures(
-                scenario.route_files, ("vehicle", "trip", "flow"), scenario.end_s
-            ),
-            "ped_loaded": _count_departures(
-                scenario.route_files, ("person", "personFlow"), scenario.end_s
-            ),
+            "veh_loaded": count_departures(scenario.route_files, VEHICLE_TAGS, scenario.end_s),
+            "ped_loaded": count_departures(scenario.route_files, PERSON_TAGS, scenario.end_s),
             "scenario_description": scenario.description,
             "attribution": scenario.attribution,
             "shield": _shield_summary(measured),
@@ -573,9 +600,8 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
             },
             "status": "done",
         }
-        controller_stats = getattr(controller, "stats", None)
-        if callable(controller_stats):  # learners: fallback share, state visits (measured day)
-            meta["controller_stats"] = controller_stats()
+        if isinstance(controller, ReportsStats):  # learners: fallback share, state visits
+            meta["controller_stats"] = controller.stats()
         (partial / "run.json").write_text(json.dumps(meta, indent=2))
         if run_dir.exists():
             shutil.rmtree(run_dir)
@@ -613,39 +639,3 @@ def _shield_summary(day: Day) -> dict[str, Any]:
         "latched": latched,
         "by_intersection": by_intersection,
     }
-
-
-def _count_departures(route_files: tuple[Path, ...], tags: tuple[str, ...], end_s: float) -> int:
-    """Vehicles (or persons) in the route files departing before ``end_s``; flows expanded."""
-    import xml.etree.ElementTree as ET
-
-    total = 0
-    for path in route_files:
-        for _event, elem in ET.iterparse(path):
-            if elem.tag in tags:
-                total += _departures_of(elem, end_s)
-            if elem.tag in tags or elem.tag in ("route", "walk", "personTrip"):
-                elem.clear()
-    return total
-
-
-def _departures_of(elem: Any, end_s: float) -> int:
-    if not elem.tag.endswith(("flow", "Flow")):
-        depart = elem.get("depart", "0")
-        try:
-            return 1 if float(depart) < end_s else 0
-        except ValueError:  # "triggered" and friends: counted, they are part of the demand
-            return 1
-    begin = float(elem.get("begin", "0"))
-    end = min(float(elem.get("end", str(end_s))), end_s)
-    if elem.get("number") is not None:
-        return int(elem.get("number"))
-    for key, per_s in (("vehsPerHour", 1 / 3600), ("personsPerHour", 1 / 3600),
-                       ("perHour", 1 / 3600)):  # fmt: skip
-        if elem.get(key) is not None:
-            return round(max(0.0, end - begin) * float(elem.get(key)) * per_s)
-    if elem.get("period") is not None:
-        return int(max(0.0, end - begin) // float(elem.get("period")))
-    if elem.get("probability") is not None:
-        return round(max(0.0, end - begin) * float(elem.get("probability")))
-    return 0

@@ -12,9 +12,12 @@ rerun as one file; options given on the command line override it::
     jobs = 2
     out = "results"          # relative paths are relative to the file
     routes = ["mine.rou.xml"]  # or counts = "counts.csv"
+    exploration = "ucb"      # any controller option of `compare --help`, e.g.
+    decision_interval = 10   # (the option's name with underscores)
 
-Keys: those of :data:`STUDY_KEYS`; an unknown key or a wrong type is one
-:class:`~crosslight.errors.ConfigError`.
+Keys: those of :data:`STUDY_KEYS` and the controller options
+(:func:`crosslight.control.options.option_specs`, checked by their model); an unknown key
+or a wrong type is one :class:`~crosslight.errors.ConfigError`.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, Final
 
+from crosslight.control.options import option_specs
 from crosslight.errors import ConfigError
 from crosslight.experiment.compare import PlanRequest
 
@@ -38,9 +42,7 @@ STUDY_KEYS: Final[dict[str, tuple[type, ...]]] = {
     "train_days": (int,),
     "jobs": (int,),
     "preset": (str,),
-    "actions": (str, int),
     "timing": (str,),
-    "exploration": (str,),
     "eval": (list, str),
     "train_runs": (int,),
     "out": (str,),
@@ -64,15 +66,21 @@ def read_study(path: Path) -> dict[str, Any]:
 
 def check_study(data: Mapping[str, Any], path: Path) -> dict[str, Any]:
     """Validate ``data`` as read from ``path`` (see the module docstring)."""
-    unknown = sorted(set(data) - set(STUDY_KEYS))
+    options = _option_keys()
+    unknown = sorted(set(data) - set(STUDY_KEYS) - set(options))
     if unknown:
         raise ConfigError(
             f"experiment file {path}: unknown key(s) {', '.join(unknown)}; "
-            f"use {', '.join(STUDY_KEYS)}"
+            f"use {', '.join([*STUDY_KEYS, *options])}"
         )
     base = path.parent
     study: dict[str, Any] = {}
     for key, value in data.items():
+        if key in options:  # a controller option: its model checks it (make_plan)
+            if not isinstance(value, str | int | float | bool):
+                raise ConfigError(f"experiment file {path}: {key} must be a single value")
+            study[key] = value
+            continue
         types = STUDY_KEYS[key]
         if isinstance(value, bool) or not isinstance(value, types):
             names = " or ".join("a list of strings" if t is list else t.__name__ for t in types)
@@ -96,6 +104,11 @@ def check_study(data: Mapping[str, Any], path: Path) -> dict[str, Any]:
     return study
 
 
+def _option_keys() -> dict[str, str]:
+    """Experiment-file key -> field of the controller options."""
+    return {spec.key: spec.field for spec in option_specs() if not spec.hidden}
+
+
 # file key -> PlanRequest field (the CLI's option names, as in `compare --help`)
 _FIELDS: Final = {"duration": "duration_s", "eval": "evals"}
 
@@ -103,15 +116,21 @@ _FIELDS: Final = {"duration": "duration_s", "eval": "evals"}
 def apply_study(request: PlanRequest, study: Mapping[str, Any], explicit: set[str]) -> PlanRequest:
     """``request`` with the file's values, except for the options given on the command line
     (``explicit``: their parameter names, e.g. ``{"seeds", "duration"}``)."""
+    options = _option_keys()
     changes = {
         _FIELDS.get(key, key): value
         for key, value in study.items()
-        if key not in explicit and _FIELDS.get(key, key) not in explicit
+        if key not in options and key not in explicit and _FIELDS.get(key, key) not in explicit
     }
+    from_file = {
+        options[key]: value
+        for key, value in study.items()
+        if key in options and options[key] not in explicit
+    }
+    if from_file:
+        changes["options"] = {**request.options, **from_file}
     if "evals" in changes:
         changes["evals"] = ",".join(changes["evals"])
-    if "actions" in changes:
-        changes["actions"] = str(changes["actions"])
     if "out" in changes:
         changes["out"] = Path(changes["out"])
     return replace(request, **changes)

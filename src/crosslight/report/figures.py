@@ -2,7 +2,7 @@
 
 Every function draws one PNG (150 dpi) with matplotlib's object API on the Agg canvas: no
 pyplot state, no display needed. Each controller has one colour in every figure, and
-controllers appear in :data:`CONTROLLER_ORDER`.
+controllers appear in their registry entries' order (:func:`ordered_controllers`).
 """
 
 from __future__ import annotations
@@ -23,65 +23,14 @@ from matplotlib.layout_engine import ConstrainedLayoutEngine
 from matplotlib.lines import Line2D
 from matplotlib.ticker import FuncFormatter, MaxNLocator, MultipleLocator
 
-CONTROLLER_ORDER: Final[tuple[str, ...]] = (
-    "fixed-4",
-    "actuated-4",
-    "actuated-6",
-    "actuated-8",
-    "max-pressure",
-    "max-pressure-ped",
-    "sumo-actuated",
-    "sumo-delay",
-    "sumo-static",
-    "marl",
-    "maql",
-)
+from crosslight.control.registry import figure_rank, figure_style
+
 PED_RATE_ORDER: Final[tuple[str, ...]] = ("high", "medium", "low", "none")
 DPI: Final = 150
 ROLLING_WINDOW_S: Final = 60.0
 
-# Okabe & Ito's colour-blind-safe palette (plus grey and brown for the last two), each
-# controller also with its own marker (lines) and hatch (bars), so no pair depends on colour
-# alone. Related controllers get unrelated colours on purpose: they are the ones compared.
-_COLOURS: Final[dict[str, str]] = {
-    "fixed-4": "#999999",
-    "actuated-4": "#56B4E9",
-    "actuated-6": "#0072B2",
-    "actuated-8": "#009E73",
-    "max-pressure": "#CC79A7",
-    "max-pressure-ped": "#882255",
-    "sumo-actuated": "#F0E442",
-    "sumo-delay": "#000000",
-    "sumo-static": "#8C510A",
-    "marl": "#E69F00",
-    "maql": "#D55E00",
-}
-_MARKERS: Final[dict[str, str]] = {
-    "fixed-4": "s",
-    "actuated-4": "v",
-    "actuated-6": "^",
-    "actuated-8": "<",
-    "max-pressure": "P",
-    "max-pressure-ped": "p",
-    "sumo-actuated": "X",
-    "sumo-delay": "D",
-    "sumo-static": "h",
-    "marl": "o",
-    "maql": "*",
-}
-_HATCHES: Final[dict[str, str]] = {
-    "fixed-4": "",
-    "actuated-4": "//",
-    "actuated-6": "\\\\",
-    "actuated-8": "xx",
-    "max-pressure": "..",
-    "max-pressure-ped": "**",
-    "sumo-actuated": "--",
-    "sumo-delay": "++",
-    "sumo-static": "||",
-    "marl": "oo",
-    "maql": "",
-}
+# Each controller's colour, marker and hatch are its registry entry's (control/registry.py);
+# controllers without an entry (plugins, "maql-online") hash to a spare colour and marker.
 _SPARE_COLOURS: Final = ("#17becf", "#e377c2", "#2ca02c", "#393b79", "#637939", "#843c39")
 _SPARE_MARKERS: Final = ("p", "d", "8", "H", "1", "2")
 # Level of service A..F: ColorBrewer's colour-blind-safe RdYlBu ramp, blue (good) to red;
@@ -150,10 +99,9 @@ BAR_FIGURES: Final[dict[str, tuple[str, tuple[BarPanel, ...]]]] = {
 
 
 def ordered_controllers(present: Iterable[str]) -> list[str]:
-    """The controllers in ``present``, known ones in :data:`CONTROLLER_ORDER`, others after."""
-    names = set(present)
-    known = [c for c in CONTROLLER_ORDER if c in names]
-    return known + sorted(names - set(CONTROLLER_ORDER))
+    """The controllers in ``present``, registered ones in their entries' order, others after
+    (by name)."""
+    return sorted(set(present), key=lambda name: (figure_rank(name), name))
 
 
 def ordered_ped_rates(present: Iterable[str]) -> list[str]:
@@ -163,20 +111,23 @@ def ordered_ped_rates(present: Iterable[str]) -> list[str]:
 
 def controller_colour(controller: str) -> str:
     """The controller's colour, the same in every figure (unknown names hash to a spare one)."""
-    if controller in _COLOURS:
-        return _COLOURS[controller]
+    style = figure_style(controller)
+    if style is not None:
+        return style.colour
     return _SPARE_COLOURS[sum(map(ord, controller)) % len(_SPARE_COLOURS)]
 
 
 def controller_marker(controller: str) -> str:
     """The controller's line marker, the same in every figure."""
-    if controller in _MARKERS:
-        return _MARKERS[controller]
+    style = figure_style(controller)
+    if style is not None:
+        return style.marker
     return _SPARE_MARKERS[sum(map(ord, controller)) % len(_SPARE_MARKERS)]
 
 
 def controller_hatch(controller: str) -> str:
-    return _HATCHES.get(controller, "")
+    style = figure_style(controller)
+    return style.hatch if style is not None else ""
 
 
 def bar_figure(

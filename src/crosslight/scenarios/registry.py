@@ -14,18 +14,14 @@ def builtin_sources() -> dict[str, ScenarioSource]:
 
 
 def _built_names() -> list[str]:
-    try:
-        from crosslight.scenarios.osm import list_built_scenarios
-    except ImportError:
-        return []
+    from crosslight.scenarios.osm import list_built_scenarios
+
     return list_built_scenarios()
 
 
 def _resco_names() -> list[str]:
-    try:
-        from crosslight.scenarios.resco import RESCO_MAPS
-    except ImportError:
-        return []
+    from crosslight.scenarios.resco import RESCO_MAPS
+
     return [f"resco:{name}" for name in RESCO_MAPS]
 
 
@@ -56,14 +52,11 @@ def get_source(name: str) -> ScenarioSource:
         from crosslight.scenarios.resco import resco_source
 
         return resco_source(name.removeprefix("resco:"))
-    try:
-        from crosslight.scenarios.osm import load_built_scenario
-    except ImportError:
-        load_built_scenario = None  # type: ignore[assignment]
-    if load_built_scenario is not None:
-        found = load_built_scenario(name)
-        if found is not None:
-            return found
+    from crosslight.scenarios.osm import load_built_scenario
+
+    found = load_built_scenario(name)
+    if found is not None:
+        return found
     choices = ", ".join(list_sources())
     raise ScenarioError(
         f"unknown scenario {name!r}: choose one of {choices}, give a SUMO .net.xml file, "

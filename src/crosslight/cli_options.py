@@ -1,0 +1,65 @@
+"""The controllers' command-line options, generated from their settings models.
+
+:func:`with_controller_options` adds one typer option per field of
+:class:`~crosslight.control.options.ControllerOptions` to a command (name, default and help
+from the field), so ``run`` and ``compare`` offer the same options with the same defaults,
+written once. The command receives them as ``controller_options``: a dict of the values by
+field name, built into a validated model by
+:func:`~crosslight.control.options.build_options`.
+"""
+
+from __future__ import annotations
+
+import functools
+import inspect
+from collections.abc import Callable
+from typing import Annotated, Any, TypeVar
+
+import typer
+
+from crosslight.control.options import OptionSpec, option_specs
+
+PARAMETER = "controller_options"
+Command = TypeVar("Command", bound=Callable[..., Any])
+
+
+def _parameter(spec: OptionSpec) -> inspect.Parameter:
+    if spec.annotation is bool:
+        flag = spec.flag if spec.switch_only else f"{spec.flag}/--no-{spec.flag[2:]}"
+        info = typer.Option(flag, help=spec.help)
+    else:
+        info = typer.Option(spec.flag, help=spec.help)
+    annotation: Any = spec.annotation
+    default = spec.default
+    if spec.text:  # e.g. --actions 4|6|8|program: parsed by the model
+        annotation, default = str, "program" if default is None else str(default)
+    return inspect.Parameter(
+        spec.field,
+        inspect.Parameter.KEYWORD_ONLY,
+        default=default,
+        annotation=Annotated[annotation, info],
+    )
+
+
+def option_fields() -> tuple[str, ...]:
+    """The parameter names :func:`with_controller_options` adds."""
+    return tuple(s.field for s in option_specs() if not s.hidden)
+
+
+def with_controller_options(command: Command) -> Command:
+    """``command`` with every controller option added; it gets their values, by field name,
+    as its keyword argument ``controller_options``."""
+    own = inspect.signature(command, eval_str=True)
+    kept = [p for p in own.parameters.values() if p.name != PARAMETER]
+    added = [_parameter(s) for s in option_specs() if not s.hidden]
+    names = {p.name for p in added}
+
+    @functools.wraps(command)
+    def wrapper(**kwargs: Any) -> Any:
+        values = {name: kwargs.pop(name) for name in names}
+        return command(**kwargs, **{PARAMETER: values})
+
+    parameters = [*kept, *added]
+    wrapper.__signature__ = own.replace(parameters=parameters)  # type: ignore[attr-defined]
+    wrapper.__annotations__ = {p.name: p.annotation for p in parameters}
+    return wrapper  # type: ignore[return-value]
