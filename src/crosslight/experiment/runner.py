@@ -50,6 +50,7 @@ from crosslight.scenarios.base import DemandSpec, PedRate, Scenario, ScenarioSou
 from crosslight.scenarios.registry import get_source
 from crosslight.scenarios.routes import PERSON_TAGS, VEHICLE_TAGS, count_departures
 from crosslight.scenarios.user_demand import UserDemand, with_user_demand
+from crosslight.sim.port import OpenSimulator, SimulatorPort
 from crosslight.sim.simulation import Backend, SimConfig, Simulation
 from crosslight.sim.sumo_home import sumo_version
 
@@ -234,6 +235,7 @@ class Day:
         day: int,
         out_dir: Path | None,
         progress: ProgressFn | None = None,
+        simulator: OpenSimulator = Simulation,
     ) -> None:
         self.scenario = scenario
         self.network = network
@@ -242,6 +244,7 @@ class Day:
         self.day = day
         self.out_dir = out_dir
         self.progress = progress
+        self.simulator = simulator  # SUMO; a scripted in-memory one in unit tests
         self.result = DayResult(day=day)
         self.shields: dict[str, Shield] = {}
         self.monitor: ConflictMonitor | None = None
@@ -277,7 +280,7 @@ class Day:
     def run(self) -> _Timeseries:
         ids = self.network.ids
         series = _Timeseries(ids, self.scenario.duration_s)
-        with Simulation(self.sim_config()) as sim:
+        with self.simulator(self.sim_config()) as sim:
             observer = Observer(sim, self.network)
             self._prepare_signals(sim)
             actions = dict.fromkeys(ids, -1)
@@ -327,13 +330,13 @@ class Day:
         return series
 
     # Hooks for step-by-step drivers (crosslight.env): the same set-up and control step as run().
-    def start_signals(self, sim: Simulation) -> None:
+    def start_signals(self, sim: SimulatorPort) -> None:
         """Build action sets and shields, reset the controller (or switch SUMO's programs)."""
         self._prepare_signals(sim)
 
     def control_step(
         self,
-        sim: Simulation,
+        sim: SimulatorPort,
         now: float,
         snaps: Mapping[str, IntersectionSnapshot],
         last_state: dict[str, str],
@@ -345,7 +348,7 @@ class Day:
         """The shield audit so far, as ``run.json`` stores it."""
         return _shield_summary(self)
 
-    def _prepare_signals(self, sim: Simulation) -> None:
+    def _prepare_signals(self, sim: SimulatorPort) -> None:
         controller = self.controller
         if not controller.drives_signals:
             program = controller.program if isinstance(controller, RunsSumoProgram) else None
@@ -368,7 +371,7 @@ class Day:
 
     def _control(
         self,
-        sim: Simulation,
+        sim: SimulatorPort,
         now: float,
         snaps: Mapping[str, IntersectionSnapshot],
         last_state: dict[str, str],

@@ -15,7 +15,7 @@ import numpy.typing as npt
 
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import Intersection, NetworkModel, SignalLink
-from crosslight.sim.simulation import Simulation
+from crosslight.sim.port import SimulatorPort
 
 HALTING_SPEED_MPS = 0.1  # SUMO's own halting threshold for lanes (getLastStepHaltingNumber)
 
@@ -39,13 +39,13 @@ def _link_lane(link: SignalLink, index: Callable[[str], int]) -> int:
 
 
 class Observer:
-    """Measures every intersection of ``network`` in ``sim`` each step.
+    """Measures every intersection of ``network`` in ``sim`` (any simulator port) each step.
 
     Lane counts are read once per step into arrays and summed per approach with
     ``numpy.bincount``: the per-step cost is one getter per distinct lane, not per use.
     """
 
-    def __init__(self, sim: Simulation, network: NetworkModel) -> None:
+    def __init__(self, sim: SimulatorPort, network: NetworkModel) -> None:
         self._sim = sim
         lanes: dict[str, int] = {}
 

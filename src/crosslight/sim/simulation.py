@@ -110,10 +110,21 @@ def _load_backend(backend: Backend) -> ModuleType:
 
 
 class Simulation:
-    """One running SUMO simulation with batched observation calls.
+    """One running SUMO simulation with batched observation calls: the simulator port
+    (:class:`crosslight.sim.port.SimulatorPort`) on SUMO.
 
-    Use as a context manager; :meth:`close` is idempotent and always writes SUMO's outputs.
+    ``Simulation(config)`` makes the implementation of the config's backend:
+    :class:`LibsumoSimulation` (in-process, plain compiled getters) or
+    :class:`TraciSimulation` (socket, subscriptions; ``--gui`` implies it). Use as a context
+    manager; :meth:`close` is idempotent and always writes SUMO's outputs.
     """
+
+    def __new__(cls, config: SimConfig) -> Simulation:
+        made = cls
+        if cls is Simulation:
+            traci = config.gui or config.backend is Backend.TRACI
+            made = TraciSimulation if traci else LibsumoSimulation
+        return super().__new__(made)
 
     def __init__(self, config: SimConfig) -> None:
         if config.gui and config.backend is not Backend.TRACI:
@@ -196,9 +207,6 @@ class Simulation:
     # -- time --------------------------------------------------------------------------------
     def step(self) -> None:
         self.conn.simulationStep()
-        if self.config.backend is Backend.TRACI:
-            self._lane_results = self.conn.lane.getAllSubscriptionResults()
-            self._edge_results = self.conn.edge.getAllSubscriptionResults()
 
     @property
     def time(self) -> float:
@@ -213,40 +221,15 @@ class Simulation:
         """Declare the lanes and (walking area / crossing) edges observed every step."""
         self._watched_lanes = tuple(dict.fromkeys(lanes))
         self._watched_edges = tuple(dict.fromkeys(edges))
-        if self.config.backend is Backend.TRACI:
-            from traci import constants as tc
-
-            for lane in self._watched_lanes:
-                self.conn.lane.subscribe(
-                    lane, [tc.LAST_STEP_VEHICLE_HALTING_NUMBER, tc.LAST_STEP_VEHICLE_NUMBER]
-                )
-            for edge in self._watched_edges:
-                self.conn.edge.subscribe(edge, [tc.LAST_STEP_PERSON_ID_LIST])
 
     def lane_counts(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
-        """(halting, vehicles) on every watched lane, in :meth:`watch` order, as arrays.
-
-        With libsumo this calls the compiled getters directly: the Python wrappers around them
-        cost as much as the calls themselves at 200+ lanes per step.
-        """
+        """(halting, vehicles) on every watched lane, in :meth:`watch` order, as arrays."""
         lanes = self._watched_lanes
         n = len(lanes)
-        if self.config.backend is Backend.TRACI:
-            halting_map, vehicle_map = self.lane_halting(), self.lane_vehicles()
-            halting = np.fromiter((halting_map.get(ln, 0) for ln in lanes), np.int64, n)
-            vehicles = np.fromiter((vehicle_map.get(ln, 0) for ln in lanes), np.int64, n)
-            return halting, vehicles
-        raw = getattr(self._api, "_libsumo", None)
-        get_h = getattr(
-            raw, "lane_getLastStepHaltingNumber", self.conn.lane.getLastStepHaltingNumber
-        )
-        get_v = getattr(
-            raw, "lane_getLastStepVehicleNumber", self.conn.lane.getLastStepVehicleNumber
-        )
-        return (
-            np.fromiter(map(get_h, lanes), np.int64, n),
-            np.fromiter(map(get_v, lanes), np.int64, n),
-        )
+        halting_map, vehicle_map = self.lane_halting(), self.lane_vehicles()
+        halting = np.fromiter((halting_map.get(ln, 0) for ln in lanes), np.int64, n)
+        vehicles = np.fromiter((vehicle_map.get(ln, 0) for ln in lanes), np.int64, n)
+        return halting, vehicles
 
     @property
     def watched_lanes(self) -> tuple[str, ...]:
@@ -254,31 +237,16 @@ class Simulation:
 
     def lane_halting(self) -> dict[str, int]:
         """Halting vehicles (speed < 0.1 m/s) on every watched lane."""
-        if self.config.backend is Backend.TRACI:
-            from traci import constants as tc
-
-            key = tc.LAST_STEP_VEHICLE_HALTING_NUMBER
-            return {ln: int(r.get(key, 0)) for ln, r in self._lane_results.items()}
         get = self.conn.lane.getLastStepHaltingNumber
         return {ln: get(ln) for ln in self._watched_lanes}
 
     def lane_vehicles(self) -> dict[str, int]:
         """Vehicles on every watched lane."""
-        if self.config.backend is Backend.TRACI:
-            from traci import constants as tc
-
-            key = tc.LAST_STEP_VEHICLE_NUMBER
-            return {ln: int(r.get(key, 0)) for ln, r in self._lane_results.items()}
         get = self.conn.lane.getLastStepVehicleNumber
         return {ln: get(ln) for ln in self._watched_lanes}
 
     def edge_persons(self) -> dict[str, tuple[str, ...]]:
         """Person ids on every watched edge (walking areas and crossings)."""
-        if self.config.backend is Backend.TRACI:
-            from traci import constants as tc
-
-            key = tc.LAST_STEP_PERSON_ID_LIST
-            return {e: tuple(r.get(key, ())) for e, r in self._edge_results.items()}
         get = self._edge_persons
         return {e: tuple(get(e)) for e in self._watched_edges}
 
@@ -325,3 +293,66 @@ class Simulation:
 
     def collisions(self) -> int:
         return int(self.conn.simulation.getCollidingVehiclesNumber())
+
+
+class LibsumoSimulation(Simulation):
+    """SUMO in this process through libsumo (the default: the fastest path here)."""
+
+    def lane_counts(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """(halting, vehicles) on every watched lane, in :meth:`watch` order, as arrays.
+
+        Calls the compiled getters directly: the Python wrappers around them cost as much as
+        the calls themselves at 200+ lanes per step.
+        """
+        lanes = self._watched_lanes
+        n = len(lanes)
+        raw = getattr(self._api, "_libsumo", None)
+        get_h = getattr(
+            raw, "lane_getLastStepHaltingNumber", self.conn.lane.getLastStepHaltingNumber
+        )
+        get_v = getattr(
+            raw, "lane_getLastStepVehicleNumber", self.conn.lane.getLastStepVehicleNumber
+        )
+        return (
+            np.fromiter(map(get_h, lanes), np.int64, n),
+            np.fromiter(map(get_v, lanes), np.int64, n),
+        )
+
+
+class TraciSimulation(Simulation):
+    """SUMO as a separate process through the traci socket (sumo-gui; several simulations
+    in one process). Observations use subscriptions, which win over getters here."""
+
+    def step(self) -> None:
+        super().step()
+        self._lane_results = self.conn.lane.getAllSubscriptionResults()
+        self._edge_results = self.conn.edge.getAllSubscriptionResults()
+
+    def watch(self, lanes: Sequence[str], edges: Sequence[str]) -> None:
+        super().watch(lanes, edges)
+        from traci import constants as tc
+
+        for lane in self._watched_lanes:
+            self.conn.lane.subscribe(
+                lane, [tc.LAST_STEP_VEHICLE_HALTING_NUMBER, tc.LAST_STEP_VEHICLE_NUMBER]
+            )
+        for edge in self._watched_edges:
+            self.conn.edge.subscribe(edge, [tc.LAST_STEP_PERSON_ID_LIST])
+
+    def lane_halting(self) -> dict[str, int]:
+        from traci import constants as tc
+
+        key = tc.LAST_STEP_VEHICLE_HALTING_NUMBER
+        return {ln: int(r.get(key, 0)) for ln, r in self._lane_results.items()}
+
+    def lane_vehicles(self) -> dict[str, int]:
+        from traci import constants as tc
+
+        key = tc.LAST_STEP_VEHICLE_NUMBER
+        return {ln: int(r.get(key, 0)) for ln, r in self._lane_results.items()}
+
+    def edge_persons(self) -> dict[str, tuple[str, ...]]:
+        from traci import constants as tc
+
+        key = tc.LAST_STEP_PERSON_ID_LIST
+        return {e: tuple(r.get(key, ())) for e, r in self._edge_results.items()}

@@ -1,0 +1,139 @@
+"""The runner's step loop on the scripted in-memory simulation (no SUMO).
+
+The same ``Day`` the runner uses on SUMO (observer, controller, shields, conflict monitor,
+timeseries, day totals) runs against :class:`ScriptedSimulation`, and the test checks what
+reached the signals and what the day counted. The integration tests run it on real SUMO.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from pathlib import Path
+
+import pytest
+from tests.unit._hand_made import plus_intersection
+
+from crosslight.control.base import SumoProgram
+from crosslight.control.maxpressure import MaxPressure
+from crosslight.control.options import ControllerOptions
+from crosslight.control.registry import make_controller
+from crosslight.experiment.runner import Day, RunSettings
+from crosslight.model.topology import NetworkModel
+from crosslight.scenarios.base import Scenario
+from crosslight.sim.scripted import ScriptedPerson, ScriptedSimulation, ScriptedStep
+
+STEPS = 120
+NORTH = ("N2C_0", "N2C_1")  # the north approach's lanes
+EAST = ("E2C_0", "E2C_1")
+
+
+def _network() -> NetworkModel:
+    return NetworkModel("scripted.net.xml", {"C": plus_intersection("C", neighbours=())})
+
+
+def _scenario(steps: int = STEPS) -> Scenario:
+    return Scenario("scripted", Path("scripted.net.xml"), (), begin_s=0, duration_s=steps)
+
+
+def _script(steps: int = STEPS) -> list[ScriptedStep]:
+    """Traffic on north for the first half, on east after it; one person waiting to cross
+    crosswalk 1 (from walking area w1) throughout, and one walking past (not waiting)."""
+    script = []
+    for t in range(steps):
+        lanes = NORTH if t < steps // 2 else EAST
+        script.append(
+            ScriptedStep(
+                halting={lanes[0]: 3, lanes[1]: 1},
+                persons={
+                    ":C_w1": (
+                        ScriptedPerson("p1", 0.0, ":C_c1"),
+                        ScriptedPerson("p2", 1.2, ":C_c1"),
+                    )
+                },
+                vehicle_count=4,
+            )
+        )
+    return script
+
+
+def _day(controller: object, sim: ScriptedSimulation, steps: int = STEPS) -> Day:
+    settings = RunSettings(scenario="scripted", controller="max-pressure", duration_s=steps)
+    return Day(_scenario(steps), _network(), controller, settings, day=0, out_dir=None,  # type: ignore[arg-type]
+               simulator=sim.open)  # fmt: skip
+
+
+def test_the_loop_counts_every_step_and_sends_only_changed_states() -> None:
+    sim = ScriptedSimulation(_script())
+    day = _day(MaxPressure(n_actions=4), sim)
+    series = day.run().frame()
+    assert sim.opened and sim.closed and sim.config is not None
+    assert sim.config.out_dir is None  # a day without outputs
+    result = day.result
+    assert result.steps == STEPS
+    assert result.veh_queue_cum == 4 * STEPS  # 3 + 1 halting on one approach every step
+    assert result.ped_queue_cum == STEPS  # p1 stands and waits; p2 walks past
+    assert len(series) == STEPS and set(series["tls_id"]) == {"C"}
+    assert series["veh_queue"].tolist() == [4] * STEPS
+    # every state sent differs from the one before, and covers every link of C
+    states = [s.state for s in sim.sent]
+    assert states and all(a != b for a, b in itertools.pairwise(states))
+    assert {len(s) for s in states} == {_network()["C"].n_links}
+    assert sim.sent[0].time == 1.0
+    assert day.shield_summary()["violations"] == 0
+
+
+def _green_for(state: str, approach: int) -> bool:
+    links = [k.index for k in _network()["C"].links if k.approach == approach]
+    return any(state[i] in "Gg" for i in links)
+
+
+def test_max_pressure_turns_to_where_the_queue_moves() -> None:
+    sim = ScriptedSimulation(_script())
+    _day(MaxPressure(n_actions=4), sim).run()
+    north, east = 0, 1
+    before = [s.state for s in sim.sent if s.time <= STEPS // 2][-1]
+    assert _green_for(before, north) and not _green_for(before, east)
+    assert _green_for(sim.states["C"], east) and not _green_for(sim.states["C"], north)
+
+
+class _ProgramOnly:
+    """A controller SUMO runs: it only names the program to switch to."""
+
+    name = "program-only"
+    drives_signals = False
+    program = SumoProgram(program_id="night")
+
+    def reset(self, network: object, action_sets: object, seed: int) -> None:
+        raise AssertionError("a SUMO-run controller is never reset")
+
+    def decide(self, time: float, observations: object) -> dict[str, int]:
+        raise AssertionError("a SUMO-run controller is never asked")
+
+    def end_day(self) -> None:
+        pass
+
+
+def test_a_sumo_run_controller_gets_its_program_and_no_states() -> None:
+    sim = ScriptedSimulation(_script(10))
+    day = _day(_ProgramOnly(), sim, 10)
+    day.run()
+    assert sim.programs == {"C": "night"}
+    assert sim.sent == []
+    assert day.result.steps == 10
+
+
+def test_a_learner_records_its_mean_reward_on_the_scripted_day() -> None:
+    sim = ScriptedSimulation(_script())
+    learner = make_controller("maql", ControllerOptions())
+    day = _day(learner, sim)
+    day.run()
+    assert math.isfinite(day.result.mean_reward) and day.result.mean_reward < 0
+
+
+def test_stepping_past_the_script_is_an_error() -> None:
+    sim = ScriptedSimulation([ScriptedStep()])
+    sim.step()
+    assert sim.is_done()
+    with pytest.raises(RuntimeError, match="past the end"):
+        sim.step()
