@@ -33,10 +33,13 @@ from typing import Any, Final, Protocol
 
 from crosslight.control.options import ControllerOptions, build_options
 from crosslight.control.registry import (
+    ControllerEntry,
     controller_learns,
     controller_names,
     default_controllers,
+    registered_entries,
     resolve_factory,
+    restore_registered,
 )
 from crosslight.control.shield import TimingProfile, parse_timing
 from crosslight.errors import ConfigError, CrosslightError
@@ -396,8 +399,13 @@ class CompareOutcome:
         return 1 if self.failed else 0
 
 
-def _child_main(settings: RunSettings, out: Path, events: Any) -> None:
+def _child_main(
+    settings: RunSettings, out: Path, events: Any, registered: dict[str, ControllerEntry]
+) -> None:
     """Body of one run's process: run it, stream progress, report how it ended.
+
+    ``registered``: the parent's :func:`~crosslight.control.registry.register` calls, made
+    again here (a spawned process starts with the built-in registry only).
 
     Messages on ``events`` are ``(kind, run_id, payload)`` with kind ``step`` (payload a
     :class:`StepProgress`), ``failed`` (an error line) or ``done``. Whether a run finished is
@@ -406,6 +414,8 @@ def _child_main(settings: RunSettings, out: Path, events: Any) -> None:
     # Ctrl-C belongs to the parent, which terminates us (see _sigint_ignored).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     from crosslight.experiment.runner import run
+
+    restore_registered(registered)
 
     run_id = settings.run_id
 
@@ -551,7 +561,7 @@ class _Scheduler:
     def _start(self, settings: RunSettings) -> None:
         process = self.context.Process(
             target=_child_main,
-            args=(settings, self.plan.out, self.events),
+            args=(settings, self.plan.out, self.events, registered_entries()),
             name=f"crosslight-run-{settings.run_id}",
             daemon=True,  # never outlives the parent
         )
