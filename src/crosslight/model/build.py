@@ -25,6 +25,7 @@ from crosslight.model.topology import (
     Shape,
     SignalLink,
     Turn,
+    is_vehicle_lane,
 )
 
 DETECTION_RANGE_M = 200.0  # count queues 200 m back along the approach (docs/benchmarks.md)
@@ -213,9 +214,7 @@ def _build_approach(
     detection_range_m: float,
 ) -> Approach:
     edge = net.getEdge(edge_id)
-    lanes = tuple(
-        lane.getID() for lane in edge.getLanes() if lane.allows("passenger") or lane.allows("bus")
-    )
+    lanes = tuple(lane.getID() for lane in _vehicle_lanes(edge))
     turns = tuple(
         sorted(
             {
@@ -245,7 +244,7 @@ def _build_approach(
 
 
 def _vehicle_lanes(edge: Any) -> list[Any]:
-    return [lane for lane in edge.getLanes() if lane.allows("passenger") or lane.allows("bus")]
+    return [lane for lane in edge.getLanes() if is_vehicle_lane(lane.allows)]
 
 
 def _detector_lanes(

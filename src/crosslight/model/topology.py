@@ -6,8 +6,21 @@ talks to a running simulation.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import Final
+
+# What a "vehicle lane" is, for every layer (the model's approaches and queues, the OSM
+# build's timings and demand): a lane cars or buses may use. Sidewalks, bike lanes, rails
+# and tram tracks are not.
+VEHICLE_CLASSES: Final[tuple[str, ...]] = ("passenger", "bus")
+
+
+def is_vehicle_lane(allows: Callable[[str], bool]) -> bool:
+    """Whether a lane is a vehicle lane, given its ``allows(vclass)`` test (sumolib's
+    ``Lane.allows``, or one reading a net file's ``allow``/``disallow``)."""
+    return any(allows(vclass) for vclass in VEHICLE_CLASSES)
 
 
 class Turn(StrEnum):

@@ -59,6 +59,7 @@ from typing import Any
 
 from crosslight.errors import CrosslightError, NetworkError, ScenarioError
 from crosslight.model.build import build_network_model
+from crosslight.model.topology import is_vehicle_lane
 from crosslight.scenarios.base import (
     BUILTIN_NAMES,
     DemandSpec,
@@ -434,7 +435,7 @@ class _NetFacts:
 
 
 def _is_vehicle_lane(lane: ET.Element) -> bool:
-    return lane_allows(lane, "passenger")
+    return is_vehicle_lane(lambda vclass: lane_allows(lane, vclass))
 
 
 def _net_facts(net: Path) -> _NetFacts:

@@ -34,11 +34,10 @@ from typing import Any
 from crosslight.errors import ConfigError
 from crosslight.scenarios.base import DemandSpec, Scenario, ScenarioSource, cache_root, params_key
 from crosslight.scenarios.demand import SLICE_S, pedestrian_trips
+from crosslight.scenarios.routes import PERSON_TAGS, VEHICLE_TAGS
 from crosslight.sim.sumo_home import run_tool
 
 COUNT_COLUMNS = ("begin", "end", "edge", "count")
-_VEHICLE_TAGS = ("vehicle", "trip", "flow")
-_PERSON_TAGS = ("person", "personFlow")
 
 
 def _digest(paths: Iterable[Path]) -> str:
@@ -127,7 +126,7 @@ class UserDemandSource:
         )
         out = folder / f"{demand.ped_rate.value}-s{demand.seed}-d{demand.duration_s}"
         routes = _materialise(net, out, self.demand, demand)
-        has_persons = bool(self.demand.routes) and _count(self.demand.routes, _PERSON_TAGS) > 0
+        has_persons = bool(self.demand.routes) and _count(self.demand.routes, PERSON_TAGS) > 0
         peds = "persons from the route files" if has_persons else (
             f"pedestrians at {demand.ped_rate.value} ({demand.ped_rate.ratio:g} per vehicle)"
         )  # fmt: skip
@@ -164,7 +163,7 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> tu
             for path in user.routes:
                 _check_routes(path)
             vehicle_files = user.routes
-        own_persons = bool(user.routes) and _count(user.routes, _PERSON_TAGS) > 0
+        own_persons = bool(user.routes) and _count(user.routes, PERSON_TAGS) > 0
         if spec.ped_rate.ratio > 0 and not own_persons:
             rates = vehicle_rates(vehicle_files, spec.duration_s)
             if sum(rates) > 0:
@@ -233,7 +232,7 @@ def vehicle_rates(route_files: Iterable[Path], duration_s: int) -> list[float]:
     """Vehicle departures per hour in each 15-minute slice of ``[0, duration_s)``."""
     n = max(1, -(-duration_s // SLICE_S))
     counts = [0] * n
-    for t in _departures(route_files, _VEHICLE_TAGS):
+    for t in _departures(route_files, VEHICLE_TAGS):
         if 0 <= t < duration_s:
             counts[int(t // SLICE_S)] += 1
     return [c * 3600 / max(1, min(SLICE_S, duration_s - k * SLICE_S)) for k, c in enumerate(counts)]
