@@ -11,11 +11,20 @@ from __future__ import annotations
 import copy
 from collections.abc import Mapping
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
 from crosslight.control.actions import ActionSet
-from crosslight.control.base import Controller, Observation, SignalStatus, Stage, SumoProgram
+from crosslight.control.base import (
+    Controller,
+    Observation,
+    RunsSumoProgram,
+    ShapesShield,
+    SignalStatus,
+    Stage,
+    SumoProgram,
+)
 from crosslight.errors import CrosslightError
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import Intersection, NetworkModel
@@ -136,10 +145,12 @@ def check_controller(
     _need(isinstance(controller.drives_signals, bool), "drives_signals must be a bool")
     for method in ("reset", "decide", "end_day"):
         _need(callable(getattr(controller, method, None)), f"{method} must be callable")
-    n_actions = getattr(controller, "n_actions", None)
-    _need(n_actions is None or isinstance(n_actions, int), "n_actions must be an int or None")
-    options = getattr(controller, "shield_options", {})
-    _need(isinstance(options, Mapping), "shield_options must be a mapping")
+    options: Mapping[str, Any] = {}
+    if isinstance(controller, ShapesShield):  # the capability protocols of control/base.py
+        n_actions = controller.n_actions
+        _need(n_actions is None or isinstance(n_actions, int), "n_actions must be an int or None")
+        options = controller.shield_options
+        _need(isinstance(options, Mapping), "shield_options must be a mapping")
     if options:
         from crosslight.control.shield import ShieldConfig
 
@@ -148,7 +159,10 @@ def check_controller(
         except (TypeError, ValueError, CrosslightError) as exc:
             raise ConformanceError(f"shield_options not accepted by ShieldConfig: {exc}") from exc
     if not controller.drives_signals:
-        _need(isinstance(getattr(controller, "program", None), SumoProgram), "needs a program")
+        _need(
+            isinstance(controller, RunsSumoProgram) and isinstance(controller.program, SumoProgram),
+            "needs a program",
+        )
         controller.reset(network, action_sets, seed)
         rng = np.random.default_rng(seed)
         obs = {

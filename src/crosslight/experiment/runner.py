@@ -404,8 +404,8 @@ def _option_parts(options: ControllerOptions, families: tuple[OptionsFamily, ...
         parts.append(f"{options.exploration}-i{options.decision_interval_s}")
         named = ("exploration", "decision_interval_s")
         keys = [k for k in learner_fields() if k not in named]
-        rest = {k: getattr(options, k) for k in keys}
-        if rest != {k: getattr(_DEFAULT_OPTIONS, k) for k in keys}:
+        rest = {k: v for k, v in asdict(options).items() if k in keys}
+        if rest != {k: v for k, v in asdict(_DEFAULT_OPTIONS).items() if k in keys}:
             parts.append(params_key(rest)[:8])
     return parts
 
