@@ -12,7 +12,7 @@ import math
 from pathlib import Path
 
 import pytest
-from tests.unit._hand_made import plus_intersection
+from _hand_made import plus_intersection
 
 from crosslight.control.base import SumoProgram
 from crosslight.control.maxpressure import MaxPressure
