@@ -37,12 +37,8 @@ from crosslight.control.options import (
     LearnerOptions,
     OptionsFamily,
     SignalOptions,
-    parse_actions,
 )
 from crosslight.errors import ConfigError
-
-__all__ = ["ControllerEntry", "ControllerOptions", "FigureStyle", "parse_actions", "register"]
-
 
 Factory = Callable[[ControllerOptions], Controller]
 
