@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 
 from crosslight.control.actions import ActionSet
-from crosslight.control.actuated import Actuated
+from crosslight.control.actuated import Actuated, ActuatedSettings
 from crosslight.control.base import Observation, Stage
 from crosslight.control.fixed import FixedTime
 from crosslight.experiment.runner import Day, RunSettings
@@ -36,6 +36,12 @@ pytestmark = pytest.mark.integration
 BASELINES = ("fixed-4", "actuated-4", "actuated-6", "actuated-8", "max-pressure",
              "sumo-actuated", "sumo-delay")  # fmt: skip
 EW_THROUGH = 3  # nema-4
+
+
+def _actuated_settings(rec: Recorder) -> ActuatedSettings:
+    settings = rec.inner.settings
+    assert isinstance(settings, ActuatedSettings)
+    return settings
 
 
 class Recorder:
@@ -104,8 +110,8 @@ def test_actuated_gaps_out_on_empty_approaches_and_extends_on_arrivals(
     rec = Recorder(Actuated(4), "B1")
     day = _day(scenario, grid_model, rec, tmp_path)
     wait = _waiting_time(tmp_path, f"ns{ns_depart}")
-    assert day.monitor.total_violations() == 0
-    max_green = rec.inner.settings.max_green_s
+    assert day.monitor is not None and day.monitor.total_violations() == 0
+    max_green = _actuated_settings(rec).max_green_s
     # how long each EW-through green lasted
     ew_greens, elapsed = [], 0.0
     for o in rec.seen:
@@ -160,7 +166,7 @@ def test_push_button_requests_under_traffic_are_served_within_one_cycle(
     scenario = replace(grid_short, duration_s=400)
     day = _day(scenario, grid_model, rec, tmp_path)
     inter = grid_model["B1"]
-    cycle = 4 * (rec.inner.settings.max_green_s + 10)  # every action at max green + change
+    cycle = 4 * (_actuated_settings(rec).max_green_s + 10)  # every action at max green + change
     presses = 0
     for c in inter.crosswalks:
         request_at: int | None = None
@@ -176,7 +182,7 @@ def test_push_button_requests_under_traffic_are_served_within_one_cycle(
         if request_at is not None:
             assert len(rec.seen) - request_at <= cycle
     assert presses >= 3
-    assert day.monitor.total_violations() == 0
+    assert day.monitor is not None and day.monitor.total_violations() == 0
 
 
 def test_fixed_time_repeats_its_cycle_exactly(tmp_path: Path, grid_model: NetworkModel) -> None:
@@ -202,7 +208,7 @@ def test_fixed_time_repeats_its_cycle_exactly(tmp_path: Path, grid_model: Networ
         for action, seconds in full:
             green = plan.green_of(action)
             assert green is not None and green <= seconds <= green + 10
-    assert day.monitor.total_violations() == 0
+    assert day.monitor is not None and day.monitor.total_violations() == 0
 
 
 def crosslight(*args: str) -> subprocess.CompletedProcess[str]:

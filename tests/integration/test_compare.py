@@ -168,6 +168,7 @@ def test_resume_skips_finished_runs(results: dict[str, Path], tmp_path: Path) ->
 
 def test_report_of_a_real_compare_is_a_traffic_study(results: dict[str, Path]) -> None:
     from PIL import Image
+    from PIL.PngImagePlugin import PngImageFile
 
     folder = results["2"]
     text = (folder / "report.md").read_text()
@@ -180,7 +181,9 @@ def test_report_of_a_real_compare_is_a_traffic_study(results: dict[str, Path]) -
     assert {"grid_rates.png", "grid_high_los_veh.png", "grid_low_los_ped.png"} <= names
     units = re.compile(r"\((s|kg|l|dB\(A\)|veh·s|person·s|count|-)\)")
     for name in names:
-        axes = json.loads(Image.open(folder / "figures" / name).text["Description"])["axes"]
+        image = Image.open(folder / "figures" / name)
+        assert isinstance(image, PngImageFile)
+        axes = json.loads(image.text["Description"])["axes"]
         for ax in axes:
             assert not ax["ylabel"] or units.search(ax["ylabel"]), (name, ax["ylabel"])
             if "time" in ax["xlabel"]:
@@ -260,7 +263,7 @@ def test_ctrl_c_keeps_finished_runs(tmp_path: Path) -> None:
 
 def is_done(folder: Path) -> bool:
     try:
-        return json.loads((folder / "run.json").read_text()).get("status") == "done"
+        return bool(json.loads((folder / "run.json").read_text()).get("status") == "done")
     except (OSError, ValueError):
         return False
 

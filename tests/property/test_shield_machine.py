@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import cast
 
 import hypothesis.strategies as st
 from hypothesis import HealthCheck, settings
@@ -29,7 +31,11 @@ def _short(inter: Intersection) -> Intersection:
     return replace(inter, crosswalks=tuple(replace(c, length_m=3.0) for c in inter.crosswalks))
 
 
-INTERSECTIONS = {"plus": plus, "tee": tee, "plus-short": lambda: _short(plus())}
+INTERSECTIONS: dict[str, Callable[[], Intersection]] = {
+    "plus": plus,
+    "tee": tee,
+    "plus-short": lambda: _short(plus()),
+}
 
 
 class ShieldMachine(RuleBasedStateMachine):
@@ -76,7 +82,7 @@ class ShieldMachine(RuleBasedStateMachine):
         self.yellow = [
             0.0
             if link.is_pedestrian
-            else min(6.0, max(3.0, 1 + inter.approaches[link.approach].speed_mps / 6.1))
+            else min(6.0, max(3.0, 1 + inter.approaches[cast(int, link.approach)].speed_mps / 6.1))
             for link in inter.links
         ]
         self.clearance = [c.length_m / 1.07 for c in inter.crosswalks]

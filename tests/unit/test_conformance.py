@@ -94,4 +94,4 @@ def test_sumo_run_controller_needs_a_program() -> None:
 
     network = _network()
     with pytest.raises(ConformanceError, match="program"):
-        check_controller(NoProgram(), network, _action_sets(network, 4))  # type: ignore[arg-type]
+        check_controller(NoProgram(), network, _action_sets(network, 4))

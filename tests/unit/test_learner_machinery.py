@@ -73,7 +73,7 @@ def test_unfamiliar_states_act_as_max_pressure_and_are_counted() -> None:
     assert stats["decisions"] == 10 and stats["fallback"] == 10
     assert stats["fallback_share"] == 1.0 and stats["tables"] == 1
     # learning went on from the fallback's transitions, into the one shared table
-    assert stats["states"] >= 1
+    assert isinstance(stats["states"], int) and stats["states"] >= 1
 
 
 def test_frozen_evaluation_changes_no_q_value(tmp_path: Path) -> None:

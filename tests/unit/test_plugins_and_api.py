@@ -11,8 +11,8 @@ import pytest
 
 import crosslight
 from crosslight.control.base import Controller
+from crosslight.control.options import ControllerOptions
 from crosslight.control.registry import (
-    ControllerOptions,
     is_controller,
     make_controller,
     resolve_factory,
@@ -97,7 +97,7 @@ def test_public_names_are_exported_documented_and_listed() -> None:
         assert (value.__doc__ or "").strip(), f"{name} has no docstring"
         assert f"| `{name}` |" in api_page, f"docs/api.md does not list {name}"
     with pytest.raises(AttributeError):
-        _ = crosslight.no_such_name  # type: ignore[attr-defined]
+        _ = crosslight.no_such_name
 
 
 def test_import_crosslight_stays_light() -> None:

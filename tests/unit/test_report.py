@@ -263,10 +263,13 @@ def test_every_figure_stores_its_labels_and_time_axes_show_the_clock(
     built: tuple[Path, Path, Path],
 ) -> None:
     from PIL import Image as PILImage
+    from PIL.PngImagePlugin import PngImageFile
 
     results, _, _ = built
     for png in (results / "figures").glob("*.png"):
-        axes = json.loads(PILImage.open(png).text["Description"])["axes"]
+        image = PILImage.open(png)
+        assert isinstance(image, PngImageFile)
+        axes = json.loads(image.text["Description"])["axes"]
         for ax in axes:
             if "time" in ax["xlabel"]:
                 assert ax["xlabel"] == "time of day (hh:mm)", png.name

@@ -20,7 +20,7 @@ from crosslight.learn.semi_mdp import DiscountedSum, discounted_return, smdp_tar
 
 def test_discounted_return_and_target() -> None:
     total, n = discounted_return([-1.0, -2.0, -4.0], 0.5)
-    assert (total, n) == (pytest.approx(-1.0 - 1.0 - 1.0), 3)
+    assert total == pytest.approx(-1.0 - 1.0 - 1.0) and n == 3
     # a 20 s WALK hold is discounted as 20 s, a 5 s extension as 5 s
     assert smdp_target(-3.0, 20, 0.9, -10.0) == pytest.approx(-3.0 + 0.9**20 * -10.0)
     assert smdp_target(-3.0, 5, 0.9, -10.0) == pytest.approx(-3.0 + 0.9**5 * -10.0)
