@@ -105,23 +105,28 @@ class LearnerOptions:
     # The learners' state bins. Coarse by default: on the grid, the paper's finer state left
     # nearly every state seen once after days of training (docs/results.md); the literal
     # S_i is --state-bins 0,1,3,6,10 --ped-bins 0,1,3,6,10 --ped-ends.
-    state_bins: str = _option("0,3,8", "Vehicle queue bin edges of the learners' state.")
-    ped_bins: str = _option("0,1", "Pedestrian queue bin edges.")
-    ped_ends: bool = _option(False, "Pedestrians at both crosswalk ends apart (the paper's S_i).")
+    state_bins: str = _option(  # bins 0, 1-2, 3-7, 8+
+        "0,3,8", "Vehicle queue bin edges of the learners' state."
+    )
+    ped_bins: str = _option("0,1", "Pedestrian queue bin edges.")  # nobody / somebody waits
+    ped_ends: bool = _option(  # off: m_L + m_R summed per crosswalk
+        False, "Pedestrians at both crosswalk ends apart (the paper's S_i)."
+    )
     epsilon: float = _option(0.3, "ε of ε-greedy exploration.")
     backoff_visits: int = _option(
         0, "maql: act on a vehicle-only table until a state was seen N times.", flag="--backoff"
     )
     # The learners' machinery beyond the paper's literal settings (issue 12; control/
     # qlearning.py, control/compact_state.py, docs/results.md "A learner that wins").
-    paper_literal: bool = _option(
+    paper_literal: bool = _option(  # the paper's own S_i, γ, ε, α: the fields below ignored
         False, "Learners: the paper's own settings (sec. V).", switch_only=True
     )
     learner_state: str = _option(
         "compact", "Learners' state: compact (phase-relative) or queues (S_i)."
     )
+    # measured on validation seeds: the pressure and elapsed-green features hurt, so off
     pressure_state: bool = _option(False, "Compact state: the binned pressure difference.")
-    pressure_edges: str = _option(
+    pressure_edges: str = _option(  # bins (-inf,-4], (-4,0], (0,4], ...
         "-4,0,4,10", "Compact state: bin edges of the pressure difference."
     )
     elapsed_state: bool = _option(False, "Compact state: elapsed green.")
