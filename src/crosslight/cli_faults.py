@@ -80,7 +80,8 @@ def faults_command(
 ) -> None:
     """Run the fault matrix: write OUT/faults.csv, OUT/summary.csv (fault-free runs) and the
     report with a section per fault kind and controller."""
-    from crosslight.control.registry import ControllerOptions, resolve_factory
+    from crosslight.control.options import ControllerOptions
+    from crosslight.control.registry import resolve_factory
     from crosslight.experiment.compare import default_jobs, parse_list
     from crosslight.experiment.fault_matrix import (
         DEFAULT_FAULTS,

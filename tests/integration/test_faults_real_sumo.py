@@ -9,13 +9,15 @@ import subprocess
 import sys
 from collections.abc import Iterator, Mapping
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 import pytest
 
 from crosslight.control.actions import ActionSet
 from crosslight.control.base import Observation
-from crosslight.control.registry import _FACTORIES, ControllerOptions, register
+from crosslight.control.options import ControllerOptions
+from crosslight.control.registry import register
 from crosslight.experiment.runner import RunSettings, run
 from crosslight.model.topology import NetworkModel
 from crosslight.scenarios.base import PedRate
@@ -56,43 +58,45 @@ class _Misbehaving:
 
 
 @pytest.fixture
-def misbehaving() -> Iterator[None]:
-    for mode in ("crash", "wild"):
-        register(f"misbehaving-{mode}", lambda _o, m=mode: _Misbehaving(m))  # type: ignore[misc]
+def misbehaving(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
+    from crosslight.control import registry
+
+    monkeypatch.setattr(registry, "_ENTRIES", dict(registry._ENTRIES))
+    monkeypatch.setattr(registry, "_REGISTERED", {})
+    register("misbehaving-crash", lambda _o: _Misbehaving("crash"))
+    register("misbehaving-wild", lambda _o: _Misbehaving("wild"))
     yield
-    for mode in ("crash", "wild"):
-        _FACTORIES.pop(f"misbehaving-{mode}", None)
 
 
-def _run(tmp_path: Path, controller: str, **kw: object) -> dict[str, object]:
+def _run(tmp_path: Path, controller: str, **kw: Any) -> dict[str, Any]:
     settings = RunSettings(
         scenario="grid", controller=controller, ped_rate=PedRate.HIGH, seed=1, duration_s=200,
-        options=ControllerOptions(), **kw,  # type: ignore[arg-type]
+        options=ControllerOptions(), **kw,
     )  # fmt: skip
     folder = run(settings, tmp_path)
-    info: dict[str, object] = json.loads((folder / "run.json").read_text())
+    info: dict[str, Any] = json.loads((folder / "run.json").read_text())
     info["_series"] = pd.read_parquet(folder / "timeseries.parquet")
     return info
 
 
 def test_a_throwing_agent_falls_back_and_the_run_goes_on(tmp_path: Path, misbehaving: None) -> None:
     info = _run(tmp_path, "misbehaving-crash")
-    agents = info["failsafe"]["agents"]  # type: ignore[index]
+    agents = info["failsafe"]["agents"]
     assert info["status"] == "done"
     assert agents["exceptions"] >= 9  # every intersection, again after each 60 s recovery
     assert agents["fallback_steps"] > 9 * 100
     assert "ZeroDivisionError: agent bug" in agents["events"][0]["detail"]
-    assert info["shield"]["violations"] == 0  # type: ignore[index]
+    assert info["shield"]["violations"] == 0
     series = info["_series"]
     assert series["action"].nunique() > 1  # the fallback plan switched phases
 
 
 def test_actions_outside_the_set_are_dropped(tmp_path: Path, misbehaving: None) -> None:
     info = _run(tmp_path, "misbehaving-wild")
-    agents = info["failsafe"]["agents"]  # type: ignore[index]
+    agents = info["failsafe"]["agents"]
     assert agents["exceptions"] == 0
     assert agents["invalid_actions"] >= 9 * 100  # 99 and -1 are not in any set of 4
-    assert info["shield"]["violations"] == 0  # type: ignore[index]
+    assert info["shield"]["violations"] == 0
 
 
 def test_stuck_off_detectors_are_diagnosed_and_recorded(tmp_path: Path) -> None:

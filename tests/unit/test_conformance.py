@@ -11,7 +11,8 @@ from _shield_fixtures import plus, tee
 from crosslight.control.actions import ActionSet, build_action_set
 from crosslight.control.base import Observation
 from crosslight.control.conformance import ConformanceError, check_controller
-from crosslight.control.registry import ControllerOptions, controller_names, make_controller
+from crosslight.control.options import ControllerOptions
+from crosslight.control.registry import controller_names, make_controller
 from crosslight.model.topology import NetworkModel
 
 
@@ -93,4 +94,4 @@ def test_sumo_run_controller_needs_a_program() -> None:
 
     network = _network()
     with pytest.raises(ConformanceError, match="program"):
-        check_controller(NoProgram(), network, _action_sets(network, 4))  # type: ignore[arg-type]
+        check_controller(NoProgram(), network, _action_sets(network, 4))

@@ -10,8 +10,8 @@ pending future ``BrokenProcessPool``).
 
 Resuming is safe because the runner renames a run folder into place only once it is complete:
 a run whose ``runs/<run_id>/run.json`` says ``status: done`` is finished and is not run again.
-Training days apply only to controllers that learn (those with a policy to save, the same
-test the runner uses to write ``training.csv``); the others would just repeat the same day.
+Training days apply only to controllers that learn (their registry entry says so); the others
+would just repeat the same day.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import queue
 import signal
 import traceback
 from collections import deque
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
@@ -31,12 +31,15 @@ from multiprocessing.process import BaseProcess
 from pathlib import Path
 from typing import Any, Final, Protocol
 
+from crosslight.control.options import ControllerOptions, build_options
 from crosslight.control.registry import (
-    ControllerOptions,
+    ControllerEntry,
+    controller_learns,
     controller_names,
-    make_controller,
-    parse_actions,
+    default_controllers,
+    registered_entries,
     resolve_factory,
+    restore_registered,
 )
 from crosslight.control.shield import TimingProfile, parse_timing
 from crosslight.errors import ConfigError, CrosslightError
@@ -54,16 +57,7 @@ SUMMARY_CSV: Final = "summary.csv"
 RUNS_DIR: Final = "runs"
 FAILED_DIR: Final = "failed"  # one traceback file per failed run, for debugging
 
-DEFAULT_CONTROLLERS: Final[tuple[str, ...]] = (
-    "fixed-4",
-    "actuated-4",
-    "actuated-6",
-    "actuated-8",
-    "marl",
-    "maql",
-    "max-pressure",
-    "sumo-actuated",
-)
+DEFAULT_CONTROLLERS: Final[tuple[str, ...]] = default_controllers()  # registry entries' trait
 DEFAULT_PED_RATES: Final[tuple[PedRate, ...]] = (PedRate.HIGH, PedRate.MEDIUM, PedRate.LOW)
 
 
@@ -145,7 +139,7 @@ class ComparePlan:
             raise ConfigError("--eval is empty: use frozen, online or both")
 
     def _learners(self) -> set[str]:
-        return {c for c in self.controllers if controller_learns(c, self.options)}
+        return {c for c in self.controllers if controller_learns(c)}
 
     def _frozen(self) -> bool:
         """Frozen evaluation needs something to freeze: with no training days the learners
@@ -221,11 +215,6 @@ class ComparePlan:
         return [(t, "") for t in self.trainings()] + [(r, r.trained_by) for r in self.runs()]
 
 
-def controller_learns(name: str, options: ControllerOptions | None = None) -> bool:
-    """Whether ``name`` learns across days (it has a policy to save, as the runner checks)."""
-    return hasattr(make_controller(name, options), "save_policy")
-
-
 def parse_list(text: str) -> list[str]:
     """``"a, b,,c"`` → ``["a", "b", "c"]``."""
     return [item.strip() for item in text.split(",") if item.strip()]
@@ -243,8 +232,9 @@ class PlanRequest:
     train_days: int | None = None
     jobs: int | None = None
     preset: str = DEFAULT_PRESET
-    actions: str | int = 4
-    exploration: str = "eps"
+    # the controllers' options by field or experiment-file key (control/options.py), e.g.
+    # {"actions": "6", "exploration": "ucb"}; the rest keep their defaults
+    options: Mapping[str, Any] = field(default_factory=dict)
     timing: str = "mutcd"
     out: Path = Path("results")
     evals: str = "frozen"
@@ -261,6 +251,7 @@ class ResolvedPlan:
 
 def make_plan(request: PlanRequest) -> ResolvedPlan:
     """Validate ``request`` once and apply the preset under the explicit options."""
+    options = build_options(request.options)  # a bad option fails before any other work
     preset = PRESETS.get(request.preset)
     if preset is None:
         raise ConfigError(f"unknown preset {request.preset!r}: use one of {', '.join(PRESETS)}")
@@ -291,7 +282,6 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
     seeds = preset.seeds if request.seeds is None else request.seeds
     if seeds < 1:
         raise ConfigError(f"--seeds must be 1 or more, not {seeds}")
-    actions = parse_actions(request.actions)
     timing = parse_timing(request.timing)
     evals = []
     for name in parse_list(request.evals):
@@ -301,13 +291,6 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
             raise ConfigError(
                 f"unknown --eval {name!r}: use frozen, online or frozen,online"
             ) from None
-    from crosslight.learn.exploration import EXPLORATIONS
-
-    exploration = request.exploration.strip().lower()
-    if exploration not in EXPLORATIONS:
-        raise ConfigError(
-            f"unknown exploration {request.exploration!r}: use one of {', '.join(EXPLORATIONS)}"
-        )
     plan = ComparePlan(
         scenario=request.scenario,
         controllers=controllers,
@@ -316,7 +299,7 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
         duration_s=preset.duration_s if request.duration_s is None else request.duration_s,
         train_days=preset.train_days if request.train_days is None else request.train_days,
         jobs=default_jobs() if request.jobs is None else request.jobs,
-        options=ControllerOptions(actions=actions, exploration=exploration),
+        options=options,
         timing=timing,
         out=request.out,
         evals=tuple(dict.fromkeys(evals)),
@@ -416,8 +399,13 @@ class CompareOutcome:
         return 1 if self.failed else 0
 
 
-def _child_main(settings: RunSettings, out: Path, events: Any) -> None:
+def _child_main(
+    settings: RunSettings, out: Path, events: Any, registered: dict[str, ControllerEntry]
+) -> None:
     """Body of one run's process: run it, stream progress, report how it ended.
+
+    ``registered``: the parent's :func:`~crosslight.control.registry.register` calls, made
+    again here (a spawned process starts with the built-in registry only).
 
     Messages on ``events`` are ``(kind, run_id, payload)`` with kind ``step`` (payload a
     :class:`StepProgress`), ``failed`` (an error line) or ``done``. Whether a run finished is
@@ -426,6 +414,8 @@ def _child_main(settings: RunSettings, out: Path, events: Any) -> None:
     # Ctrl-C belongs to the parent, which terminates us (see _sigint_ignored).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     from crosslight.experiment.runner import run
+
+    restore_registered(registered)
 
     run_id = settings.run_id
 
@@ -571,7 +561,7 @@ class _Scheduler:
     def _start(self, settings: RunSettings) -> None:
         process = self.context.Process(
             target=_child_main,
-            args=(settings, self.plan.out, self.events),
+            args=(settings, self.plan.out, self.events, registered_entries()),
             name=f"crosslight-run-{settings.run_id}",
             daemon=True,  # never outlives the parent
         )

@@ -17,8 +17,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from crosslight.control.base import Controller, Observation
-from crosslight.control.failsafe import AgentFailure
+from crosslight.control.base import Observation
+from crosslight.control.failsafe import AgentFailure, Decider
 from crosslight.faults.plan import Fault, FaultKind
 
 
@@ -41,7 +41,7 @@ class FaultyAgents:
 
     def __init__(
         self,
-        controller: Controller,
+        controller: Decider,
         ids: Sequence[str],
         faults: Sequence[Fault],
         seed: np.random.SeedSequence,

@@ -14,6 +14,7 @@ import numpy as np
 
 from crosslight.comm.bus import MessageBus
 from crosslight.control.base import Controller
+from crosslight.control.failsafe import Decider
 from crosslight.faults.agents import FaultyAgents
 from crosslight.faults.detectors import DetectorFaults
 from crosslight.faults.messages import FaultyBus
@@ -54,7 +55,7 @@ class DayFaults:
         self.buses.append(faulty)
         return faulty
 
-    def wrap_agents(self, controller: Controller) -> Controller | FaultyAgents:
+    def wrap_agents(self, controller: Controller) -> Decider:
         faults = self.plan.of("agents")
         if not faults:
             return controller
