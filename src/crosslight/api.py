@@ -21,7 +21,7 @@ import pandas as pd
 
 from crosslight.control.actions import ActionSet, build_action_set
 from crosslight.control.registry import ControllerOptions, parse_actions, resolve_factory
-from crosslight.control.shield import parse_timing
+from crosslight.control.timing import parse_timing
 from crosslight.experiment.compare import (
     CompareOutcome,
     ComparePlan,

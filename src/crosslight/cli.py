@@ -222,7 +222,7 @@ def run_command(
 ) -> None:
     """Run one simulation and write its outputs under OUT/runs/<run id>/."""
     from crosslight.control.registry import ControllerOptions, parse_actions, resolve_factory
-    from crosslight.control.shield import parse_timing
+    from crosslight.control.timing import parse_timing
     from crosslight.experiment.runner import RunSettings, StepProgress, run
     from crosslight.scenarios.base import PedRate
     from crosslight.scenarios.registry import get_source

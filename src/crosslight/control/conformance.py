@@ -141,7 +141,7 @@ def check_controller(
     options = getattr(controller, "shield_options", {})
     _need(isinstance(options, Mapping), "shield_options must be a mapping")
     if options:
-        from crosslight.control.shield import ShieldConfig
+        from crosslight.control.timing import ShieldConfig
 
         try:
             replace(ShieldConfig(), **dict(options))

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from crosslight.control.base import Observation, Stage
-from crosslight.control.shield import ShieldConfig, signal_timing
+from crosslight.control.timing import ShieldConfig, signal_timing
 from crosslight.errors import ConfigError
 from crosslight.model.topology import Intersection, NetworkModel
 

@@ -27,7 +27,7 @@ from crosslight.control.base import Controller, Observation, SignalStatus, Stage
 from crosslight.control.maxpressure import lane_upstream_queues
 from crosslight.control.registry import ControllerOptions, make_controller, parse_actions
 from crosslight.control.reward import RewardWeights, equation_1, vehicle_queue_reward
-from crosslight.control.shield import parse_timing
+from crosslight.control.timing import parse_timing
 from crosslight.errors import ConfigError
 from crosslight.experiment.runner import Day, RunSettings
 from crosslight.model.build import build_network_model

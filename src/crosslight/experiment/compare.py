@@ -38,7 +38,7 @@ from crosslight.control.registry import (
     parse_actions,
     resolve_factory,
 )
-from crosslight.control.shield import TimingProfile, parse_timing
+from crosslight.control.timing import TimingProfile, parse_timing
 from crosslight.errors import ConfigError, CrosslightError
 from crosslight.experiment.metrics import RUN_JSON, RunMetrics, compute_run_metrics
 from crosslight.experiment.runner import (

@@ -22,7 +22,7 @@ import pandas as pd
 from crosslight import __version__
 from crosslight.control.base import Controller, Observation, SignalStatus
 from crosslight.control.registry import ControllerOptions, builtin_names, make_controller
-from crosslight.control.shield import TimingProfile
+from crosslight.control.timing import TimingProfile
 from crosslight.errors import ConfigError
 from crosslight.experiment.intersections import write_detectors
 from crosslight.model.build import build_network_model

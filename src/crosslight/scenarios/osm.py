@@ -59,6 +59,13 @@ from typing import Any
 
 from crosslight.errors import CrosslightError, NetworkError, ScenarioError
 from crosslight.model.build import build_network_model
+from crosslight.model.traffic_engineering import (
+    ALL_RED_RANGE_S,
+    MIN_WALK_S,
+    ite_yellow_s,
+    ped_clearance_s,
+    red_clearance_ratio_s,
+)
 from crosslight.scenarios.base import (
     BUILTIN_NAMES,
     DemandSpec,
@@ -104,14 +111,9 @@ PEAK_PER_ENTRY_LANE = 120.0
 PEAK_PER_SIGNAL = 100.0
 PEAK_MIN = 200.0
 
-# Transition-time figures (docs/safety.md): ITE yellow, all-red clearance, MUTCD pedestrians.
-_ITE_REACTION_S = 1.0
-_ITE_DECEL_MPS2 = 3.05
-_CLEARANCE_VEHICLE_M = 6.1
-_PED_CLEARANCE_MPS = 1.07
-WALK_S = 7
-_YELLOW_RANGE_S = (3, 6)
-_ALL_RED_RANGE_S = (1, 6)
+# Transition times (docs/safety.md) come from crosslight.model.traffic_engineering; SUMO's own
+# crossing clearance default is kept as a floor.
+WALK_S = int(MIN_WALK_S)
 _SUMO_MIN_CLEARANCE_S = 5
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
@@ -463,7 +465,7 @@ def _net_facts(net: Path) -> _NetFacts:
     for node_id, node in signal_nodes.items():
         node_speeds = [v for v in speeds.get(node_id, []) if v > 0]
         if node_speeds:
-            worst = max(worst, (_width_m(node) + _CLEARANCE_VEHICLE_M) / min(node_speeds))
+            worst = max(worst, red_clearance_ratio_s(_width_m(node), min(node_speeds)))
     return _NetFacts(
         edges=len(edges),
         tls_ids=tls_ids,
@@ -493,14 +495,14 @@ def _width_m(junction: ET.Element) -> float:
 
 def _timings(facts: _NetFacts) -> SignalTimings:
     """Yellow, all-red and pedestrian times (docs/safety.md); see the module docstring."""
-    yellow = math.ceil(
-        _ITE_REACTION_S + facts.fastest_signal_approach_mps / (2 * _ITE_DECEL_MPS2) - 1e-9
-    )
-    all_red = math.ceil(facts.worst_clearance_ratio_s - 1e-9)
-    clearance = math.ceil(facts.longest_signalised_crossing_m / _PED_CLEARANCE_MPS - 1e-9)
+    # whole seconds, rounded up after clamping to MUTCD's integer bounds (the same as before)
+    yellow = math.ceil(ite_yellow_s(facts.fastest_signal_approach_mps) - 1e-9)
+    low, high = ALL_RED_RANGE_S
+    all_red = math.ceil(min(high, max(low, facts.worst_clearance_ratio_s)) - 1e-9)
+    clearance = math.ceil(ped_clearance_s(facts.longest_signalised_crossing_m) - 1e-9)
     return SignalTimings(
-        yellow_s=min(max(yellow, _YELLOW_RANGE_S[0]), _YELLOW_RANGE_S[1]),
-        all_red_s=min(max(all_red, _ALL_RED_RANGE_S[0]), _ALL_RED_RANGE_S[1]),
+        yellow_s=yellow,
+        all_red_s=all_red,
         crossing_walk_s=WALK_S,
         crossing_clearance_s=max(clearance, _SUMO_MIN_CLEARANCE_S),
     )
