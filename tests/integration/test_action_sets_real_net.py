@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from crosslight.control.actions import build_action_set, check_action_set
-from crosslight.control.shield import IntersectionMonitor, Shield
+from crosslight.control.shield import Shield, ShieldCheck
 from crosslight.model.build import build_network_model
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import NetworkModel, Shape
@@ -61,7 +61,7 @@ def test_shield_on_b1_random_proposals_stays_clean(grid: NetworkModel) -> None:
     rng = random.Random(7)
     for n in (4, 8):
         shield = Shield(inter, build_action_set(inter, n))
-        monitor = IntersectionMonitor(inter)
+        monitor = ShieldCheck(inter)
         for t in range(1500):
             snap = IntersectionSnapshot(
                 float(t), "B1", (1,) * 4, (1,) * 4, (1,) * inter.n_links,

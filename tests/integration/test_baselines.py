@@ -104,7 +104,7 @@ def test_actuated_gaps_out_on_empty_approaches_and_extends_on_arrivals(
     rec = Recorder(Actuated(4), "B1")
     day = _day(scenario, grid_model, rec, tmp_path)
     wait = _waiting_time(tmp_path, f"ns{ns_depart}")
-    assert day.monitor.total_violations() == 0
+    assert day.monitor.events == [] and not any(s.self_check.total for s in day.shields.values())
     max_green = rec.inner.settings.max_green_s
     # how long each EW-through green lasted
     ew_greens, elapsed = [], 0.0
@@ -176,7 +176,7 @@ def test_push_button_requests_under_traffic_are_served_within_one_cycle(
         if request_at is not None:
             assert len(rec.seen) - request_at <= cycle
     assert presses >= 3
-    assert day.monitor.total_violations() == 0
+    assert day.monitor.events == [] and not any(s.self_check.total for s in day.shields.values())
 
 
 def test_fixed_time_repeats_its_cycle_exactly(tmp_path: Path, grid_model: NetworkModel) -> None:
@@ -202,7 +202,7 @@ def test_fixed_time_repeats_its_cycle_exactly(tmp_path: Path, grid_model: Networ
         for action, seconds in full:
             green = plan.green_of(action)
             assert green is not None and green <= seconds <= green + 10
-    assert day.monitor.total_violations() == 0
+    assert day.monitor.events == [] and not any(s.self_check.total for s in day.shields.values())
 
 
 def crosslight(*args: str) -> subprocess.CompletedProcess[str]:

@@ -1,6 +1,6 @@
 """Random proposals and pedestrians against a Shield, checked every step (docs/safety.md I1–I8).
 
-An independent IntersectionMonitor and the checks below look only at the state strings the
+An independent ShieldCheck and the checks below look only at the state strings the
 shield returns, the intersection's conflict matrix and the snapshots fed in.
 """
 
@@ -21,7 +21,7 @@ from _shield_fixtures import plus, snapshot, tee
 
 from crosslight.control.actions import build_action_set
 from crosslight.control.base import Stage
-from crosslight.control.shield import IntersectionMonitor, Shield, ShieldConfig
+from crosslight.control.shield import Shield, ShieldCheck, ShieldConfig
 from crosslight.model.topology import Intersection
 
 
@@ -62,7 +62,7 @@ class ShieldMachine(RuleBasedStateMachine):
         )
         self.actions = build_action_set(inter, n_actions)
         self.shield = Shield(inter, self.actions, self.config)
-        self.monitor = IntersectionMonitor(inter)
+        self.monitor = ShieldCheck(inter)
         self.t = 0
         self.occ = [0] * len(inter.crosswalks)
         self.prev: str | None = None
@@ -162,10 +162,10 @@ class ShieldMachine(RuleBasedStateMachine):
                 self.requested[c] = True
 
     @invariant()
-    def never_latched(self) -> None:
-        if hasattr(self, "shield"):
-            assert not self.shield.monitor.latched
-            assert not self.monitor.latched
+    def own_check_clean(self) -> None:
+        if hasattr(self, "shield"):  # the shield's self-check agrees: at most cut-offs counted
+            assert set(self.shield.self_check.counts) <= {"pedestrian_cut_off"}
+            assert not self.shield.latched
 
 
 ShieldMachine.TestCase.settings = settings(

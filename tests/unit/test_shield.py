@@ -1,4 +1,4 @@
-"""The shield's timing rules and the conflict monitor, step by step on hand-made intersections."""
+"""The shield's timing rules and its self-check, step by step on hand-made intersections."""
 
 from __future__ import annotations
 
@@ -11,9 +11,8 @@ from _shield_fixtures import plus, snapshot
 from crosslight.control.actions import build_action_set
 from crosslight.control.base import Stage
 from crosslight.control.shield import (
-    ConflictMonitor,
-    IntersectionMonitor,
     Shield,
+    ShieldCheck,
     ShieldConfig,
     TimingProfile,
     ViolationKind,
@@ -244,14 +243,14 @@ def test_monitor_finds_each_kind() -> None:
     inter = plus()
     ns = "gGgrrrgGgrrrrGrG"
 
-    def fresh() -> IntersectionMonitor:
-        m = IntersectionMonitor(inter)
+    def fresh() -> ShieldCheck:
+        m = ShieldCheck(inter)
         m.check(0.0, ns)
         return m
 
     m = fresh()
     m.check(1.0, "GGGGGGrrrrrrrrrr")
-    assert m.counts.get("conflicting_greens") and m.latched
+    assert m.counts.get("conflicting_greens")
     m = fresh()
     m.check(1.0, "r" * 16)
     assert m.counts.get("skipped_yellow")
@@ -272,59 +271,32 @@ def test_monitor_finds_each_kind() -> None:
     assert m.counts.get("invalid_state")
 
 
-def test_monitor_accepts_a_clean_change_and_counts_cut_off_without_latching() -> None:
+def test_monitor_accepts_a_clean_change_and_counts_cut_off() -> None:
     inter = plus()
-    m = IntersectionMonitor(inter)
+    m = ShieldCheck(inter)
     m.check(0.0, "gGgrrrgGgrrrrGrG")
     m.check(1.0, "gGgrrrgGgrrrrrrr")
     m.check(20.0, "yyyrrryyyrrrrrrr")
     m.check(24.0, "r" * 16)
     assert m.total == 0
     m.check(26.0, "rrrgGgrrrgGgGrGr", (0, 1, 0, 0))  # someone still on the E-leg crosswalk
-    assert m.counts == {ViolationKind.PED_CUT_OFF.value: 1} and not m.latched
+    assert m.counts == {ViolationKind.PED_CUT_OFF.value: 1}
 
 
-def test_latched_fallback_runs_a_safe_program() -> None:
-    inter = plus()
-    m = IntersectionMonitor(inter)
-    m.check(0.0, "gGgrrrgGgrrrrGrG")
-    m.check(1.0, "GGGGGGrrrrrrrrrr")
-    assert m.latched and m.latched_at == 1.0
-    states = [m.fallback_state(1.0 + k) for k in range(300)]
-    assert states[0] == "yyyrrryyyrrrrrrr"  # what was green clears through yellow
-    assert states[4] == "r" * 16
-    checker = IntersectionMonitor(inter)
-    checker.check(0.0, "gGgrrrgGgrrrrGrG")
-    for k, s in enumerate(states):
-        checker.check(1.0 + k, s)
-    assert checker.total == 0  # the fallback program itself is clean
-    assert {p.state for p in inter.program if p.is_green} <= set(states)
-    m.clear_latch()
-    assert not m.latched
-
-
-def test_network_monitor_api() -> None:
-    inter = plus()
-    monitor = ConflictMonitor({"P": inter})
-    assert monitor.check("P", 0.0, "gGgrrrgGgrrrrGrG", snapshot(inter)) == "gGgrrrgGgrrrrGrG"
-    sent = monitor.check("P", 1.0, "GGGGGGrrrrrrrrrr", snapshot(inter, 1))
-    assert sent != "GGGGGGrrrrrrrrrr" and monitor.latched("P")
-    assert monitor.total_violations() >= 1
-    assert monitor.violations_by_kind()["conflicting_greens"] >= 1
-
-
-def test_shield_latches_to_fallback_on_its_own_violation() -> None:
+def test_shield_counts_its_own_violation_and_stops_when_the_signal_monitor_latches() -> None:
     inter = plus()
     shield = Shield(inter, build_action_set(inter, 4))
     _run(shield, inter, 10)
     shield._shown = "GGGGGGrrrrrrrrrr"  # simulate a shield bug
     sent = shield.step(10.0, None, snapshot(inter, 10))
-    assert sent != "GGGGGGrrrrrrrrrr"
+    assert sent == "GGGGGGrrrrrrrrrr"  # the shield only counts: latching is the monitor's
+    assert shield.audit.violations["conflicting_greens"] >= 1 and not shield.audit.latched
+    shield.latch(10.0)  # what the runner does when the signal monitor latches
     status = shield.status(11.0)
     assert status.stage is Stage.FALLBACK and status.legal_next == ()
-    assert shield.audit.latched and shield.audit.violations["conflicting_greens"] >= 1
+    assert shield.action == -1 and shield.audit.latched
     shield.step(11.0, 1, snapshot(inter, 11))
-    assert shield.audit.overrides["fallback"] == 1
+    assert shield.audit.overrides["fallback"] == 1 and shield.audit.fallback_steps == 1
 
 
 # --- timing profiles ------------------------------------------------------------------------
@@ -366,8 +338,8 @@ def test_program_profile_switches_with_the_programs_short_yellow_and_the_monitor
     inter = _program_with(plus(), yellow_s=2.0, all_red_s=0.0)
     config = ShieldConfig(timing=TimingProfile.PROGRAM)
     shield = Shield(inter, build_action_set(inter, 4), config, initial_action=NS_THROUGH)
-    monitor = IntersectionMonitor(inter, config)
-    strict = IntersectionMonitor(inter)  # the MUTCD profile's monitor: 2.7 s MMU floor
+    monitor = ShieldCheck(inter, config)
+    strict = ShieldCheck(inter)  # the MUTCD profile's monitor: 2.7 s MMU floor
     shown = []
     for t in range(60):
         proposal = EW_THROUGH if t >= 30 else None

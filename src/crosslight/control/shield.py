@@ -1,4 +1,4 @@
-"""The safety shield between every controller and the signal, and a conflict monitor behind it.
+"""The safety shield between every controller and the signal.
 
 A controller only *proposes* an action; :class:`Shield` decides what is shown, one state
 string per simulated step, and guarantees docs/safety.md's invariants by construction:
@@ -15,8 +15,14 @@ string per simulated step, and guarantees docs/safety.md's invariants by constru
   WALK + clearance (the paper's section IV-E.2);
 - I7 only legal successors (the action set's transition table, the paper's IV-E.1), an
   illegal proposal is either re-picked or kept-and-penalised (the paper's two options);
-- I8 no dark states; I9 an embedded :class:`IntersectionMonitor` checks every state before it
-  is returned and on a violation latches the intersection to a safe fixed program.
+- I8 no dark states. The shield checks its own output (:class:`ShieldCheck`, counted in its
+  audit); I9, latching an intersection on a violation, belongs to the independent signal
+  monitor (:mod:`crosslight.control.signal_monitor`), which tells the shield through
+  :meth:`Shield.latch` and drives the signal from then on.
+
+The parts live in their own modules: timing rules and change intervals in
+:mod:`~crosslight.control.timing`, the self-check in :mod:`~crosslight.control.shield_check`,
+the audit in :mod:`~crosslight.control.audit`; this module is the state machine.
 
 Pedestrian phases rest in DON'T WALK: a served crosswalk shows WALK at the start of each
 green (``ped_recall``; or only on request), then clearance, then red until the next green
@@ -33,13 +39,7 @@ from dataclasses import asdict, dataclass
 from crosslight.control.actions import ActionSet
 from crosslight.control.audit import OverrideReason, ShieldAudit
 from crosslight.control.base import SignalStatus, Stage
-from crosslight.control.monitor import (
-    LATCHING,
-    ConflictMonitor,
-    IntersectionMonitor,
-    Violation,
-    ViolationKind,
-)
+from crosslight.control.shield_check import ShieldCheck, Violation, ViolationKind
 from crosslight.control.timing import (
     EPS,
     ChangeInterval,
@@ -57,14 +57,12 @@ from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import Intersection
 from crosslight.model.traffic_engineering import ite_all_red_s, ite_yellow_s
 
-# The shield's former parts, importable from here as before (timing, audit, monitor).
+# The shield's former parts, importable from here as before (timing, audit, self-check).
 __all__ = [
-    "LATCHING",
-    "ConflictMonitor",
-    "IntersectionMonitor",
     "OverrideReason",
     "Shield",
     "ShieldAudit",
+    "ShieldCheck",
     "ShieldConfig",
     "SignalTiming",
     "TimingProfile",
@@ -106,7 +104,7 @@ class Shield:
         if len(action_set.actions[0].green) != inter.n_links:
             raise ConfigError(f"{inter.id}: action set {action_set.name!r} does not fit its links")
         self.timing = signal_timing(inter, cfg)
-        self.monitor = IntersectionMonitor(inter, cfg, self.timing)
+        self.self_check = ShieldCheck(inter, cfg, self.timing)
         n_a, n_cw = len(action_set), len(inter.crosswalks)
         self._n_a, self._n_cw = n_a, n_cw
         self._allowed = action_set.allowed
@@ -227,6 +225,21 @@ class Shield:
         self._last_time: float | None = None
         self.last_proposal_illegal = False
         self.last_override: OverrideReason | None = None
+        self._latched_at: float | None = None
+
+    def latch(self, time: float) -> None:
+        """The signal monitor latched this intersection: propose nothing more until reset."""
+        if self._latched_at is None:
+            self._latched_at = time
+
+    @property
+    def latched(self) -> bool:
+        return self._latched_at is not None
+
+    @property
+    def start_state(self) -> str:
+        """The state to show before the first step (the start-up all-red)."""
+        return "r" * self.intersection.n_links
 
     @property
     def audit(self) -> ShieldAudit:
@@ -234,8 +247,8 @@ class Shield:
         return ShieldAudit(
             **{
                 **asdict(a),
-                "violations": dict(self.monitor.counts),
-                "latched": self.monitor.latched,
+                "violations": dict(self.self_check.counts),
+                "latched": self._latched_at is not None,
             }
         )
 
@@ -250,13 +263,13 @@ class Shield:
 
         Cheap: the runner records it every step and needs none of ``status``'s checks.
         """
-        if self.monitor.latched:
+        if self._latched_at is not None:
             return -1
         return self._current if self._stage is Stage.GREEN else self._target
 
     def status(self, time: float, snapshot: IntersectionSnapshot | None = None) -> SignalStatus:
         """What a controller may know before proposing at ``time``."""
-        if self.monitor.latched:
+        if self._latched_at is not None:
             return SignalStatus(self._current, Stage.FALLBACK, 0.0, False, ())
         if self._stage is not Stage.GREEN:
             return SignalStatus(self._target, self._stage, 0.0, False, (self._target,))
@@ -281,11 +294,11 @@ class Shield:
             for c, (left, right) in enumerate(waiting):
                 if left + right > 0 and self._cw_phase[c] != _WALK:
                     self._request[c] = True  # waiting at a red crosswalk (IV-E.2)
-        if self.monitor.latched:
+        if self._latched_at is not None:  # the signal monitor drives the signal now
             self._audit.fallback_steps += 1
             if proposal is not None:
                 self._count(proposal_made=True, reason=OverrideReason.FALLBACK)
-            return self.monitor.fallback_state(time)
+            return "r" * self.intersection.n_links
         if not self._started:
             self._started = True
             self._change_start = time
@@ -297,9 +310,7 @@ class Shield:
                 self._count(proposal_made=True, reason=reason)
             self._change_step(time)
         state = self._shown
-        self.monitor.check(time, state, occ)
-        if self.monitor.latched:
-            return self.monitor.fallback_state(time)
+        self.self_check.check(time, state, occ)
         return state
 
     # ------------------------------------------------------------------ green

@@ -22,6 +22,8 @@ import pandas as pd
 from crosslight import __version__
 from crosslight.control.base import Controller, Observation, SignalStatus
 from crosslight.control.registry import ControllerOptions, builtin_names, make_controller
+from crosslight.control.shield import Shield
+from crosslight.control.signal_monitor import MonitorConfig, MonitorEvent, SignalMonitor
 from crosslight.control.timing import TimingProfile
 from crosslight.errors import ConfigError
 from crosslight.experiment.intersections import write_detectors
@@ -158,7 +160,8 @@ class DayResult:
     emergency_stops: int = 0
     sumo_s: float = 0.0  # wall time inside SUMO's simulationStep
     observe_s: float = 0.0  # building the snapshots
-    control_s: float = 0.0  # controller decisions + shield + monitor + sending states
+    control_s: float = 0.0  # controller decisions + shield + sending states
+    monitor_s: float = 0.0  # the signal monitor: reading back and checking every signal
 
 
 class _Timeseries:
@@ -226,6 +229,7 @@ class Day:
         day: int,
         out_dir: Path | None,
         progress: ProgressFn | None = None,
+        monitor: MonitorConfig | None = None,
     ) -> None:
         self.scenario = scenario
         self.network = network
@@ -235,8 +239,9 @@ class Day:
         self.out_dir = out_dir
         self.progress = progress
         self.result = DayResult(day=day)
-        self.shields: dict[str, Any] = {}
-        self.monitor: Any = None
+        self.shields: dict[str, Shield] = {}
+        self.monitor_config = monitor if monitor is not None else MonitorConfig()
+        self.monitor = SignalMonitor({}, (), self.monitor_config)  # built when signals start
 
     def sim_config(self) -> SimConfig:
         extra: list[Path] = list(self.scenario.additional_files)
@@ -289,9 +294,12 @@ class Day:
                 if self.controller.drives_signals:
                     actions = self._control(sim, now, snaps, last_state)
                 t3 = clock()
+                self._check_signals(sim, now)
+                t4 = clock()
                 result.sumo_s += t1 - t0
                 result.observe_s += t2 - t1
                 result.control_s += t3 - t2
+                result.monitor_s += t4 - t3
                 veh_total = ped_total = 0
                 for k, tls_id in enumerate(ids):
                     snap = snaps[tls_id]
@@ -329,22 +337,28 @@ class Day:
     def control_step(
         self, sim: Simulation, now: float, snaps: dict[str, Any], last_state: dict[str, str]
     ) -> dict[str, int]:
-        """One step of proposals through the shields and the monitor into SUMO."""
-        return self._control(sim, now, snaps, last_state)
+        """One step of proposals through the shields into SUMO, then the signal monitor."""
+        actions = self._control(sim, now, snaps, last_state)
+        self._check_signals(sim, now)
+        return actions
 
     def shield_summary(self) -> dict[str, Any]:
         """The shield audit so far, as ``run.json`` stores it."""
         return _shield_summary(self)
 
     def _prepare_signals(self, sim: Simulation) -> None:
+        self.monitor = SignalMonitor.for_network(
+            self.scenario.net_file, self.network.ids, self.monitor_config
+        )
         program = getattr(self.controller, "program", None)
         if not self.controller.drives_signals:
             if program is not None and program.program_id is not None:
                 for tls_id in self.network.ids:
                     sim.set_program(tls_id, program.program_id)
+            self.monitor.start(sim, sim.time)
             return
         from crosslight.control.actions import build_action_set
-        from crosslight.control.shield import ConflictMonitor, Shield, ShieldConfig
+        from crosslight.control.timing import ShieldConfig
 
         # A controller may fix its own action-set size (fixed-4, actuated-8) and adjust the
         # shield (e.g. push-button pedestrians: WALK only on request) through attributes.
@@ -357,8 +371,11 @@ class Day:
         for tls_id in self.network.ids:
             inter = self.network[tls_id]
             action_sets[tls_id] = build_action_set(inter, n_actions)
-            self.shields[tls_id] = Shield(inter, action_sets[tls_id], config)
-        self.monitor = ConflictMonitor(self.network, config)
+            shield = self.shields[tls_id] = Shield(inter, action_sets[tls_id], config)
+            # before the first step: SUMO would otherwise show the network's program for one
+            # step and the shield's start-up all-red would cut its greens without yellow
+            sim.set_signal_state(tls_id, shield.start_state)
+        self.monitor.start(sim, sim.time)
         self.controller.reset(self.network, action_sets, self.settings.seed * 1000 + self.day)
 
     def _control(
@@ -370,15 +387,25 @@ class Day:
             observations[tls_id] = Observation(snaps[tls_id], status)
         proposals = self.controller.decide(now, observations)
         actions: dict[str, int] = {}
+        monitor = self.monitor
         for tls_id, shield in self.shields.items():
             state = shield.step(now, proposals.get(tls_id), snaps[tls_id])
-            if self.monitor is not None:
-                state = self.monitor.check(tls_id, now, state, snaps[tls_id])
+            actions[tls_id] = shield.action
+            if monitor.latched(tls_id):
+                continue  # the signal monitor drives a latched signal
             if last_state.get(tls_id) != state:
                 sim.set_signal_state(tls_id, state)
                 last_state[tls_id] = state
-            actions[tls_id] = shield.action
         return actions
+
+    def _check_signals(self, sim: Simulation, now: float) -> list[MonitorEvent]:
+        """The signal monitor reads back what SUMO shows; a latch stops the shield too."""
+        events = self.monitor.step(sim, now)
+        for event in events:
+            shield = self.shields.get(event.tls_id)
+            if shield is not None:
+                shield.latch(now)
+        return events
 
 
 def _is_plugin(controller: str) -> bool:
@@ -564,11 +591,13 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
             "scenario_description": scenario.description,
             "attribution": scenario.attribution,
             "shield": _shield_summary(measured),
+            "monitor": measured.monitor.summary(),
             "emergency_stops_steps": measured.result.emergency_stops,
             "timing_s": {
                 "sumo_step": round(measured.result.sumo_s, 3),
                 "observe": round(measured.result.observe_s, 3),
                 "control": round(measured.result.control_s, 3),
+                "monitor": round(measured.result.monitor_s, 3),
                 "steps": measured.result.steps,
             },
             "status": "done",
@@ -587,15 +616,16 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
 
 
 def _shield_summary(day: Day) -> dict[str, Any]:
+    """The shields' audits; ``violations`` are what each shield's self-check found in its own
+    output, ``latched`` the intersections the signal monitor latched (``run.json`` →
+    ``monitor`` has the events)."""
+    latched = [tls for tls in day.network.ids if day.monitor.latched(tls)]
     if not day.shields:
-        return {"overrides": 0, "violations": 0, "by_reason": {}, "by_intersection": {}}
+        return {"overrides": 0, "violations": 0, "by_reason": {}, "by_intersection": {},
+                "latched": latched}  # fmt: skip
     by_intersection: dict[str, Any] = {}
     by_reason: dict[str, int] = {}
-    # Violations: those each shield's own monitor caught (the state was replaced by the
-    # fallback before it reached SUMO) plus those the network-level monitor saw in what was
-    # actually sent.
-    by_kind: dict[str, int] = dict(day.monitor.violations_by_kind()) if day.monitor else {}
-    latched: list[str] = []
+    by_kind: dict[str, int] = {}
     for tls_id, shield in day.shields.items():
         audit = shield.audit.as_dict()
         by_intersection[tls_id] = audit
@@ -603,8 +633,6 @@ def _shield_summary(day: Day) -> dict[str, Any]:
             by_reason[reason] = by_reason.get(reason, 0) + int(count)
         for kind, count in audit["violations"].items():
             by_kind[kind] = by_kind.get(kind, 0) + int(count)
-        if audit["latched"]:
-            latched.append(tls_id)
     return {
         "overrides": sum(by_reason.values()),
         "violations": sum(by_kind.values()),

@@ -1,33 +1,32 @@
-"""The shield's own check of every state it sends (docs/safety.md I1–I3, I6, I8).
+"""The shield's check of its own output (docs/safety.md I1–I3, I6, I8): its audit's violations.
 
-:class:`IntersectionMonitor` looks only at state strings, against the intersection model's
-conflict table and the timing profile's intervals, like a NEMA TS2 MMU would; the shield runs
-one on its own output and counts what it finds in its audit.
+:class:`ShieldCheck` looks only at state strings, against the intersection model's conflict
+table and the timing profile's own intervals (so it also checks all-red clearance and, with
+the snapshot's crosswalk occupancy, pedestrians cut off, which the signal monitor cannot
+see). It counts; it does not act: latching an intersection is the job of the independent
+:mod:`crosslight.control.signal_monitor`, which checks what SUMO actually shows.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 
-from crosslight.control.actions import safe_program_phases
 from crosslight.control.timing import (
     EPS,
     ShieldConfig,
     SignalTiming,
     TimingProfile,
-    change_interval,
     signal_timing,
 )
-from crosslight.model.snapshot import IntersectionSnapshot
-from crosslight.model.topology import Intersection, NetworkModel
+from crosslight.model.topology import Intersection
 from crosslight.model.traffic_engineering import MMU_MIN_YELLOW_S
 
 
 class ViolationKind(StrEnum):
-    """What the conflict monitor found in a state actually sent (docs/safety.md numbers)."""
+    """What the shield's check found in a state it sent (docs/safety.md numbers)."""
 
     CONFLICT = "conflicting_greens"  # I1: two conflicting priority greens / WALK
     YELLOW_CONFLICT = "yellow_against_green"  # I1: a clearing movement against a green
@@ -36,10 +35,7 @@ class ViolationKind(StrEnum):
     NO_ALL_RED = "no_all_red"  # I3
     DARK = "dark"  # I8
     INVALID = "invalid_state"
-    PED_CUT_OFF = "pedestrian_cut_off"  # I6: counted, never latched (an MMU sees no people)
-
-
-LATCHING = frozenset(ViolationKind) - {ViolationKind.PED_CUT_OFF}
+    PED_CUT_OFF = "pedestrian_cut_off"  # I6 (an MMU sees no people)
 
 
 @dataclass(frozen=True, slots=True)
@@ -49,14 +45,11 @@ class Violation:
     links: tuple[int, ...]
 
 
-class IntersectionMonitor:
-    """Checks every state sent to one intersection, like a NEMA TS2 MMU (I1–I3, I6, I8, I9).
+class ShieldCheck:
+    """Checks every state one shield sends (I1–I3, I6, I8) and counts what it finds.
 
-    On a latching violation the intersection is latched to a safe fixed program (I9):
-    yellow for whatever was green, all-red, then the network's own static program's greens
-    with proper yellow and all-red between them, until :meth:`clear_latch`. Fallback states
-    are not checked (the MMU is in flash). The violating state is recorded, not trusted:
-    the fallback starts from the last good state.
+    A violating state is recorded, not trusted: later changes are checked against the last
+    good state.
     """
 
     def __init__(
@@ -94,10 +87,6 @@ class IntersectionMonitor:
         self._cw_links = tuple(c.links for c in inter.crosswalks)
         self.counts: dict[str, int] = {}
         self.violations: list[Violation] = []  # the first 1000, for reports
-        self.latched = False
-        self.latched_at: float | None = None
-        self._cycle = self._fallback_cycle()
-        self._entry: tuple[tuple[str, float], ...] = ()
         self._prev: str | None = None
         self._yellow_since = [-math.inf] * n
         self._yellow_from = ["r"] * n
@@ -108,8 +97,6 @@ class IntersectionMonitor:
         self, time: float, state: str, ped_crossing: Sequence[int] = ()
     ) -> tuple[Violation, ...]:
         """Check one sent state; returns the violations found (also counted)."""
-        if self.latched:
-            return ()
         prev = self._prev
         if state == prev:
             return ()
@@ -181,8 +168,7 @@ class IntersectionMonitor:
             self.counts[v.kind.value] = self.counts.get(v.kind.value, 0) + 1
             if len(self.violations) < 1000:
                 self.violations.append(v)
-        if any(v.kind in LATCHING for v in found):
-            self._latch(time)
+        if found and any(v.kind is not ViolationKind.PED_CUT_OFF for v in found):
             return tuple(found)
         prev = self._prev
         if len(state) == self._n:
@@ -199,100 +185,3 @@ class IntersectionMonitor:
     @property
     def total(self) -> int:
         return sum(self.counts.values())
-
-    # -- fallback (I9)
-    def _fallback_cycle(self) -> tuple[tuple[str, float], ...]:
-        inter, cfg = self.intersection, self.config
-        all_red = "r" * self._n
-        greens = safe_program_phases(inter)
-        if not greens:
-            return ((all_red, math.inf),)
-        cycle: list[tuple[str, float]] = []
-        for k, (state, duration) in enumerate(greens):
-            cycle.append((state, cfg.steps(max(duration, cfg.step_length_s))))
-            nxt = greens[(k + 1) % len(greens)][0]
-            if nxt != state:
-                change = change_interval(inter, state, nxt, self.timing, cfg)
-                if change.yellow_s > 0:
-                    cycle.append((change.yellow, change.yellow_s))
-                if change.all_red_s > 0:
-                    cycle.append((change.all_red, change.all_red_s))
-        return tuple(cycle)
-
-    def _latch(self, time: float) -> None:
-        self.latched = True
-        self.latched_at = time
-        cfg, t = self.config, self.timing
-        last = self._prev if self._prev is not None else "r" * self._n
-        yellow = "".join("r" if self._ped[i] or c in "ru" else "y" for i, c in enumerate(last))
-        entry: list[tuple[str, float]] = []
-        if "y" in yellow:
-            entry.append((yellow, cfg.steps(max([MMU_MIN_YELLOW_S, *t.yellow_s]))))
-        entry.append(("r" * self._n, cfg.steps(max([1.0, *t.all_red_s]))))
-        self._entry = tuple(entry)
-
-    def fallback_state(self, time: float) -> str:
-        """The state to show while latched (all-red if not latched yet)."""
-        if not self.latched or self.latched_at is None:
-            return "r" * self._n
-        offset = time - self.latched_at
-        for state, duration in self._entry:
-            if offset < duration - EPS:
-                return state
-            offset -= duration
-        period = sum(d for _, d in self._cycle)
-        if math.isinf(period):
-            return self._cycle[0][0]
-        offset %= period
-        for state, duration in self._cycle:
-            if offset < duration - EPS:
-                return state
-            offset -= duration
-        return self._cycle[-1][0]
-
-    def clear_latch(self) -> None:
-        """Manual reset: checking restarts as at power-up."""
-        self.latched = False
-        self.latched_at = None
-        self._prev = None
-
-
-class ConflictMonitor:
-    """One :class:`IntersectionMonitor` per traffic light of a network."""
-
-    def __init__(
-        self,
-        network: NetworkModel | Mapping[str, Intersection] | Intersection,
-        config: ShieldConfig | None = None,
-    ) -> None:
-        if isinstance(network, Intersection):
-            inters: Mapping[str, Intersection] = {network.id: network}
-        elif isinstance(network, NetworkModel):
-            inters = network.intersections
-        else:
-            inters = network
-        self.monitors = {tls: IntersectionMonitor(i, config) for tls, i in inters.items()}
-
-    def __getitem__(self, tls_id: str) -> IntersectionMonitor:
-        return self.monitors[tls_id]
-
-    def check(
-        self, tls_id: str, time: float, state: str, snapshot: IntersectionSnapshot | None = None
-    ) -> str:
-        """Check a state about to be sent; returns what to send (the fallback if latched)."""
-        monitor = self.monitors[tls_id]
-        monitor.check(time, state, snapshot.ped_crossing if snapshot is not None else ())
-        return monitor.fallback_state(time) if monitor.latched else state
-
-    def latched(self, tls_id: str) -> bool:
-        return self.monitors[tls_id].latched
-
-    def total_violations(self) -> int:
-        return sum(m.total for m in self.monitors.values())
-
-    def violations_by_kind(self) -> dict[str, int]:
-        out: dict[str, int] = {}
-        for m in self.monitors.values():
-            for kind, count in m.counts.items():
-                out[kind] = out.get(kind, 0) + count
-        return out
