@@ -43,9 +43,11 @@ Noise (Fig. 7)
 
 Safety counters (docs/safety.md)
     ``teleports``, ``collisions`` and ``emergency_stops`` are statistics.xml's totals; shield
-    counts come from ``run.json``. ``ped_hits_moving`` counts the records of ``collisions.xml``
-    where a vehicle moving at ≥ 0.1 m/s struck a pedestrian; the other vehicle–pedestrian
-    records are pedestrians walking through a standing vehicle after SUMO's crossing jam time
+    counts come from ``run.json``, and so does ``monitor_latches``: the intersections the
+    signal monitor latched because of what SUMO showed. ``ped_hits_moving`` counts the
+    records of ``collisions.xml`` where a vehicle moving at ≥ 0.1 m/s struck a pedestrian; the
+    other vehicle–pedestrian records are pedestrians walking through a standing vehicle after
+    SUMO's crossing jam time
     (``--pedestrian.striping.jamtime.crossing``, 10 s), a model artefact of a blocked crosswalk.
 """
 
@@ -110,6 +112,7 @@ class RunMetrics:
     shield_overrides: int
     shield_violations: int
     wall_s: float
+    monitor_latches: int = 0  # intersections the signal monitor latched (run.json → monitor)
 
     def as_row(self) -> dict[str, Any]:
         return asdict(self)
@@ -219,6 +222,7 @@ def compute_run_metrics(run_dir: Path) -> RunMetrics:
         shield_overrides=int(shield.get("overrides", 0)),
         shield_violations=int(shield.get("violations", 0)),
         wall_s=float(run.get("wall_s", math.nan)),
+        monitor_latches=len((run.get("monitor") or {}).get("latches") or ()),
     )
 
 

@@ -74,6 +74,8 @@ def read_summary(path: Path) -> pd.DataFrame:
         frame = pd.read_csv(path, dtype={c: "string" for c in IDENTITY_COLUMNS[:4]})
     except pd.errors.EmptyDataError as exc:
         raise CrosslightError(f"summary {path} is empty: run the experiments first") from exc
+    if "monitor_latches" not in frame.columns:  # written before the signal monitor existed
+        frame["monitor_latches"] = 0
     missing = [c for c in SUMMARY_COLUMNS if c not in frame.columns]
     if missing:
         raise CrosslightError(f"summary {path} lacks columns {', '.join(missing)}")

@@ -520,18 +520,63 @@ def _shield_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[B
                 str(len(mine)),
                 str(int(mine["shield_overrides"].sum())),
                 str(int(mine["shield_violations"].sum())),
+                str(int(mine["monitor_latches"].sum())),
                 by_reason,
             )
         )
     return [
         Heading(2, "Shield audit"),
         Paragraph(
-            "Totals over all runs: proposals the safety shield replaced (overrides) and unsafe "
-            "signal states that reached SUMO (violations, must be 0)."
+            "Totals over all runs: proposals the safety shield replaced (overrides), unsafe "
+            "states the shield's own check found in what it sent (violations, must be 0), and "
+            "intersections the independent signal monitor latched (must be 0)."
         ),
         Table(
-            ("controller", "runs", "overrides", "violations", "overrides by reason"), tuple(rows)
+            (
+                "controller",
+                "runs",
+                "overrides",
+                "violations",
+                "monitor latches",
+                "overrides by reason",
+            ),
+            tuple(rows),
         ),
+        *_monitor_section(summary, runs),
+    ]
+
+
+def _monitor_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Block]:
+    """Every latch of the signal monitor: run, intersection, time, what it saw."""
+    rows = []
+    for run_id in summary["run_id"]:
+        monitor = runs[run_id].info.get("monitor") or {} if run_id in runs else {}
+        for latch in monitor.get("latches") or ():
+            for event in latch.get("events") or ():
+                rows.append(
+                    (
+                        str(run_id),
+                        str(latch.get("tls_id", "")),
+                        f"{float(event.get('time', math.nan)):g}",
+                        str(event.get("kind", "")),
+                        " ".join(str(i) for i in event.get("links") or ()),
+                        f"{event.get('previous_state') or '–'} → {event.get('state', '')}",
+                    )
+                )
+    text = (
+        "The signal monitor reads back the state SUMO shows at every intersection every step "
+        "and checks it against SUMO's own right-of-way data from the network file (not the "
+        "shield's tables), for every controller including SUMO's own programs: foes active "
+        "together without one giving way, a link without right-of-way data active with "
+        "another, a green ending without yellow, a yellow shorter than the minimum. On a "
+        "violation it latches the intersection (flash or all-red) for the rest of the run."
+    )
+    if not rows:
+        return [Heading(3, "Signal monitor"), Paragraph(text + " No run latched.")]
+    return [
+        Heading(3, "Signal monitor"),
+        Paragraph(text + f" {len(rows)} violation(s) latched an intersection:"),
+        Table(("run", "intersection", "time (s)", "kind", "links", "states"), tuple(rows)),
     ]
 
 
