@@ -29,6 +29,9 @@ def _run_all(scenario: str, out: Path, ped_rate: PedRate, duration_s: int) -> No
         run_dir = run(settings, out)
         meta = json.loads((run_dir / "run.json").read_text())
         assert meta["shield"]["violations"] == 0, (controller, meta["shield"])
+        # the independent signal monitor found nothing in what SUMO showed, and knows every link
+        assert meta["monitor"]["latches"] == [], (controller, meta["monitor"])
+        assert meta["monitor"]["unknown_links"] == {}, (controller, meta["monitor"])
         assert meta["veh_loaded"] > 0
 
 

@@ -291,14 +291,16 @@ class SignalMonitor:
     def latched(self, tls_id: str) -> bool:
         return tls_id in self._latched
 
-    def start(self, display: SignalDisplay, time: float) -> None:
-        """Read the states shown before the first step (nothing to compare them with yet)."""
-        for tls_id, head in self.heads.items():
-            head.check(time, display.signal_state(tls_id))
+    def start(self, display: SignalDisplay, time: float) -> list[MonitorEvent]:
+        """Read the states shown before the first step (no change to check yet, only states)."""
+        return self._read(display, time)
 
     def step(self, display: SignalDisplay, time: float) -> list[MonitorEvent]:
         """Read back and check every traffic light; drive the latched ones. Returns new events."""
         self.steps += 1
+        return self._read(display, time)
+
+    def _read(self, display: SignalDisplay, time: float) -> list[MonitorEvent]:
         new: list[MonitorEvent] = []
         latched = self._latched
         for tls_id, head in self.heads.items():

@@ -355,7 +355,7 @@ class Day:
             if program is not None and program.program_id is not None:
                 for tls_id in self.network.ids:
                     sim.set_program(tls_id, program.program_id)
-            self.monitor.start(sim, sim.time)
+            self.monitor.start(sim, sim.time)  # no shields to stop
             return
         from crosslight.control.actions import build_action_set
         from crosslight.control.timing import ShieldConfig
@@ -375,7 +375,7 @@ class Day:
             # before the first step: SUMO would otherwise show the network's program for one
             # step and the shield's start-up all-red would cut its greens without yellow
             sim.set_signal_state(tls_id, shield.start_state)
-        self.monitor.start(sim, sim.time)
+        self._latch_shields(self.monitor.start(sim, sim.time), sim.time)
         self.controller.reset(self.network, action_sets, self.settings.seed * 1000 + self.day)
 
     def _control(
@@ -400,7 +400,9 @@ class Day:
 
     def _check_signals(self, sim: Simulation, now: float) -> list[MonitorEvent]:
         """The signal monitor reads back what SUMO shows; a latch stops the shield too."""
-        events = self.monitor.step(sim, now)
+        return self._latch_shields(self.monitor.step(sim, now), now)
+
+    def _latch_shields(self, events: list[MonitorEvent], now: float) -> list[MonitorEvent]:
         for event in events:
             shield = self.shields.get(event.tls_id)
             if shield is not None:
