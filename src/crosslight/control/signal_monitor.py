@@ -12,7 +12,10 @@ whoever drives it (the shield, or SUMO's own static, actuated and delay-based pr
   network file (:mod:`crosslight.model.right_of_way`), not from the shield's tables: two links
   that are foes may be active (green or yellow) together only if one of them shows a
   non-priority state (``g``, ``y``, ``s``) and must yield to the other by the junction's
-  ``response`` bits; a link with no right-of-way row (*unknown*) conflicts with every link;
+  ``response`` bits, or if they only merge onto the same road (SUMO, like drivers at a lane
+  drop, keeps merging vehicles apart by car-following; RESCO's maps run double left-turn
+  lanes into one lane this way; the shield's own, stricter check still rules merges out);
+  a link with no right-of-way row (*unknown*) conflicts with every link;
 - every vehicle green ends through yellow, and no yellow is shorter than the MMU's 2.7 s
   (or, where the network's own program shows a shorter one, that program's shortest yellow);
 - on a violation the intersection is latched for the rest of the run: to flash as SUMO can
@@ -43,7 +46,7 @@ _EPS = 1e-6
 _STATE_CHARS = frozenset("rRyYgGsuoO")
 _ACTIVE = frozenset("GgyYs")  # a vehicle (or person) may enter on it
 _MINOR = frozenset("gys")  # it must give way to foes it yields to
-_MOVING = frozenset("Ggs")  # a green: it must end through yellow
+_MOVING = frozenset("Gg")  # a green: it must end through yellow ('s' stops anyway)
 _STOP = frozenset("ru")
 
 
@@ -127,7 +130,9 @@ class SignalHeadMonitor:
         self.right_of_way = row = right_of_way
         self._n = row.n_links
         self._pedestrian = row.pedestrian
-        self._pairs = _foe_pairs(row)
+        pairs = _foe_pairs(row)
+        # per link, the pairs it is in: a pair whose two letters did not change was checked
+        self._pairs_of = tuple(tuple(q for q in pairs if i in (q.i, q.j)) for i in range(self._n))
         shortest = row.shortest_yellow_s
         floor = config.min_yellow_s
         self.min_yellow_s = min(floor, shortest) if shortest is not None else floor
@@ -173,7 +178,11 @@ class SignalHeadMonitor:
         found: list[MonitorEvent] = []
         conflict: list[int] = []
         unknown: list[int] = []
-        for p in self._pairs:
+        changed = (
+            range(self._n) if prev is None else [i for i in range(self._n) if prev[i] != state[i]]
+        )
+        pairs = {q for i in changed if state[i] in _ACTIVE for q in self._pairs_of[i]}
+        for p in sorted(pairs, key=lambda q: (q.i, q.j)):
             a, b = state[p.i], state[p.j]
             if a not in _ACTIVE or b not in _ACTIVE:
                 continue
@@ -227,12 +236,17 @@ class SignalHeadMonitor:
 
 def _foe_pairs(row: SignalRightOfWay) -> tuple[_FoePair, ...]:
     n = row.n_links
+    used = [i for i in range(n) if not row.is_unused(i)]
     pairs: list[_FoePair] = []
-    for i in range(n):
-        for j in range(i + 1, n):
+    for i in used:
+        for j in used:
+            if j <= i:
+                continue
             if not row.rows[i] or not row.rows[j]:
                 pairs.append(_FoePair(i, j, False, False, True))
                 continue
+            if row.to_edges and row.to_edges[i] & row.to_edges[j]:
+                continue  # a merge onto one road: SUMO keeps them apart by car-following
             meets = [
                 (a, b)
                 for a in row.rows[i]

@@ -14,6 +14,7 @@ network file on its own (ElementTree, no sumolib, nothing shared with :mod:`.bui
 
 A link no row can be found for is *unknown*: the monitor treats it as conflicting with every
 other link (what a hardware monitor does with a channel missing from its compatibility card).
+A link index no connection uses at all (RESCO's ingolstadt21 has two) controls nothing.
 """
 
 from __future__ import annotations
@@ -66,10 +67,16 @@ class SignalRightOfWay:
     pedestrian: tuple[bool, ...]  # per link: a crossing link (no yellow of its own)
     requests: dict[str, JunctionRequest]  # the junctions its rows are in
     shortest_yellow_s: float | None  # the shortest yellow run of its programs (None: none)
+    to_edges: tuple[frozenset[str], ...] = ()  # per link: the roads it leads onto
+    unused: tuple[bool, ...] = ()  # per link: no connection at all uses this index
 
     @property
     def unknown_links(self) -> tuple[int, ...]:
-        return tuple(i for i, rows in enumerate(self.rows) if not rows)
+        """Links that control a connection but have no right-of-way row."""
+        return tuple(i for i, rows in enumerate(self.rows) if not rows and not self.is_unused(i))
+
+    def is_unused(self, link: int) -> bool:
+        return bool(self.unused) and self.unused[link]
 
 
 @dataclass
@@ -143,9 +150,11 @@ def read_right_of_way(net_file: Path) -> dict[str, SignalRightOfWay]:
         n = max(sizes, default=0)
         rows: list[list[LinkRow]] = [[] for _ in range(n)]
         pedestrian = [False] * n
+        to_edges: list[set[str]] = [set() for _ in range(n)]
         for c in conns:
             if not 0 <= c.link_index < n:
                 continue
+            to_edges[c.link_index].add(c.to_edge)
             if edge_function.get(c.to_edge) == "crossing":
                 pedestrian[c.link_index] = True
             found = _row_of(c, junction_rows, continuations)
@@ -159,6 +168,8 @@ def read_right_of_way(net_file: Path) -> dict[str, SignalRightOfWay]:
             tuple(pedestrian),
             {j: requests[j] for j in used if j in requests},
             _shortest_yellow(programs.get(tls_id, [])),
+            tuple(frozenset(e) for e in to_edges),
+            tuple(not e for e in to_edges),
         )
     return out
 
