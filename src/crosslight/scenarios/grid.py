@@ -30,6 +30,12 @@ class GridParams:
     through_lanes: int = 2
     left_lane_m: float = 80.0
     speed_mps: float = 13.89
+    # Corner radius. netconvert's 4 m default leaves 0.3 m between a right turner's waiting
+    # point (before the crosswalk it turns into) and the crosswalk it has just crossed, so a
+    # car of 5 m waiting for pedestrians stands on the near crosswalk and people walk through
+    # it after SUMO's 10 s crossing jam time (0-3 "collisions" per 900 s at 1:1 under every
+    # controller). At 8 m the waiting car is clear of it (docs/results.md, "Collisions").
+    junction_radius_m: float = 8.0
     peak_veh_per_hour: float = 2400.0  # whole network, busiest hour of the window
     window_start_s: int = 7 * 3600  # the morning peak, 07:00
 
@@ -73,6 +79,7 @@ class GridSource:
                 "--default.lanenumber", str(p.through_lanes),
                 "--turn-lanes", "1", "--turn-lanes.length", str(p.left_lane_m),
                 "--default.speed", str(p.speed_mps),
+                "--default.junctions.radius", str(p.junction_radius_m),
                 "--tls.set", ",".join(p.tls_ids), "--tls.layout", "opposites",
                 "--sidewalks.guess", "--crossings.guess", "--no-turnarounds", "true",
                 "--tls.yellow.time", "4", "--tls.allred.time", "2",
