@@ -476,23 +476,6 @@ def _cover_crosswalks(inter: Intersection, greens: list[str]) -> list[int]:
     return exclusive
 
 
-def safe_program_phases(intersection: Intersection) -> tuple[tuple[str, float], ...]:
-    """The program's green phases in order with durations, normalised as the program set's
-    actions are (no dark signal, no conflicting priority greens). The conflict monitor's
-    fallback plan (I9) runs these with its own yellow and all-red between them."""
-    phases = []
-    for phase in intersection.program:
-        if not phase.is_green or len(phase.state) != intersection.n_links:
-            continue
-        chars = [_normalise(c) for c in phase.state]
-        for i, link in enumerate(intersection.links):
-            if link.is_pedestrian and chars[i] == "g":
-                chars[i] = "G"
-        _demote_conflicts(intersection, chars)
-        phases.append(("".join(chars), float(phase.duration_s)))
-    return tuple(phases)
-
-
 def _normalise(c: str) -> str:
     # s = green after stopping, o/O = signal off (yield / priority): served as greens so the
     # shield never shows a dark signal (I8); u = red-yellow (about to go) is still red.

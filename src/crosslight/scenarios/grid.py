@@ -8,12 +8,14 @@ all-red (W + 6.1)/v ≈ 2 s, WALK 7 s, pedestrian clearance 16 m / 1.07 m/s = 15
 
 from __future__ import annotations
 
+import math
 import os
 import string
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from crosslight.errors import ConfigError
+from crosslight.model.traffic_engineering import MIN_WALK_S, ite_yellow_s
 from crosslight.scenarios.base import DemandSpec, Scenario, cache_root, params_key
 from crosslight.scenarios.demand import PEMS_I280, DemandWindow, slice_rates, write_demand
 from crosslight.sim.sumo_home import run_tool
@@ -82,8 +84,11 @@ class GridSource:
                 "--default.junctions.radius", str(p.junction_radius_m),
                 "--tls.set", ",".join(p.tls_ids), "--tls.layout", "opposites",
                 "--sidewalks.guess", "--crossings.guess", "--no-turnarounds", "true",
-                "--tls.yellow.time", "4", "--tls.allred.time", "2",
-                "--tls.crossing-min.time", "7", "--tls.crossing-clearance.time", "15",
+                "--tls.yellow.time", str(math.ceil(ite_yellow_s(p.speed_mps) - 1e-9)),
+                # all-red and clearance for the grid's 16 m crossings (module docstring)
+                "--tls.allred.time", "2",
+                "--tls.crossing-min.time", str(int(MIN_WALK_S)),
+                "--tls.crossing-clearance.time", "15",
                 "--seed", "1", "--no-warnings", "true",
                 "-o", str(tmp),
             ],
