@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
 import pytest
 
 from crosslight.model.topology import NetworkModel, Shape, Turn
@@ -105,3 +108,28 @@ def test_conflict_matrix_is_symmetric_and_knows_crossings(grid_model: NetworkMod
     for phase in inter.program:
         greens = [i for i, c in enumerate(phase.state) if c == "G"]
         assert not any(inter.foes[i][j] for i in greens for j in greens)
+
+
+def test_a_right_turner_waiting_for_pedestrians_stands_clear_of_the_crosswalk_behind_it(
+    grid_net: Path,
+) -> None:
+    """The grid's corner radius (issue 14): the internal lane piece before a right turn's
+    waiting point holds a whole car beyond the crosswalk it has just crossed (with 4 m it was
+    4.75 m long and the waiting car stood on that crosswalk)."""
+    root = ET.parse(grid_net).getroot()
+    lanes = {lane.get("id"): lane for lane in root.iter("lane")}
+    crossing_w = max(
+        float(lane.get("width", "0"))
+        for edge in root.iter("edge")
+        if edge.get("function") == "crossing"
+        for lane in edge.iter("lane")
+    )
+    internal_junctions = {
+        j.get("incLanes") for j in root.iter("junction") if j.get("type") == "internal"
+    }
+    rights = [c for c in root.iter("connection") if c.get("tl") and c.get("dir") == "r"]
+    assert len(rights) == 36
+    for c in rights:
+        via = c.get("via", "")
+        assert via in internal_junctions  # it waits inside the junction, at the far crosswalk
+        assert float(lanes[via].get("length", "0")) >= crossing_w + 5.0 + 1.0, via
