@@ -332,7 +332,7 @@ def run_result_line(run_dir: Path) -> str:
         f"result: vehicle wait {m.veh_wait_mean_s:.1f} s, pedestrian wait "
         f"{m.ped_wait_mean_s:.1f} s, vehicle delay {m.veh_delay_mean_s:.1f} s per trip; "
         f"teleports {m.teleports}, collisions {m.collisions}, shield violations "
-        f"{m.shield_violations}; files in {run_dir}"
+        f"{m.shield_violations}, monitor latches {m.monitor_latches}; files in {run_dir}"
     )
 
 
