@@ -83,9 +83,11 @@ def test_pedestrians_waiting_at_red_are_counted_at_their_end(
                         for p in persons[area]:
                             pos = conn.person.getPosition(p)
                             assert _left_of_leg((inter.x, inter.y), mid, pos) is is_left
-                            # standing at the end of the crossing, not somewhere else
+                            # standing at the end of the crossing, not somewhere else: in the
+                            # corner walking area (about 8 m across with the grid's 8 m
+                            # radius), well nearer this end than the other, 16 m away
                             end = min(shape, key=lambda q: math.dist(q, pos))
-                            assert math.dist(end, pos) < 8.0
+                            assert math.dist(end, pos) < 0.75 * cw.length_m
                             checked += 1
                             at_red += all(snap.signal_state[i] in "rs" for i in cw.links)
     assert checked > 20

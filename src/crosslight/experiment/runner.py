@@ -467,7 +467,7 @@ def _write_atomic(path: Path, text: str) -> None:
 
 def _day_row(result: DayResult) -> dict[str, Any]:
     # wall times stay out: training.csv is a result and must not differ between runs
-    timing = {"sumo_s", "observe_s", "control_s"}
+    timing = {"sumo_s", "observe_s", "control_s", "monitor_s"}
     return {k: v for k, v in asdict(result).items() if k not in timing}
 
 
