@@ -584,6 +584,7 @@ _SAFETY_COUNTS = (
     "teleports",
     "collisions",
     "ped_hits_moving",
+    "monitor_latches",
     "emergency_stops",
     "veh_unfinished",
     "veh_never_inserted",
@@ -618,6 +619,7 @@ def _safety_section(summary: pd.DataFrame) -> list[Block]:
                 "teleports",
                 "collisions",
                 "moving vehicle hit a pedestrian",
+                "signal monitor latches",
                 "emergency stops",
                 "vehicles unfinished",
                 "vehicles never inserted",
@@ -628,8 +630,9 @@ def _safety_section(summary: pd.DataFrame) -> list[Block]:
             "Every count is the total over the seeds of the row (not a mean). Vehicles "
             "unfinished were still driving at the end of the measured day; never inserted "
             "ones could not enter the network (its entry lanes were full). Collisions are "
-            "SUMO's (--collision.check-junctions). A moving vehicle hitting a "
-            "pedestrian is a real conflict; most other vehicle–pedestrian records are "
+            "SUMO's (--collision.check-junctions). Real conflicts are counted apart: a moving "
+            "vehicle hitting a pedestrian, and a signal monitor latch (a conflicting or "
+            "yellow-skipping state SUMO showed); most other vehicle–pedestrian records are "
             "pedestrians walking through a vehicle that stands on a crosswalk, after SUMO's "
             "10 s crossing jam time."
         ),
