@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 
 from crosslight.control.actions import ActionSet
-from crosslight.control.actuated import Actuated
+from crosslight.control.actuated import Actuated, ActuatedSettings
 from crosslight.control.base import Observation, Stage
 from crosslight.control.fixed import FixedTime
 from crosslight.experiment.runner import Day, RunSettings
@@ -36,6 +36,12 @@ pytestmark = pytest.mark.integration
 BASELINES = ("fixed-4", "actuated-4", "actuated-6", "actuated-8", "max-pressure",
              "sumo-actuated", "sumo-delay")  # fmt: skip
 EW_THROUGH = 3  # nema-4
+
+
+def _actuated_settings(rec: Recorder) -> ActuatedSettings:
+    settings = rec.inner.settings
+    assert isinstance(settings, ActuatedSettings)
+    return settings
 
 
 class Recorder:
@@ -105,7 +111,7 @@ def test_actuated_gaps_out_on_empty_approaches_and_extends_on_arrivals(
     day = _day(scenario, grid_model, rec, tmp_path)
     wait = _waiting_time(tmp_path, f"ns{ns_depart}")
     assert day.monitor.events == [] and not any(s.self_check.total for s in day.shields.values())
-    max_green = rec.inner.settings.max_green_s
+    max_green = _actuated_settings(rec).max_green_s
     # how long each EW-through green lasted
     ew_greens, elapsed = [], 0.0
     for o in rec.seen:
@@ -160,7 +166,7 @@ def test_push_button_requests_under_traffic_are_served_within_one_cycle(
     scenario = replace(grid_short, duration_s=400)
     day = _day(scenario, grid_model, rec, tmp_path)
     inter = grid_model["B1"]
-    cycle = 4 * (rec.inner.settings.max_green_s + 10)  # every action at max green + change
+    cycle = 4 * (_actuated_settings(rec).max_green_s + 10)  # every action at max green + change
     presses = 0
     for c in inter.crosswalks:
         request_at: int | None = None

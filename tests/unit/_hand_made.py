@@ -17,11 +17,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
+from crosslight.model.right_of_way import JunctionRequest, LinkRow, SignalRightOfWay
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import (
     Approach,
     Crosswalk,
     Intersection,
+    NetworkModel,
     Shape,
     SignalLink,
     Turn,
@@ -236,3 +238,26 @@ def snapshot_for(
         ped_crossing=tuple(ped_crossing or (0,) * n_cross),
         signal_state="r" * intersection.n_links,
     )
+
+
+def right_of_way_of(network: NetworkModel) -> dict[str, SignalRightOfWay]:
+    """Right-of-way data for the signal monitor from hand-made intersections (they have no
+    network file): one junction per intersection, the model's foes, and every foe giving way
+    to every other (so two foes may run together only with one of them permissive)."""
+    out: dict[str, SignalRightOfWay] = {}
+    for tls_id in network.ids:
+        inter = network[tls_id]
+        n = inter.n_links
+        rows = tuple(
+            "".join("1" if inter.foes[i][j] else "0" for j in reversed(range(n))) for i in range(n)
+        )
+        out[tls_id] = SignalRightOfWay(
+            tls_id,
+            n,
+            tuple((LinkRow(tls_id, i),) for i in range(n)),
+            tuple(link.is_pedestrian for link in inter.links),
+            {tls_id: JunctionRequest(rows, rows)},
+            None,
+            tuple(frozenset({link.to_lane.rsplit("_", 1)[0]}) for link in inter.links),
+        )
+    return out
