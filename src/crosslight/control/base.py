@@ -34,7 +34,7 @@ class Stage(StrEnum):
     GREEN = "green"
     YELLOW = "yellow"
     ALL_RED = "all_red"
-    FALLBACK = "fallback"  # latched by the conflict monitor: a safe fixed program runs
+    FALLBACK = "fallback"  # latched by the signal monitor: it drives the signal (flash)
 
 
 @dataclass(frozen=True, slots=True)
