@@ -187,7 +187,7 @@ def run_command(
     """Run one simulation and write its outputs under OUT/runs/<run id>/."""
     from crosslight.control.options import build_options
     from crosslight.control.registry import resolve_factory
-    from crosslight.control.shield import parse_timing
+    from crosslight.control.timing import parse_timing
     from crosslight.experiment.runner import RunSettings, StepProgress, run
     from crosslight.scenarios.base import PedRate
     from crosslight.scenarios.registry import get_source
@@ -275,7 +275,7 @@ def run_result_line(run_dir: Path) -> str:
         f"result: vehicle wait {m.veh_wait_mean_s:.1f} s, pedestrian wait "
         f"{m.ped_wait_mean_s:.1f} s, vehicle delay {m.veh_delay_mean_s:.1f} s per trip; "
         f"teleports {m.teleports}, collisions {m.collisions}, shield violations "
-        f"{m.shield_violations}; files in {run_dir}"
+        f"{m.shield_violations}, monitor latches {m.monitor_latches}; files in {run_dir}"
     )
 
 

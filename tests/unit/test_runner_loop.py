@@ -1,6 +1,6 @@
 """The runner's step loop on the scripted in-memory simulation (no SUMO).
 
-The same ``Day`` the runner uses on SUMO (observer, controller, shields, conflict monitor,
+The same ``Day`` the runner uses on SUMO (observer, controller, shields, signal monitor,
 timeseries, day totals) runs against :class:`ScriptedSimulation`, and the test checks what
 reached the signals and what the day counted. The integration tests run it on real SUMO.
 """
@@ -12,7 +12,7 @@ import math
 from pathlib import Path
 
 import pytest
-from _hand_made import plus_intersection
+from _hand_made import plus_intersection, right_of_way_of
 
 from crosslight.control.base import SumoProgram
 from crosslight.control.maxpressure import MaxPressure
@@ -59,8 +59,9 @@ def _script(steps: int = STEPS) -> list[ScriptedStep]:
 
 def _day(controller: object, sim: ScriptedSimulation, steps: int = STEPS) -> Day:
     settings = RunSettings(scenario="scripted", controller="max-pressure", duration_s=steps)
-    return Day(_scenario(steps), _network(), controller, settings, day=0, out_dir=None,  # type: ignore[arg-type]
-               simulator=sim.open)  # fmt: skip
+    network = _network()
+    return Day(_scenario(steps), network, controller, settings, day=0, out_dir=None,  # type: ignore[arg-type]
+               simulator=sim.open, right_of_way=right_of_way_of(network))  # fmt: skip
 
 
 def test_the_loop_counts_every_step_and_sends_only_changed_states() -> None:
@@ -79,8 +80,11 @@ def test_the_loop_counts_every_step_and_sends_only_changed_states() -> None:
     states = [s.state for s in sim.sent]
     assert states and all(a != b for a, b in itertools.pairwise(states))
     assert {len(s) for s in states} == {_network()["C"].n_links}
-    assert sim.sent[0].time == 1.0
+    # the start-up all-red goes out before the first step (SUMO would show its program)
+    assert (sim.sent[0].time, sim.sent[0].state) == (0.0, "r" * 16)
+    assert sim.sent[1].time > 1.0
     assert day.shield_summary()["violations"] == 0
+    assert day.monitor.steps == STEPS and day.monitor.events == []
 
 
 def _green_for(state: str, approach: int) -> bool:
@@ -115,11 +119,12 @@ class _ProgramOnly:
 
 
 def test_a_sumo_run_controller_gets_its_program_and_no_states() -> None:
-    sim = ScriptedSimulation(_script(10))
+    sim = ScriptedSimulation(_script(10), signal_states={"C": "r" * 16})  # what SUMO shows
     day = _day(_ProgramOnly(), sim, 10)
     day.run()
     assert sim.programs == {"C": "night"}
-    assert sim.sent == []
+    assert sim.sent == []  # the monitor read it back and found nothing to latch
+    assert day.monitor.steps == 10 and not day.monitor.latched("C")
     assert day.result.steps == 10
 
 

@@ -152,7 +152,7 @@ def check_controller(
         options = controller.shield_options
         _need(isinstance(options, Mapping), "shield_options must be a mapping")
     if options:
-        from crosslight.control.shield import ShieldConfig
+        from crosslight.control.timing import ShieldConfig
 
         try:
             replace(ShieldConfig(), **dict(options))
