@@ -1,11 +1,22 @@
-"""Wall time of ``crosslight run`` against plain ``sumo -c`` on the same scenario and seed.
+"""Wall time and peak memory of ``crosslight run`` against plain ``sumo -c``, map by map.
 
-Both write the same SUMO outputs (tripinfo, statistics, collisions, noise); crosslight also
-measures every intersection every step and writes its Parquet time series. Runs alternate
-between the variants, and each variant's median over ``--repeat`` runs is reported, with its
-ratio to plain SUMO measured in the same invocation (docs/benchmarks.md: ratios drift ±10 %).
+For each scenario (default: ``resco:ingolstadt21``, ``resco:cologne8`` and ``grid``), one
+simulated hour: ``crosslight run --controller sumo-static`` (the network's own programs, so
+the signal plan is the same on both sides) against plain ``sumo -c`` with a configuration
+that asks SUMO for the same outputs crosslight asks for: the emissions device on every
+vehicle, tripinfo with unfinished trips, statistics, collisions, Harmonoise edge noise,
+junction collision checks and the same teleport time (the configuration is written by
+crosslight's own ``SimConfig``, so the two cannot drift apart). crosslight additionally
+measures every intersection every step, runs the signal monitor, writes its induction-loop
+detectors and the Parquet time series.
 
-    .venv/bin/python benchmarks/bench_run.py --repeat 5 --duration 5400
+Whole processes (Python start-up, imports, scenario from the cache, simulation, outputs),
+variants alternating run by run so a drift in machine speed hits both; the median of
+``--repeat`` runs each, the ratio of the medians against plain SUMO measured in the same
+invocation, and each variant's median peak memory (resident set, from ``wait4``).
+
+    .venv/bin/python benchmarks/bench_run.py --repeat 5
+    .venv/bin/python benchmarks/bench_run.py --scenarios grid --duration 5400 --traci
 """
 
 from __future__ import annotations
@@ -17,67 +28,130 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from pathlib import Path
 
 from crosslight.experiment.runner import _noise_additional
 from crosslight.scenarios.base import DemandSpec, PedRate
-from crosslight.scenarios.grid import GridSource
+from crosslight.scenarios.registry import get_source
 from crosslight.sim.simulation import SimConfig
 from crosslight.sim.sumo_home import sumo_binary, sumo_version
 
-
-def _timed(cmd: list[str]) -> float:
-    start = time.perf_counter()
-    subprocess.run(cmd, check=True, capture_output=True)
-    return time.perf_counter() - start
+DEFAULT_SCENARIOS = "resco:ingolstadt21,resco:cologne8,grid"
+PLAIN = "plain `sumo -c`"
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--repeat", type=int, default=5)
-    parser.add_argument("--duration", type=int, default=5400)
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--traci", action="store_true", help="also time the traci backend")
-    args = parser.parse_args()
+@dataclass
+class Timings:
+    """Wall seconds and peak resident memory (MiB) of every run of one variant."""
 
-    scenario = GridSource().materialise(DemandSpec(PedRate.HIGH, args.seed, args.duration))
+    wall_s: list[float] = field(default_factory=list)
+    peak_mib: list[float] = field(default_factory=list)
+
+
+# Runs one command from a small, fresh Python and reports its wall time and peak memory: a
+# child forked from this process would count this process's pages in its peak (Linux keeps
+# the high-water mark across exec).
+_MEASURE = """
+import os, subprocess, sys, time
+start = time.perf_counter()
+proc = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+err = proc.stderr.read()
+_, status, usage = os.wait4(proc.pid, 0)
+wall = time.perf_counter() - start
+code = os.waitstatus_to_exitcode(status)
+if code:
+    sys.stderr.buffer.write(err)
+print(wall, usage.ru_maxrss / 1024, code)
+"""
+
+
+def timed(cmd: list[str]) -> tuple[float, float]:
+    """Wall seconds and peak resident memory in MiB of one whole process."""
+    done = subprocess.run([sys.executable, "-c", _MEASURE, *cmd], capture_output=True, text=True)
+    wall, peak, code = done.stdout.split()
+    if int(code) != 0:
+        raise SystemExit(f"error: {' '.join(cmd[:6])} ... failed ({code}): {done.stderr}")
+    return float(wall), float(peak)  # ru_maxrss is in KiB on Linux
+
+
+def variants(scenario_name: str, duration: int, seed: int, traci: bool) -> dict[str, list[str]]:
+    """The commands to time on one scenario: plain SUMO first."""
+    scenario = get_source(scenario_name).materialise(DemandSpec(PedRate.HIGH, seed, duration))
     work = Path(tempfile.mkdtemp(prefix="crosslight-bench-"))
     plain_out = work / "plain"
     plain_out.mkdir()
     config = SimConfig(
         net_file=scenario.net_file,
         route_files=scenario.route_files,
-        additional_files=(_noise_additional(plain_out, scenario),),
-        begin_s=0,
-        end_s=args.duration,
-        seed=args.seed,
+        additional_files=(*scenario.additional_files, _noise_additional(plain_out, scenario)),
+        begin_s=scenario.begin_s,
+        end_s=scenario.end_s,
+        seed=seed,
         out_dir=plain_out,
     )
     sumocfg = work / "plain.sumocfg"
-    subprocess.run([*config.command(), "--save-configuration", str(sumocfg)], check=True)
-    crosslight = [sys.executable, "-m", "crosslight.cli", "run", "--scenario", "grid",
-                  "--controller", "sumo-static", "--ped-rate", "high", "--seed", str(args.seed),
-                  "--duration", str(args.duration)]  # fmt: skip
-    variants: dict[str, list[str]] = {
-        "plain `sumo -c`": [str(sumo_binary("sumo")), "-c", str(sumocfg)],
+    subprocess.run([*config.command(), "--save-configuration", str(sumocfg)], check=True,
+                   capture_output=True)  # fmt: skip
+    crosslight = [str(Path(sys.executable).with_name("crosslight")), "run", "--scenario",
+                  scenario_name, "--controller", "sumo-static", "--ped-rate", "high",
+                  "--seed", str(seed), "--duration", str(duration)]  # fmt: skip
+    commands = {
+        PLAIN: [str(sumo_binary("sumo")), "-c", str(sumocfg)],
         "crosslight run (libsumo)": [*crosslight, "--out", str(work / "libsumo")],
     }
-    if args.traci:
-        variants["crosslight run (traci)"] = [*crosslight, "--backend", "traci", "--out",
+    if traci:
+        commands["crosslight run (traci)"] = [*crosslight, "--backend", "traci", "--out",
                                               str(work / "traci")]  # fmt: skip
-    times: dict[str, list[float]] = {name: [] for name in variants}
-    for _ in range(args.repeat):
-        for name, cmd in variants.items():
-            times[name].append(_timed(cmd))
-    base = statistics.median(times["plain `sumo -c`"])
-    print(f"grid 3x3, {args.duration} s, high pedestrian rate, seed {args.seed}, "
-          f"SUMO {sumo_version()}, {os.cpu_count()} cores, median of {args.repeat}")  # fmt: skip
-    print("| variant | median wall time | ratio to plain SUMO | runs (s) |")
-    print("|---|---|---|---|")
-    for name, values in times.items():
-        med = statistics.median(values)
-        runs = ", ".join(f"{v:.2f}" for v in values)
-        print(f"| {name} | {med:.2f} s | {med / base:.2f}x | {runs} |")
+    return commands
+
+
+def bench(commands: dict[str, list[str]], repeat: int) -> dict[str, Timings]:
+    """Run every command ``repeat`` times, alternating (one warm-up round not counted)."""
+    for cmd in commands.values():
+        timed(cmd)  # warm-up: the scenario's cache, the page cache
+    times = {name: Timings() for name in commands}
+    for _ in range(repeat):
+        for name, cmd in commands.items():
+            wall, peak = timed(cmd)
+            times[name].wall_s.append(wall)
+            times[name].peak_mib.append(peak)
+    return times
+
+
+def table_rows(scenario: str, times: dict[str, Timings]) -> list[str]:
+    base = statistics.median(times[PLAIN].wall_s)
+    rows = []
+    for name, t in times.items():
+        med = statistics.median(t.wall_s)
+        spread = f"{min(t.wall_s):.2f}–{max(t.wall_s):.2f}"
+        rows.append(f"| {scenario} | {name} | {med:.2f} s | {med / base:.2f}x | "
+                    f"{statistics.median(t.peak_mib):.0f} MiB | {spread} s |")  # fmt: skip
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser.add_argument("--scenarios", default=DEFAULT_SCENARIOS, help="comma-separated")
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--duration", type=int, default=3600, help="simulated seconds")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--traci", action="store_true", help="also time the traci backend")
+    args = parser.parse_args()
+    if args.repeat < 1 or args.duration < 1:
+        parser.exit(2, "error: --repeat and --duration must be 1 or more\n")
+    load = os.getloadavg()[0]
+    print(f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, {args.duration} s simulated, seed "
+          f"{args.seed}, SUMO {sumo_version()}, {os.cpu_count()} cores, load average at the "
+          f"start {load:.1f}, median of {args.repeat}")  # fmt: skip
+    print("| scenario | variant | median wall time | ratio to plain SUMO | peak memory | runs |")
+    print("|---|---|---|---|---|---|")
+    for scenario in args.scenarios.split(","):
+        times = bench(variants(scenario, args.duration, args.seed, args.traci), args.repeat)
+        print("\n".join(table_rows(scenario, times)), flush=True)
+    print(f"load average at the end {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":
