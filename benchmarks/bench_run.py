@@ -27,7 +27,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -69,7 +68,8 @@ print(wall, usage.ru_maxrss / 1024, code)
 
 def timed(cmd: list[str]) -> tuple[float, float]:
     """Wall seconds and peak resident memory in MiB of one whole process."""
-    done = subprocess.run([sys.executable, "-c", _MEASURE, *cmd], capture_output=True, text=True)
+    measure = [sys.executable, "-c", _MEASURE, *cmd]
+    done = subprocess.run(measure, check=False, capture_output=True, text=True)
     wall, peak, code = done.stdout.split()
     if int(code) != 0:
         raise SystemExit(f"error: {' '.join(cmd[:6])} ... failed ({code}): {done.stderr}")
@@ -132,8 +132,9 @@ def table_rows(scenario: str, times: dict[str, Timings]) -> list[str]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--scenarios", default=DEFAULT_SCENARIOS, help="comma-separated")
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--duration", type=int, default=3600, help="simulated seconds")

@@ -100,12 +100,19 @@ def scenario_show(
         )  # fmt: skip
 
 
-def _register_commands() -> None:
-    """The commands of the other CLI modules (scenario build/fetch, compare, report)."""
-    from crosslight.cli_compare import register as register_compare
+def _register_commands(argv: list[str]) -> None:
+    """The commands of the other CLI modules (scenario build/fetch, compare, report).
+
+    ``crosslight run`` needs none of them: skipping them spares a run importing compare,
+    the report and pandas (start-up time and memory, docs/benchmarks.md).
+    """
     from crosslight.cli_scenarios import register
 
     register(scenario_app)
+    if argv[1:2] == ["run"]:
+        return
+    from crosslight.cli_compare import register as register_compare
+
     register_compare(app)
     from crosslight.cli_faults import register as register_faults
 
@@ -307,7 +314,7 @@ def _main_options(
 
 def main() -> None:
     """Entry point: run the app, turning user errors into one line and exit code 2."""
-    _register_commands()
+    _register_commands(sys.argv)
     try:
         # Without standalone mode typer returns (not raises) the code of typer.Exit and 130
         # on Ctrl-C; pass it on.

@@ -32,7 +32,6 @@ from pathlib import Path
 from typing import Final
 
 import numpy as np
-import pandas as pd
 
 from crosslight.model.topology import NetworkModel
 
@@ -135,6 +134,8 @@ def intersection_delays(run_dir: Path) -> list[IntersectionDelay]:
     if not detectors.is_file() or not series_path.is_file():
         return []
     served = read_served(detectors)
+    import pandas as pd  # the report's, not a run's: `crosslight run` never imports pandas
+
     series = pd.read_parquet(series_path, columns=["time", "tls_id", "veh_queue", "ped_waiting"])
     times = np.unique(series["time"].to_numpy(dtype=float))
     step = float(np.median(np.diff(times))) if times.size > 1 else 1.0

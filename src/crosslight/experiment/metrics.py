@@ -61,8 +61,6 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import pandas as pd
-
 from crosslight.errors import CrosslightError
 
 GASOLINE_DENSITY_KG_PER_L = 0.745
@@ -356,8 +354,14 @@ def energetic_mean_db(levels_db: list[float]) -> float:
 
 def read_queue_totals(path: Path) -> tuple[int, int]:
     """Cumulated vehicle and pedestrian queues: sums over all steps and intersections."""
-    frame = pd.read_parquet(path, columns=["veh_queue", "ped_waiting"])
-    return int(frame["veh_queue"].sum()), int(frame["ped_waiting"].sum())
+    # pyarrow alone, and calls of it that do not import pandas (`pa.array`, `read_table`,
+    # `to_numpy` do): `crosslight run` then never loads pandas (~0.4 s, ~45 MiB)
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    table = pq.ParquetFile(path).read(["veh_queue", "ped_waiting"], use_pandas_metadata=False)
+    veh, ped = (pc.sum(table.column(name)).as_py() for name in ("veh_queue", "ped_waiting"))
+    return int(veh or 0), int(ped or 0)
 
 
 def _never_inserted_delay(stats: SumoStatistics, vehicles: VehicleTotals) -> float:

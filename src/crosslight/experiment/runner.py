@@ -14,10 +14,10 @@ import time as wallclock
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal, Protocol, cast
+from typing import TYPE_CHECKING, Any, Literal, Protocol, cast
 
 import numpy as np
-import pandas as pd
+import numpy.typing as npt
 
 from crosslight import __version__
 from crosslight.control.actions import ActionSet, build_action_set
@@ -59,6 +59,9 @@ from crosslight.scenarios.user_demand import UserDemand, with_user_demand
 from crosslight.sim.port import OpenSimulator, SimulatorPort
 from crosslight.sim.simulation import Backend, SimConfig, Simulation
 from crosslight.sim.sumo_home import sumo_version
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 ProgressFn = Callable[["StepProgress"], None]
 Role = Literal["run", "train"]
@@ -208,15 +211,22 @@ class _Timeseries:
         self.ped = np.zeros(n, dtype=np.int32)
         self.crossing = np.zeros(n, dtype=np.int32)
         self.action = np.zeros(n, dtype=np.int32)
+        self._codes = np.arange(len(ids), dtype=np.int32)
         self.rows = 0
 
-    def add(self, t: float, k: int, veh: int, ped: int, crossing: int, action: int) -> None:
-        r = self.rows
-        if r >= len(self.time):
+    def add_step(
+        self, t: float, veh: list[int], ped: list[int], crossing: list[int], action: list[int]
+    ) -> None:
+        """One step's rows, one per intersection in ``ids`` order."""
+        r, n = self.rows, len(self.ids)
+        while r + n > len(self.time):
             self._grow()
-        self.time[r], self.tls[r], self.veh[r] = t, k, veh
-        self.ped[r], self.crossing[r], self.action[r] = ped, crossing, action
-        self.rows += 1
+        rows = slice(r, r + n)
+        self.time[rows] = t
+        self.tls[rows] = self._codes
+        self.veh[rows], self.ped[rows], self.crossing[rows] = veh, ped, crossing
+        self.action[rows] = action
+        self.rows += n
 
     def _grow(self) -> None:
         for name in ("time", "tls", "veh", "ped", "crossing", "action"):
@@ -224,6 +234,8 @@ class _Timeseries:
             setattr(self, name, np.concatenate([arr, np.zeros_like(arr)]))
 
     def frame(self) -> pd.DataFrame:
+        import pandas as pd
+
         r = self.rows
         return pd.DataFrame(
             {
@@ -235,6 +247,38 @@ class _Timeseries:
                 "action": self.action[:r],
             }
         )
+
+    def write_parquet(self, path: Path) -> None:
+        """The rows as Parquet, read back by pandas as :meth:`frame` (``tls_id`` categorical).
+
+        Written with pyarrow alone, its arrays made from buffers (``pa.array`` would import
+        pandas to check its argument): a run then never loads pandas (~0.4 s, ~45 MiB).
+        """
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        def column(values: npt.NDArray[Any]) -> pa.Array:
+            values = np.ascontiguousarray(values)
+            kind = pa.from_numpy_dtype(values.dtype)
+            return pa.Array.from_buffers(kind, len(values), [None, pa.py_buffer(values)])
+
+        names = [tls_id.encode() for tls_id in self.ids]
+        offsets = np.cumsum([0, *map(len, names)], dtype=np.int32)
+        buffers = [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(names))]
+        ids = pa.Array.from_buffers(pa.string(), len(names), buffers)
+        r = self.rows
+        table = pa.Table.from_arrays(
+            [
+                column(self.time[:r]),
+                pa.DictionaryArray.from_arrays(column(self.tls[:r]), ids),
+                column(self.veh[:r]),
+                column(self.ped[:r]),
+                column(self.crossing[:r]),
+                column(self.action[:r]),
+            ],
+            names=["time", "tls_id", "veh_queue", "ped_waiting", "ped_crossing", "action"],
+        )
+        pq.write_table(table, path)
 
 
 def _noise_additional(out_dir: Path, scenario: Scenario) -> Path:
@@ -317,18 +361,27 @@ class Day:
             observer = Observer(sim, self.network)
             self._prepare_signals(sim)
             actions = dict.fromkeys(ids, -1)
+            no_actions = [-1] * len(ids)
             last_state = {tls_id: s.start_state for tls_id, s in self.shields.items()}
             every = max(1, self.scenario.duration_s // 200)
             clock = wallclock.perf_counter
             result = self.result
+            drives = self.controller.drives_signals
             while not sim.is_done():
                 t0 = clock()
                 sim.step()
                 t1 = clock()
                 now = sim.time
-                snaps = observer.observe()
+                if drives:
+                    snaps = observer.observe()
+                    veh = [snaps[i].total_veh_queue for i in ids]
+                    ped = [snaps[i].total_ped_waiting for i in ids]
+                    crossing = [sum(snaps[i].ped_crossing) for i in ids]
+                else:  # SUMO runs its programs: the time series needs only the totals
+                    totals = observer.totals()
+                    veh, ped, crossing = totals.veh_queue, totals.ped_waiting, totals.ped_crossing
                 t2 = clock()
-                if self.controller.drives_signals:
+                if drives:
                     actions = self._control(sim, now, snaps, last_state)
                 t3 = clock()
                 self._check_signals(sim, now)
@@ -337,13 +390,10 @@ class Day:
                 result.observe_s += t2 - t1
                 result.control_s += t3 - t2
                 result.monitor_s += t4 - t3
-                veh_total = ped_total = 0
-                for k, tls_id in enumerate(ids):
-                    snap = snaps[tls_id]
-                    veh, ped = snap.total_veh_queue, snap.total_ped_waiting
-                    veh_total += veh
-                    ped_total += ped
-                    series.add(now, k, veh, ped, sum(snap.ped_crossing), actions[tls_id])
+                veh_total, ped_total = sum(veh), sum(ped)
+                series.add_step(
+                    now, veh, ped, crossing, [actions[i] for i in ids] if drives else no_actions
+                )
                 self.result.steps += 1
                 self.result.veh_queue_cum += veh_total
                 self.result.ped_queue_cum += ped_total
@@ -552,6 +602,12 @@ def _day_row(result: DayResult) -> dict[str, Any]:
     return {k: v for k, v in asdict(result).items() if k not in timing}
 
 
+def _write_training_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    import pandas as pd  # only learners and training runs write it
+
+    pd.DataFrame(rows).to_csv(path, index=False)
+
+
 class _LearningController(Controller, Learner, Protocol):
     """A controller that learns: what :func:`train` drives."""
 
@@ -594,7 +650,7 @@ def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None 
         controller.save_policy(checkpoint)
         _write_atomic(progress_file, json.dumps({"days_done": day + 1, "rows": rows}))
     controller.save_policy(folder / "policy.npz")
-    pd.DataFrame(rows).to_csv(folder / "training.csv", index=False)
+    _write_training_csv(folder / "training.csv", rows)
     meta = {
         "run_id": settings.run_id,
         "scenario": settings.scenario,
@@ -649,7 +705,7 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
                        out_dir=partial, progress=progress)  # fmt: skip
         series = measured.run()
         days.append(measured.result)
-        series.frame().to_parquet(partial / "timeseries.parquet", index=False)
+        series.write_parquet(partial / "timeseries.parquet")
 
         if settings.save_policy is not None:
             if learner is None:
@@ -658,7 +714,7 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
         if learner is not None:
             learner.save_policy(partial / "policy.npz")
         if settings.train_days > 0 or learner is not None:
-            pd.DataFrame([_day_row(d) for d in days]).to_csv(partial / "training.csv", index=False)
+            _write_training_csv(partial / "training.csv", [_day_row(d) for d in days])
 
         meta = {
             "run_id": settings.run_id,

@@ -21,6 +21,19 @@ HALTING_SPEED_MPS = 0.1  # SUMO's own halting threshold for lanes (getLastStepHa
 
 
 @dataclass(frozen=True)
+class NetworkTotals:
+    """Per-intersection totals of one step, in network order: what the time series keeps.
+
+    A controller that does not drive the signals (SUMO runs its programs) needs no snapshot:
+    the runner reads only these, which costs a fraction of building every snapshot.
+    """
+
+    veh_queue: list[int]  # halting vehicles on the approaches (snapshot.total_veh_queue)
+    ped_waiting: list[int]  # persons waiting at its crosswalk ends (total_ped_waiting)
+    ped_crossing: list[int]  # persons on its crossings (sum(snapshot.ped_crossing))
+
+
+@dataclass(frozen=True)
 class _Plan:
     """Precomputed index arrays of one intersection, in snapshot order."""
 
@@ -54,10 +67,11 @@ class Observer:
 
         group_of: list[int] = []
         lane_of: list[int] = []
+        inter_of: list[int] = []  # intersection index of each (group, lane) entry
         plans: list[_Plan] = []
         edges: list[str] = []
         group = 0
-        for inter in (network[i] for i in network.ids):
+        for position, inter in enumerate(network[i] for i in network.ids):
             feeders_of = {
                 lane: feeders
                 for approach in inter.approaches
@@ -74,6 +88,7 @@ class Observer:
                 for lane in approach.detector_lanes:
                     group_of.append(group)
                     lane_of.append(index(lane))
+                    inter_of.append(position)
                 group += 1
             plans.append(
                 _Plan(
@@ -95,7 +110,54 @@ class Observer:
         self._group_lanes = np.array(lane_of, dtype=np.int64)
         self._n_groups = group
         self._walking_areas = tuple(e for e in dict.fromkeys(edges) if "_w" in e)
+        self._lane_inters = np.array(inter_of, dtype=np.int64)
+        self._n_inters = len(plans)
+        # (crossing, left area, right area) per crosswalk, per intersection
+        self._crosswalks = tuple(
+            tuple((c, left, right) for c, (left, right) in zip(p.crossings, p.ends, strict=True))
+            for p in plans
+        )
+        self._has_crosswalks = any(self._crosswalks)
         sim.watch(list(lanes), edges)
+
+    def totals(self) -> NetworkTotals:
+        """Only the per-intersection totals of this step (no snapshots, no signal states)."""
+        halting, _ = self._sim.lane_counts()
+        queue = np.bincount(
+            self._lane_inters, weights=halting[self._group_lanes], minlength=self._n_inters
+        ).astype(np.int64)
+        n = self._n_inters
+        if not self._has_crosswalks:
+            return NetworkTotals(queue.tolist(), [0] * n, [0] * n)
+        persons = self._sim.edge_persons()
+        waiting_for = self._waiting_for(persons)
+        ped_waiting: list[int] = []
+        ped_crossing: list[int] = []
+        for crosswalks in self._crosswalks:
+            waiting = crossing_now = 0
+            for crossing, left, right in crosswalks:
+                waiting += waiting_for.get(left, {}).get(crossing, 0)
+                waiting += waiting_for.get(right, {}).get(crossing, 0)
+                crossing_now += len(persons.get(crossing, ()))
+            ped_waiting.append(waiting)
+            ped_crossing.append(crossing_now)
+        return NetworkTotals(queue.tolist(), ped_waiting, ped_crossing)
+
+    def _waiting_for(self, persons: dict[str, tuple[str, ...]]) -> dict[str, dict[str, int]]:
+        """Per walking area, how many standing persons wait for each crossing."""
+        sim = self._sim
+        waiting_for: dict[str, dict[str, int]] = {}
+        for edge in self._walking_areas:
+            ids = persons.get(edge, ())
+            if not ids:
+                continue
+            counts: dict[str, int] = {}
+            for pid in ids:
+                if sim.person_speed(pid) < HALTING_SPEED_MPS:
+                    nxt = sim.person_next_edge(pid)
+                    counts[nxt] = counts.get(nxt, 0) + 1
+            waiting_for[edge] = counts
+        return waiting_for
 
     def observe(self) -> dict[str, IntersectionSnapshot]:
         sim = self._sim
@@ -110,18 +172,7 @@ class Observer:
         padded = np.append(halting, 0)  # index -1 (crossing links) reads the trailing 0
         padded_present = np.append(vehicles, 0)
         persons = sim.edge_persons()
-        # Which crossing each standing person on a walking area waits for.
-        waiting_for: dict[str, dict[str, int]] = {}
-        for edge in self._walking_areas:
-            ids = persons.get(edge, ())
-            if not ids:
-                continue
-            counts: dict[str, int] = {}
-            for pid in ids:
-                if sim.person_speed(pid) < HALTING_SPEED_MPS:
-                    nxt = sim.person_next_edge(pid)
-                    counts[nxt] = counts.get(nxt, 0) + 1
-            waiting_for[edge] = counts
+        waiting_for = self._waiting_for(persons)
         queue_list, present_list = queue.tolist(), present.tolist()
         result: dict[str, IntersectionSnapshot] = {}
         for plan in self._plans:
