@@ -122,7 +122,7 @@ class Observer:
 
     def totals(self) -> NetworkTotals:
         """Only the per-intersection totals of this step (no snapshots, no signal states)."""
-        halting, _ = self._sim.lane_counts()
+        halting = self._sim.halting_counts()
         queue = np.bincount(
             self._lane_inters, weights=halting[self._group_lanes], minlength=self._n_inters
         ).astype(np.int64)

@@ -44,6 +44,11 @@ class SimulatorPort(Protocol):
         """(halting, vehicles) on every watched lane, in :meth:`watch` order."""
         ...
 
+    def halting_counts(self) -> npt.NDArray[np.int64]:
+        """Halting vehicles on every watched lane, in :meth:`watch` order (the first array of
+        :meth:`lane_counts`, for a step that needs no more)."""
+        ...
+
     def edge_persons(self) -> dict[str, tuple[str, ...]]:
         """Person ids on every watched edge."""
         ...

@@ -231,6 +231,12 @@ class Simulation:
         vehicles = np.fromiter((vehicle_map.get(ln, 0) for ln in lanes), np.int64, n)
         return halting, vehicles
 
+    def halting_counts(self) -> npt.NDArray[np.int64]:
+        """Halting vehicles on every watched lane, in :meth:`watch` order, as an array."""
+        halting_map = self.lane_halting()
+        lanes = self._watched_lanes
+        return np.fromiter((halting_map.get(ln, 0) for ln in lanes), np.int64, len(lanes))
+
     @property
     def watched_lanes(self) -> tuple[str, ...]:
         return self._watched_lanes
@@ -298,6 +304,12 @@ class Simulation:
 class LibsumoSimulation(Simulation):
     """SUMO in this process through libsumo (the default: the fastest path here)."""
 
+    def start(self) -> LibsumoSimulation:
+        super().start()
+        self._lane_halting = self._getter("lane", "getLastStepHaltingNumber")
+        self._lane_vehicles = self._getter("lane", "getLastStepVehicleNumber")
+        return self
+
     def lane_counts(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
         """(halting, vehicles) on every watched lane, in :meth:`watch` order, as arrays.
 
@@ -306,17 +318,14 @@ class LibsumoSimulation(Simulation):
         """
         lanes = self._watched_lanes
         n = len(lanes)
-        raw = getattr(self._api, "_libsumo", None)
-        get_h = getattr(
-            raw, "lane_getLastStepHaltingNumber", self.conn.lane.getLastStepHaltingNumber
-        )
-        get_v = getattr(
-            raw, "lane_getLastStepVehicleNumber", self.conn.lane.getLastStepVehicleNumber
-        )
         return (
-            np.fromiter(map(get_h, lanes), np.int64, n),
-            np.fromiter(map(get_v, lanes), np.int64, n),
+            np.fromiter(map(self._lane_halting, lanes), np.int64, n),
+            np.fromiter(map(self._lane_vehicles, lanes), np.int64, n),
         )
+
+    def halting_counts(self) -> npt.NDArray[np.int64]:
+        lanes = self._watched_lanes
+        return np.fromiter(map(self._lane_halting, lanes), np.int64, len(lanes))
 
 
 class TraciSimulation(Simulation):
