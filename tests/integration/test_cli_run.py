@@ -46,6 +46,31 @@ def test_run_static_writes_outputs(tmp_path: Path) -> None:
     assert series["veh_queue"].sum() > 0 and series["ped_waiting"].sum() > 0
 
 
+# Runs `crosslight run` in this interpreter and prints the heavy modules it loaded.
+_IMPORTS_OF_A_RUN = """
+import sys
+from crosslight.cli import main
+try:
+    main()
+except SystemExit as exit:
+    assert not exit.code, exit.code
+print(sorted(m for m in ("pandas", "matplotlib", "crosslight.experiment.compare",
+                         "crosslight.report.build") if m in sys.modules))
+"""
+
+
+def test_a_run_loads_neither_pandas_nor_compare_nor_the_report(tmp_path: Path) -> None:
+    """Start-up time and memory of a run (docs/benchmarks.md): pandas alone is ~0.4 s."""
+    proc = subprocess.run(
+        [sys.executable, "-c", _IMPORTS_OF_A_RUN, "run", "--scenario", "grid", "--controller",
+         "sumo-static", "--duration", "30", "--out", str(tmp_path)],
+        capture_output=True, text=True, env=dict(os.environ), check=False,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "[]"
+    assert "result: vehicle wait" in proc.stdout
+
+
 def test_same_seed_same_result(tmp_path: Path) -> None:
     args = ("run", "--duration", "200", "--seed", "5", "--ped-rate", "low")
     first = crosslight(*args, "--out", str(tmp_path / "a"))

@@ -11,6 +11,7 @@ import itertools
 import math
 from pathlib import Path
 
+import pandas as pd
 import pytest
 from _hand_made import plus_intersection, right_of_way_of
 
@@ -18,7 +19,9 @@ from crosslight.control.base import SumoProgram
 from crosslight.control.maxpressure import MaxPressure
 from crosslight.control.options import ControllerOptions
 from crosslight.control.registry import make_controller
+from crosslight.experiment.metrics import read_queue_totals
 from crosslight.experiment.runner import Day, RunSettings
+from crosslight.model.observe import Observer
 from crosslight.model.topology import NetworkModel
 from crosslight.scenarios.base import Scenario
 from crosslight.sim.scripted import ScriptedPerson, ScriptedSimulation, ScriptedStep
@@ -126,6 +129,41 @@ def test_a_sumo_run_controller_gets_its_program_and_no_states() -> None:
     assert sim.sent == []  # the monitor read it back and found nothing to latch
     assert day.monitor.steps == 10 and not day.monitor.latched("C")
     assert day.result.steps == 10
+
+
+def test_a_sumo_run_day_records_the_same_series_as_a_driven_one_from_totals_alone() -> None:
+    """SUMO's own programs need no snapshots: the loop reads only the observer's totals,
+    which must count what the snapshots of the same steps count."""
+    script = _script()
+    by_program = _day(_ProgramOnly(), ScriptedSimulation(script, signal_states={"C": "r" * 16}))
+    driven = _day(MaxPressure(n_actions=4), ScriptedSimulation(script))
+    program_series, driven_series = by_program.run().frame(), driven.run().frame()
+    columns = ["time", "tls_id", "veh_queue", "ped_waiting", "ped_crossing"]
+    assert program_series[columns].equals(driven_series[columns])
+    assert program_series["action"].eq(-1).all()
+    assert by_program.result.veh_queue_cum == driven.result.veh_queue_cum == 4 * STEPS
+    assert by_program.result.ped_queue_cum == driven.result.ped_queue_cum == STEPS
+
+
+def test_observer_totals_add_up_the_snapshots() -> None:
+    sim = ScriptedSimulation(_script(4))
+    observer = Observer(sim, _network())
+    for _ in range(4):
+        sim.step()
+        snaps, totals = observer.observe(), observer.totals()
+        assert totals.veh_queue == [snaps["C"].total_veh_queue]
+        assert totals.ped_waiting == [snaps["C"].total_ped_waiting] == [1]
+        assert totals.ped_crossing == [sum(snaps["C"].ped_crossing)]
+
+
+def test_the_time_series_parquet_reads_back_as_its_frame(tmp_path: Path) -> None:
+    day = _day(MaxPressure(n_actions=4), ScriptedSimulation(_script(30)), 30)
+    series = day.run()
+    series.write_parquet(tmp_path / "timeseries.parquet")
+    back = pd.read_parquet(tmp_path / "timeseries.parquet")
+    assert back.equals(series.frame())
+    assert back.dtypes.to_dict() == series.frame().dtypes.to_dict()
+    assert read_queue_totals(tmp_path / "timeseries.parquet") == (4 * 30, 30)
 
 
 def test_a_learner_records_its_mean_reward_on_the_scripted_day() -> None:
