@@ -47,12 +47,19 @@ from crosslight.errors import ConfigError
 from crosslight.experiment.intersections import write_detectors
 from crosslight.faults.cabinet import Cabinet
 from crosslight.faults.plan import FaultPlan
-from crosslight.model.build import build_network_model
+from crosslight.model.build import cached_network_model
 from crosslight.model.observe import Observer
 from crosslight.model.right_of_way import SignalRightOfWay
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import NetworkModel
-from crosslight.scenarios.base import DemandSpec, PedRate, Scenario, ScenarioSource, params_key
+from crosslight.scenarios.base import (
+    DemandSpec,
+    PedRate,
+    Scenario,
+    ScenarioSource,
+    cache_root,
+    params_key,
+)
 from crosslight.scenarios.registry import get_source
 from crosslight.scenarios.routes import PERSON_TAGS, VEHICLE_TAGS, count_departures
 from crosslight.scenarios.user_demand import UserDemand, with_user_demand
@@ -67,6 +74,7 @@ ProgressFn = Callable[["StepProgress"], None]
 Role = Literal["run", "train"]
 TRAINING_DIR = "training"  # training runs' folders, beside "runs"
 TRAIN_JSON = "train.json"
+MODEL_CACHE = "network-models"  # under the scenario cache: pickled intersection models
 
 
 @dataclass(frozen=True)
@@ -629,7 +637,7 @@ def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None 
     """
     started = wallclock.perf_counter()
     source = get_source(settings.scenario)
-    network = build_network_model(source.network())
+    network = cached_network_model(source.network(), cache_root() / MODEL_CACHE)
     controller = _learner(settings)
     folder = training_dir(out_root, settings)
     folder.mkdir(parents=True, exist_ok=True)
@@ -677,7 +685,7 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
         return train(settings, out_root, progress=progress)
     started = wallclock.perf_counter()
     source = with_user_demand(get_source(settings.scenario), settings.user_demand)
-    network = build_network_model(source.network())
+    network = cached_network_model(source.network(), cache_root() / MODEL_CACHE)
     controller = make_controller(settings.controller, settings.options)
     check_faults(settings, network, controller)
     learner = controller if isinstance(controller, Learner) else None

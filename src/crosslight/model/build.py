@@ -8,7 +8,10 @@ right walking areas), its signal links and their conflict matrix (from the net's
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import pickle
 import xml.etree.ElementTree as ET
 from collections import defaultdict, deque
 from collections.abc import Iterable
@@ -56,6 +59,46 @@ def read_net(net_file: Path) -> Any:
         raise NetworkError(
             f"network file {path} could not be read as a SUMO network: {exc}"
         ) from None
+
+
+def cached_network_model(
+    net_file: Path, cache_dir: Path, *, detection_range_m: float = DETECTION_RANGE_M
+) -> NetworkModel:
+    """:func:`build_network_model`, kept as a pickle in ``cache_dir``.
+
+    Keyed by the network file (path, size, modification time), the detection range and the
+    source of the code that builds the model, so an edited network or a changed builder is
+    built again. Reading the pickle spares a run importing sumolib and parsing the network
+    (0.3-0.6 s and tens of MiB on the RESCO maps, docs/benchmarks.md). A cache that cannot be
+    read or written is ignored: the model is built as without it.
+    """
+    path = Path(net_file)
+    try:
+        stat = path.resolve().stat()
+    except OSError:
+        return build_network_model(path, detection_range_m=detection_range_m)  # its error
+    digest = hashlib.sha256()
+    for part in (str(path.resolve()), str(stat.st_size), str(stat.st_mtime_ns),
+                 repr(detection_range_m)):  # fmt: skip
+        digest.update(part.encode() + b"\0")
+    for module in (Path(__file__), Path(__file__).with_name("topology.py")):
+        digest.update(module.read_bytes())
+    cached = cache_dir / f"{digest.hexdigest()[:24]}.pickle"
+    try:
+        model = pickle.loads(cached.read_bytes())
+        if isinstance(model, NetworkModel):
+            return model
+    except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError, TypeError):
+        pass
+    model = build_network_model(path, detection_range_m=detection_range_m)
+    try:
+        cache_dir.mkdir(parents=True, exist_ok=True)
+        tmp = cached.with_name(f"{cached.name}.{os.getpid()}.tmp")  # private: parallel runs
+        tmp.write_bytes(pickle.dumps(model, protocol=pickle.HIGHEST_PROTOCOL))
+        tmp.replace(cached)
+    except OSError:
+        pass
+    return model
 
 
 def build_network_model(
