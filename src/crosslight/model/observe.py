@@ -118,6 +118,15 @@ class Observer:
             for p in plans
         )
         self._has_crosswalks = any(self._crosswalks)
+        # For the totals: which intersections a person standing on a walking area and bound
+        # for a crossing waits at (once per crosswalk end it is), and whose crossing is which.
+        self._end_owners: dict[tuple[str, str], list[int]] = {}
+        self._crossing_owners: list[tuple[int, str]] = []
+        for position, crosswalks in enumerate(self._crosswalks):
+            for crossing, left, right in crosswalks:
+                for area in (left, right):
+                    self._end_owners.setdefault((area, crossing), []).append(position)
+                self._crossing_owners.append((position, crossing))
         sim.watch(list(lanes), edges)
 
     def totals(self) -> NetworkTotals:
@@ -129,18 +138,19 @@ class Observer:
         n = self._n_inters
         if not self._has_crosswalks:
             return NetworkTotals(queue.tolist(), [0] * n, [0] * n)
-        persons = self._sim.edge_persons()
-        waiting_for = self._waiting_for(persons)
-        ped_waiting: list[int] = []
-        ped_crossing: list[int] = []
-        for crosswalks in self._crosswalks:
-            waiting = crossing_now = 0
-            for crossing, left, right in crosswalks:
-                waiting += waiting_for.get(left, {}).get(crossing, 0)
-                waiting += waiting_for.get(right, {}).get(crossing, 0)
-                crossing_now += len(persons.get(crossing, ()))
-            ped_waiting.append(waiting)
-            ped_crossing.append(crossing_now)
+        sim = self._sim
+        persons = sim.edge_persons()
+        # only the persons standing on walking areas are visited, not every crosswalk end
+        ped_waiting = [0] * n
+        owners = self._end_owners
+        for edge in self._walking_areas:
+            for pid in persons.get(edge, ()):
+                if sim.person_speed(pid) < HALTING_SPEED_MPS:
+                    for k in owners.get((edge, sim.person_next_edge(pid)), ()):
+                        ped_waiting[k] += 1
+        ped_crossing = [0] * n
+        for k, crossing in self._crossing_owners:
+            ped_crossing[k] += len(persons.get(crossing, ()))
         return NetworkTotals(queue.tolist(), ped_waiting, ped_crossing)
 
     def _waiting_for(self, persons: dict[str, tuple[str, ...]]) -> dict[str, dict[str, int]]:

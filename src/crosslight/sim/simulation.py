@@ -327,6 +327,11 @@ class LibsumoSimulation(Simulation):
         lanes = self._watched_lanes
         return np.fromiter(map(self._lane_halting, lanes), np.int64, len(lanes))
 
+    def edge_persons(self) -> dict[str, tuple[str, ...]]:
+        """Person ids on every watched edge (libsumo's getter already returns tuples)."""
+        edges = self._watched_edges
+        return dict(zip(edges, map(self._edge_persons, edges), strict=True))
+
 
 class TraciSimulation(Simulation):
     """SUMO as a separate process through the traci socket (sumo-gui; several simulations
