@@ -37,7 +37,7 @@ unit: $(STAMP)
 integration: $(STAMP)
 	$(BIN)/python -m pytest tests/integration -q
 
-## make benchmark: wall time against plain sumo (see docs/benchmarks.md)
+## make benchmark: wall time and memory against plain sumo on ingolstadt21, cologne8 and the grid (docs/benchmarks.md)
 benchmark: $(STAMP)
 	$(BIN)/python benchmarks/bench_run.py
 
