@@ -10,7 +10,6 @@ data frames. Everything here is also exported from :mod:`crosslight` itself.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -22,24 +21,21 @@ import pandas as pd
 from crosslight.control.actions import ActionSet, build_action_set
 from crosslight.control.registry import ControllerOptions, parse_actions, resolve_factory
 from crosslight.control.shield import parse_timing
-from crosslight.experiment.compare import (
-    CompareOutcome,
-    ComparePlan,
-    PlanRequest,
-    execute,
-    make_plan,
+from crosslight.experiment import store
+from crosslight.experiment.metrics import RunMetrics, compute_run_metrics
+from crosslight.experiment.plan import ComparePlan, PlanRequest, make_plan
+from crosslight.experiment.runner import (
+    ProgressFn,
+    RunSettings,
+    check_cache_writable,
+    check_run_inputs,
+    existing_run_note,
+    ped_rate_for,
     run_dir,
-    summarise_outcome,
 )
-from crosslight.experiment.metrics import (
-    RUN_JSON,
-    TIMESERIES_PARQUET,
-    TRIPINFO_XML,
-    RunMetrics,
-    compute_run_metrics,
-)
-from crosslight.experiment.runner import ProgressFn, RunSettings
 from crosslight.experiment.runner import run as run_settings
+from crosslight.experiment.scheduler import CompareOutcome, execute
+from crosslight.experiment.summary import summarise_runs
 from crosslight.experiment.trips import read_trips
 from crosslight.model.build import build_network_model
 from crosslight.model.topology import NetworkModel
@@ -100,8 +96,7 @@ class RunResult:
     @cached_property
     def meta(self) -> dict[str, Any]:
         """``run.json``: settings, versions, shield audit."""
-        data: dict[str, Any] = json.loads((self.folder / RUN_JSON).read_text(encoding="utf-8"))
-        return data
+        return store.read_record(self.folder).as_dict()
 
     @cached_property
     def metrics(self) -> RunMetrics:
@@ -117,12 +112,12 @@ class RunResult:
     def timeseries(self) -> pd.DataFrame:
         """Per step and intersection: ``time``, ``tls_id``, ``veh_queue``, ``ped_waiting``,
         ``ped_crossing``, ``action``."""
-        return pd.read_parquet(self.folder / TIMESERIES_PARQUET)
+        return pd.read_parquet(self.folder / store.TIMESERIES_PARQUET)
 
     @property
     def trips(self) -> pd.DataFrame:
         """One row per vehicle and person (:func:`crosslight.experiment.trips.read_trips`)."""
-        return read_trips(self.folder / TRIPINFO_XML)
+        return read_trips(self.folder / store.TRIPINFO_XML)
 
     @property
     def shield(self) -> dict[str, Any]:
@@ -135,11 +130,12 @@ def run(
     scenario: str = "grid",
     controller: str = "sumo-static",
     *,
-    ped_rate: str | PedRate = "high",
+    ped_rate: str | PedRate | None = None,
     seed: int = 1,
     duration_s: int = 3600,
     train_days: int = 0,
     out: str | Path = "results",
+    force: bool = False,
     options: ControllerOptions | None = None,
     actions: str | int | None = None,
     timing: str = "mutcd",
@@ -154,6 +150,8 @@ def run(
     ``controller`` is a built-in name, ``module:Name`` or an entry-point name
     (:mod:`crosslight.control.registry`); ``options`` are the learners' and max-pressure's
     settings (``actions`` overrides ``options.actions``: 4, 6, 8 or ``"program"``).
+    ``ped_rate`` defaults to ``high`` (``none`` on vehicle-only maps). A finished run is not
+    run again unless ``force``; the inputs are checked as ``crosslight run`` checks them.
     """
     resolve_factory(controller)
     opts = options or ControllerOptions()
@@ -162,7 +160,7 @@ def run(
     settings = RunSettings(
         scenario=scenario,
         controller=controller,
-        ped_rate=ped_rate if isinstance(ped_rate, PedRate) else PedRate.parse(ped_rate),
+        ped_rate=ped_rate_for(scenario, ped_rate),
         seed=seed,
         duration_s=duration_s,
         train_days=train_days,
@@ -173,7 +171,11 @@ def run(
         user_demand=UserDemand.from_options(routes, counts),
     )
     get_source(scenario)  # an unknown scenario fails before anything is written
-    return RunResult(run_settings(settings, Path(out), progress=progress))
+    out_dir = Path(out)
+    check_run_inputs(settings, out_dir)
+    with store.locked(out_dir):
+        existing_run_note(settings, out_dir, force=force)
+        return RunResult(run_settings(settings, out_dir, progress=progress))
 
 
 @dataclass
@@ -268,13 +270,17 @@ def compare(
         )
     )
     plan = resolved.plan
-    outcome = execute(plan)
-    summary = summarise_outcome(outcome)
-    result = Comparison(plan, outcome, summary.path)
-    result.runs = [RunResult(run_dir(plan.out, s)) for s in outcome.finished_runs()]
-    if report and summary.path is not None and not outcome.interrupted:
-        from crosslight.report.build import build_report
+    store.check_writable_folder(plan.out)
+    check_cache_writable()
+    with store.locked(plan.out):
+        outcome = execute(plan)
+        finished = outcome.finished_runs()
+        summary = summarise_runs(plan.out, [s.run_id for s in finished])
+        result = Comparison(plan, outcome, summary.path)
+        result.runs = [RunResult(run_dir(plan.out, s)) for s in finished]
+        if report and summary.path is not None and not outcome.interrupted:
+            from crosslight.report.build import build_report
 
-        _md, html = build_report(plan.out)
-        result.report_path = html
+            _md, html = build_report(plan.out)
+            result.report_path = html
     return result

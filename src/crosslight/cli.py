@@ -6,6 +6,7 @@ is printed as one ``error: ...`` line on stderr with exit code 2, and no traceba
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -111,13 +112,49 @@ def _register_optional_commands() -> None:
     register_compare(app)
 
 
+# Options of `run` that only the learners read: given to a built-in baseline they are refused.
+LEARNER_OPTIONS = (
+    "exploration", "weights", "decision_interval", "epsilon", "state_bins", "ped_bins",
+    "ped_ends", "backoff", "greedy", "paper_literal", "learner_state", "pressure_state",
+    "pressure_edges", "elapsed_state", "long_wait", "share", "semi_mdp", "gamma", "alpha_floor",
+    "epsilon_final", "epsilon_decay_days", "scaled_exploration", "temperature", "ucb_c",
+    "fallback_visits", "per_person", "ped_pressure",
+)  # fmt: skip
+
+
+def given_options(ctx: typer.Context) -> set[str]:
+    """Parameters the user gave on the command line (not left at their defaults)."""
+    source = ctx.get_parameter_source
+    return {k for k in ctx.params if getattr(source(k), "name", "DEFAULT") != "DEFAULT"}
+
+
+def _refuse_learner_options(ctx: typer.Context, controller: str) -> None:
+    from crosslight.control.registry import builtin_names
+    from crosslight.experiment.plan import controller_learns
+
+    if controller not in builtin_names() or controller_learns(controller):
+        return  # a learner, or a plugin (it gets every option and reads what it wants)
+    given = sorted(given_options(ctx) & set(LEARNER_OPTIONS))
+    if given:
+        flags = ", ".join("--" + name.replace("_", "-") for name in given)
+        raise ConfigError(
+            f"{flags}: learner options, and {controller} does not learn: leave them out "
+            "(they apply to maql and marl)"
+        )
+
+
 @app.command("run")
 def run_command(
+    ctx: typer.Context,
     scenario: Annotated[str, typer.Option(help="Scenario name (see `scenario list`).")] = "grid",
     controller: Annotated[str, typer.Option(help="Controller name.")] = "sumo-static",
     ped_rate: Annotated[
-        str, typer.Option(help="Pedestrian rate: high, medium, low, none.")
-    ] = "high",
+        str | None,
+        typer.Option(
+            help="Pedestrian rate: high, medium, low, none. Default: high (none on "
+            "vehicle-only maps)."
+        ),
+    ] = None,
     seed: Annotated[int, typer.Option(help="Seed of demand and SUMO.")] = 1,
     duration: Annotated[int, typer.Option(help="Simulated seconds of the measured day.")] = 5400,
     train_days: Annotated[int, typer.Option(help="Training days before the measured day.")] = 0,
@@ -194,6 +231,9 @@ def run_command(
     load_policy: Annotated[Path | None, typer.Option(help="Policy file to start from.")] = None,
     save_policy: Annotated[Path | None, typer.Option(help="Write the learned policy here.")] = None,
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("results"),
+    force: Annotated[
+        bool, typer.Option("--force", help="Run again even if this run is already finished.")
+    ] = False,
     gui: Annotated[bool, typer.Option("--gui", help="Watch in sumo-gui (uses traci).")] = False,
     gui_delay: Annotated[
         float, typer.Option(help="With --gui: milliseconds between steps (0: full speed).")
@@ -223,14 +263,26 @@ def run_command(
     """Run one simulation and write its outputs under OUT/runs/<run id>/."""
     from crosslight.control.registry import ControllerOptions, parse_actions, resolve_factory
     from crosslight.control.shield import parse_timing
-    from crosslight.experiment.runner import RunSettings, StepProgress, run
-    from crosslight.scenarios.base import PedRate
+    from crosslight.experiment import store
+    from crosslight.experiment.runner import (
+        RunSettings,
+        StepProgress,
+        check_run_inputs,
+        existing_run_note,
+        ped_rate_for,
+        run,
+    )
     from crosslight.scenarios.registry import get_source
     from crosslight.scenarios.user_demand import UserDemand
     from crosslight.sim.simulation import Backend
 
     get_source(scenario)  # fail on an unknown scenario before anything starts
     resolve_factory(controller)  # built-in, module:Name or entry point; else one error line
+    _refuse_learner_options(ctx, controller)
+    if time_to_teleport < -1:
+        raise ConfigError(
+            f"--time-to-teleport must be -1 (never) or 0 or more seconds, not {time_to_teleport}"
+        )
     action_set = parse_actions(actions)
     timing_profile = parse_timing(timing)
     if gui_delay < 0:
@@ -272,7 +324,7 @@ def run_command(
     settings = RunSettings(
         scenario=scenario,
         controller=controller,
-        ped_rate=PedRate.parse(ped_rate),
+        ped_rate=ped_rate_for(scenario, ped_rate),
         seed=seed,
         duration_s=duration,
         train_days=train_days,
@@ -312,11 +364,16 @@ def run_command(
             f"queue={p.veh_queue} ped={p.ped_waiting}",
         )
 
-    try:
-        run_dir = run(settings, out, progress=on_step)
-        progress.update(task, completed=settings.duration_s, status="done")
-    finally:
-        progress.stop()
+    check_run_inputs(settings, out)
+    with store.locked(out):
+        note = existing_run_note(settings, out, force=force)
+        if note:
+            err_console.print(note, markup=False, highlight=False, soft_wrap=True)
+        try:
+            run_dir = run(settings, out, progress=on_step)
+            progress.update(task, completed=settings.duration_s, status="done")
+        finally:
+            progress.stop()
     console.print(run_result_line(run_dir), markup=False, highlight=False, soft_wrap=True)
 
 
@@ -362,10 +419,22 @@ def _main_options(
     del version
 
 
+def _stop_on_signal(signum: int, frame: object) -> None:
+    """SIGTERM and SIGHUP stop a command like Ctrl-C does (what `kill` and schedulers send)."""
+    del frame
+    from crosslight.experiment.scheduler import Stopped
+
+    signal.signal(signum, signal.SIG_IGN)  # once: the clean-up is not interrupted again
+    raise Stopped(signum)
+
+
 def main() -> None:
-    """Entry point: run the app, turning user errors into one line and exit code 2."""
-    _register_optional_commands()
+    """Entry point: run the app, turning user errors into one line and exit code 2, and a
+    stop signal (SIGINT, SIGTERM, SIGHUP) into exit code 128 + its number."""
+    for stop in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(stop, _stop_on_signal)
     try:
+        _register_optional_commands()
         # Without standalone mode typer returns (not raises) the code of typer.Exit and 130
         # on Ctrl-C; pass it on.
         code = app(standalone_mode=False)
@@ -382,9 +451,18 @@ def main() -> None:
         err_console.print(f"error: {exc.format_message()} (see --help)", markup=False,
                           highlight=False, soft_wrap=True)  # fmt: skip
         sys.exit(2)
-    except (typer.Abort, KeyboardInterrupt):
+    except OSError as exc:  # a full disk, a folder made read-only while we ran
+        where = f" {exc.filename}" if exc.filename else ""
+        err_console.print(
+            f"error: cannot write or read{where}: {exc.strerror or exc} (free some space or "
+            "fix the permissions, then run the command again; finished results are kept)",
+            markup=False, highlight=False, soft_wrap=True,
+        )  # fmt: skip
+        sys.exit(2)
+    except (typer.Abort, KeyboardInterrupt) as exc:
         err_console.print("interrupted", markup=False)
-        sys.exit(130)
+        stop = exc.__cause__ if isinstance(exc, typer.Abort) else exc  # click wraps Ctrl-C
+        sys.exit(getattr(stop, "exit_code", 130))
 
 
 if __name__ == "__main__":

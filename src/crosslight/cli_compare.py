@@ -1,7 +1,8 @@
 """``crosslight compare`` (the paper's experiment) and ``crosslight report DIR``.
 
 Exit codes of ``compare``: 0 all runs finished, 1 some run failed (the others are still
-summarised and reported), 2 bad input, 130 interrupted (finished runs kept and summarised).
+summarised and reported), 2 bad input, 130 / 143 / 129 stopped by SIGINT (Ctrl-C) / SIGTERM /
+SIGHUP (finished runs kept and summarised).
 """
 
 from __future__ import annotations
@@ -25,24 +26,28 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from crosslight.errors import ConfigError
-from crosslight.experiment.compare import (
+from crosslight.errors import ConfigError, CrosslightError
+from crosslight.experiment import store
+from crosslight.experiment.metrics import RunMetrics
+from crosslight.experiment.plan import (
     DEFAULT_CONTROLLERS,
     DEFAULT_PRESET,
     PRESETS,
     ComparePlan,
     PlanRequest,
+    make_plan,
+    parse_list,
+)
+from crosslight.experiment.runner import RunSettings, StepProgress, check_cache_writable
+from crosslight.experiment.scheduler import Redo, Stopped, execute
+from crosslight.experiment.summary import (
     RunFailure,
     Summary,
-    execute,
-    make_plan,
     mixed_settings,
-    parse_list,
+    read_summary,
     rebuild_summary,
-    summarise_outcome,
+    summarise_runs,
 )
-from crosslight.experiment.metrics import RunMetrics
-from crosslight.experiment.runner import RunSettings, StepProgress
 
 console = Console()
 err_console = Console(stderr=True)
@@ -160,11 +165,10 @@ def compare_command(
         counts=counts,
     )
     if config is not None:  # an experiment file (experiment/study_file.py)
+        from crosslight.cli import given_options
         from crosslight.experiment.study_file import apply_study, read_study
 
-        source = ctx.get_parameter_source  # DEFAULT: not on the command line
-        given = {k for k in ctx.params if getattr(source(k), "name", "DEFAULT") != "DEFAULT"}
-        request = apply_study(request, read_study(config), given)
+        request = apply_study(request, read_study(config), given_options(ctx))
     if not request.scenario:
         raise ConfigError("--scenario is missing (give it, or scenario = ... in --config)")
     resolved = make_plan(request)
@@ -174,11 +178,16 @@ def compare_command(
             f"warning: skipping controllers not available yet: {', '.join(resolved.unavailable)}",
             markup=False, highlight=False, soft_wrap=True,
         )  # fmt: skip
-    sys.exit(run_compare(plan))
+    store.check_writable_folder(plan.out)
+    check_cache_writable()
+    with store.locked(plan.out):
+        code = run_compare(plan)
+    sys.exit(code)
 
 
 def run_compare(plan: ComparePlan) -> int:
-    """Execute ``plan`` with a progress display, summarise and report; return the exit code."""
+    """Execute ``plan`` with a progress display, summarise and report; return the exit code.
+    The caller holds the results folder's lock."""
     runs = [settings for settings, _needs in plan.work()]
     total = len(runs)
     trainings = [s for s in runs if s.role == "train"]
@@ -203,9 +212,9 @@ def run_compare(plan: ComparePlan) -> int:
     try:
         with display:
             outcome = execute(plan, display)
-    except KeyboardInterrupt:  # outside the run loop (e.g. while starting): nothing to keep
+    except KeyboardInterrupt as exc:  # outside the run loop (while starting): nothing to keep
         err_console.print("interrupted", markup=False)
-        return 130
+        return exc.exit_code if isinstance(exc, Stopped) else 130
     elapsed = time.perf_counter() - started
     err_console.print(
         f"{_n(len(outcome.ran), 'run')} finished in {elapsed:.0f} s, "
@@ -220,7 +229,7 @@ def run_compare(plan: ComparePlan) -> int:
             markup=False, highlight=False, soft_wrap=True,
         )  # fmt: skip
 
-    summary = summarise_outcome(outcome)
+    summary = summarise_runs(plan.out, [s.run_id for s in outcome.finished_runs()])
     for failure in summary.failures:
         _print_failure(failure)
     code = outcome.exit_code
@@ -248,17 +257,37 @@ def report_command(
 
     summary.csv is recomputed from the run folders if it is missing.
     """
-    summary_path = results / "summary.csv"
-    if not summary_path.is_file():
-        summary: Summary = rebuild_summary(results)
-        for failure in summary.failures:
-            _print_failure(failure)
-        for line in mixed_settings(summary.rows, results):
-            err_console.print(f"warning: runs with different settings are averaged ({line})",
-                              markup=False, highlight=False)  # fmt: skip
-        console.print(f"summary: {summary.path} ({_n(len(summary.rows), 'run')}, recomputed)",
-                      markup=False)  # fmt: skip
-    _build_report(results)
+    if not results.is_dir():
+        raise CrosslightError(f"results folder {results} not found: check the path")
+    store.check_writable_folder(results, "results folder")
+    with store.locked(results):
+        summary_path = results / store.SUMMARY_CSV
+        if not summary_path.is_file():
+            summary: Summary = rebuild_summary(results)
+            for failure in summary.failures:
+                _print_failure(failure)
+            for line in mixed_settings(summary.rows, results):
+                err_console.print(f"warning: runs with different settings are averaged ({line})",
+                                  markup=False, highlight=False)  # fmt: skip
+            console.print(f"summary: {summary.path} ({_n(len(summary.rows), 'run')}, recomputed)",
+                          markup=False)  # fmt: skip
+        _check_summary_runs(results, summary_path)
+        _build_report(results)
+
+
+def _check_summary_runs(results: Path, summary_path: Path) -> None:
+    """Every run summary.csv names must be a trusted run folder: a report never silently
+    drops a run, nor draws one from damaged files."""
+    frame = read_summary(summary_path)
+    for run_id in frame["run_id"]:
+        folder = store.run_folder(results, str(run_id))
+        damage = store.check_run(folder, str(run_id))
+        if damage:
+            raise CrosslightError(
+                f"run {run_id} of {summary_path} cannot be read ({damage}): rerun the "
+                f"compare that made {results} to redo it, or delete {summary_path} to "
+                "report the intact runs only"
+            )
 
 
 def _build_report(results: Path) -> None:
@@ -401,6 +430,13 @@ class RichDisplay:
             self.eta.total -= run_work(settings)
         self.count += len(runs)
         self.progress.advance(self.overall, len(runs))
+
+    def redone(self, redo: Sequence[Redo]) -> None:
+        for item in redo:
+            self.progress.console.print(
+                f"redoing {item.run_id}: {item.reason}", markup=False, highlight=False,
+                soft_wrap=True,
+            )  # fmt: skip
 
     def started(self, settings: RunSettings) -> None:
         days = settings.days_simulated

@@ -19,3 +19,11 @@ class SumoNotFoundError(CrosslightError):
 
 class ConfigError(CrosslightError):
     """A bad option value."""
+
+
+def error_line(exc: BaseException) -> str:
+    """One line naming what went wrong (a user error's message; otherwise its type too)."""
+    text = " ".join(str(exc).split())
+    if isinstance(exc, CrosslightError):
+        return text or type(exc).__name__
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__

@@ -51,7 +51,6 @@ Safety counters (docs/safety.md)
 
 from __future__ import annotations
 
-import json
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Mapping
@@ -62,16 +61,17 @@ from typing import Any
 import pandas as pd
 
 from crosslight.errors import CrosslightError
+from crosslight.experiment import store
 
 GASOLINE_DENSITY_KG_PER_L = 0.745
 MG_PER_KG = 1e6
 
-RUN_JSON = "run.json"
-TRIPINFO_XML = "tripinfo.xml"
-STATISTICS_XML = "statistics.xml"
-COLLISIONS_XML = "collisions.xml"
-NOISE_XML = "noise.xml"
-TIMESERIES_PARQUET = "timeseries.parquet"
+RUN_JSON = store.RUN_JSON
+TRIPINFO_XML = store.TRIPINFO_XML
+STATISTICS_XML = store.STATISTICS_XML
+COLLISIONS_XML = store.COLLISIONS_XML
+NOISE_XML = store.NOISE_XML
+TIMESERIES_PARQUET = store.TIMESERIES_PARQUET
 
 
 @dataclass(frozen=True, slots=True)
@@ -167,7 +167,7 @@ class SumoStatistics:
 
 def compute_run_metrics(run_dir: Path) -> RunMetrics:
     """Measure one finished run folder; raises :class:`CrosslightError` if it is incomplete."""
-    run = read_run_json(run_dir)
+    run = store.read_record(run_dir).as_dict()
     stats = read_statistics(_required(run_dir, STATISTICS_XML))
     end_s = float(run.get("begin_s", 0.0)) + float(run.get("duration_s", stats.end_s))
     vehicles, persons = read_tripinfo(_required(run_dir, TRIPINFO_XML), end_s)
@@ -220,22 +220,6 @@ def compute_run_metrics(run_dir: Path) -> RunMetrics:
         shield_violations=int(shield.get("violations", 0)),
         wall_s=float(run.get("wall_s", math.nan)),
     )
-
-
-def read_run_json(run_dir: Path) -> dict[str, Any]:
-    """``run.json`` of a finished run (``status == "done"``)."""
-    path = _required(run_dir, RUN_JSON)
-    try:
-        run: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise CrosslightError(f"{path} is not valid JSON ({exc}); rerun the run") from exc
-    status = run.get("status")
-    if status != "done":
-        raise CrosslightError(f"run {run_dir.name} has status {status!r}, not 'done'; rerun it")
-    missing = [k for k in ("scenario", "controller", "ped_rate", "seed") if k not in run]
-    if missing:
-        raise CrosslightError(f"{path} lacks {', '.join(missing)}")
-    return run
 
 
 def read_tripinfo(path: Path, end_s: float) -> tuple[VehicleTotals, PersonTotals]:
@@ -352,8 +336,21 @@ def energetic_mean_db(levels_db: list[float]) -> float:
 
 def read_queue_totals(path: Path) -> tuple[int, int]:
     """Cumulated vehicle and pedestrian queues: sums over all steps and intersections."""
-    frame = pd.read_parquet(path, columns=["veh_queue", "ped_waiting"])
+    frame = read_parquet(path, ["veh_queue", "ped_waiting"])
     return int(frame["veh_queue"].sum()), int(frame["ped_waiting"].sum())
+
+
+def read_parquet(path: Path, columns: list[str]) -> pd.DataFrame:
+    """``columns`` of a stored Parquet file; one error line naming the file if it is not a
+    readable Parquet file with those columns."""
+    try:
+        return pd.read_parquet(path, columns=columns)
+    except Exception as exc:  # pyarrow raises several unrelated types for a damaged file
+        reason = " ".join(str(exc).split())[:120]
+        raise CrosslightError(
+            f"{path} is not a readable Parquet file with columns {', '.join(columns)} "
+            f"({reason}); rerun the run"
+        ) from None
 
 
 def _never_inserted_delay(stats: SumoStatistics, vehicles: VehicleTotals) -> float:
@@ -375,15 +372,15 @@ def _iter_elements(path: Path, tags: set[str]) -> Iterator[ET.Element]:
             if elem.tag in tags:
                 yield elem
                 elem.clear()
-    except ET.ParseError as exc:
-        raise CrosslightError(f"{path} is not complete XML ({exc}); rerun the run") from exc
+    except (ET.ParseError, OSError) as exc:
+        raise CrosslightError(f"{path} is not complete XML ({exc}); rerun the run") from None
 
 
 def _parse_small(path: Path) -> ET.Element:
     try:
         return ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise CrosslightError(f"{path} is not complete XML ({exc}); rerun the run") from exc
+    except (ET.ParseError, OSError) as exc:
+        raise CrosslightError(f"{path} is not complete XML ({exc}); rerun the run") from None
 
 
 def _required(run_dir: Path, name: str) -> Path:

@@ -2,17 +2,25 @@
 
 Writes ``run.json``, ``timeseries.parquet``, SUMO's ``tripinfo.xml`` / ``statistics.xml`` /
 ``collisions.xml`` / ``noise.xml`` and, for learning controllers, ``training.csv`` into the run
-folder (layout documented in README, "Outputs").
+folder (layout documented in README, "Outputs"; names and the record in
+:mod:`crosslight.experiment.store`).
+
+A run is known by its content: :attr:`RunSettings.run_id` is a readable prefix plus a hash
+of everything that can change the result (:meth:`RunSettings.identity`): the scenario's
+content key (the bytes of the user's files, or the parameters that generate them), every
+setting that reaches the simulation, the loaded policy, the crosslight and SUMO versions.
 """
 
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import tempfile
 import time as wallclock
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal
 
@@ -23,12 +31,20 @@ from crosslight import __version__
 from crosslight.control.base import Controller, Observation, SignalStatus
 from crosslight.control.registry import ControllerOptions, builtin_names, make_controller
 from crosslight.control.shield import TimingProfile
-from crosslight.errors import ConfigError
+from crosslight.errors import ConfigError, CrosslightError
+from crosslight.experiment import store
 from crosslight.experiment.intersections import write_detectors
 from crosslight.model.build import build_network_model
 from crosslight.model.observe import Observer
 from crosslight.model.topology import NetworkModel
-from crosslight.scenarios.base import DemandSpec, PedRate, Scenario, ScenarioSource, params_key
+from crosslight.scenarios.base import (
+    DemandSpec,
+    PedRate,
+    Scenario,
+    ScenarioSource,
+    files_key,
+    params_key,
+)
 from crosslight.scenarios.registry import get_source
 from crosslight.scenarios.user_demand import UserDemand, with_user_demand
 from crosslight.sim.simulation import Backend, SimConfig, Simulation
@@ -36,8 +52,11 @@ from crosslight.sim.sumo_home import sumo_version
 
 ProgressFn = Callable[["StepProgress"], None]
 Role = Literal["run", "train"]
-TRAINING_DIR = "training"  # training runs' folders, beside "runs"
-TRAIN_JSON = "train.json"
+TRAINING_DIR = store.TRAINING_DIR
+TRAIN_JSON = store.TRAIN_JSON
+# One simulated day at most: the demand profiles cover one day, and a run's per-step series
+# is held in memory (a longer --duration would grow it without bound).
+MAX_DURATION_S = 86_400
 
 
 @dataclass(frozen=True)
@@ -82,8 +101,18 @@ class RunSettings:
     user_demand: UserDemand | None = None  # --routes / --counts: the user's own vehicles
 
     def __post_init__(self) -> None:
-        if self.duration_s <= 0:
-            raise ConfigError("--duration must be a positive number of seconds")
+        if not 0 < self.duration_s <= MAX_DURATION_S:
+            raise ConfigError(
+                f"--duration must be 1 to {MAX_DURATION_S} seconds (one day: the demand "
+                f"profiles cover one day), not {self.duration_s}"
+            )
+        if self.options.decision_interval_s > self.duration_s:
+            raise ConfigError(
+                f"--decision-interval {self.options.decision_interval_s} s is longer than the "
+                f"day (--duration {self.duration_s} s): give a shorter interval"
+            )
+        if self.demand_scale <= 0:
+            raise ConfigError(f"the demand scale must be positive, not {self.demand_scale:g}")
         if self.train_days < 0:
             raise ConfigError("--train-days must be 0 or more")
         if self.seed < 0:
@@ -101,38 +130,53 @@ class RunSettings:
         """Days this run steps through: training days, plus the measured day of a run."""
         return self.train_days + (0 if self.role == "train" else 1)
 
-    @property
-    def run_id(self) -> str:
-        """A folder name unique to everything that changes the result."""
+    def result_options(self) -> dict[str, Any]:
+        """The controller options that change this controller's result (for the identity)."""
         o = self.options
+        if self.controller in {"maql", "marl"}:
+            return asdict(o)
+        if self.controller in {"max-pressure", "max-pressure-ped"} or _is_plugin(self.controller):
+            return {"actions": o.actions}  # the built-in others fix their own action set
+        return {}
+
+    def identity(self) -> dict[str, Any]:
+        """Everything that can change this run's result, as plain JSON values."""
+        policy = self.trained_by or (
+            files_key(self.load_policy) if self.load_policy is not None else ""
+        )
+        return {
+            "role": self.role,
+            "scenario": _scenario_label(self.scenario),
+            "scenario_content": scenario_content_key(self.scenario),
+            "controller": self.controller,
+            "label": self.label,
+            "ped_rate": self.ped_rate.value,
+            "seed": self.seed,
+            "duration_s": self.duration_s,
+            "train_days": self.train_days,
+            "demand_scale": self.demand_scale,
+            "options": self.result_options(),
+            "backend": self.backend.value,
+            "time_to_teleport_s": self.time_to_teleport_s,
+            "timing": self.timing.value,
+            "policy": policy,
+            "user_demand": self.user_demand.key if self.user_demand else "",
+            "versions": {"crosslight": __version__, "sumo": sumo_version()},
+        }
+
+    @cached_property
+    def run_id(self) -> str:
+        """A readable prefix (what ran) and a hash of :meth:`identity` (how, on what)."""
         parts = [
             *(["train"] if self.role == "train" else []),
-            self.scenario.replace(":", "-"),
-            (self.label or self.controller).replace(":", "-"),  # a plugin's module:Name
+            _scenario_label(self.scenario),
+            _safe(self.label or self.controller),  # a plugin's module:Name
             self.ped_rate.value,
             f"s{self.seed}",
             f"d{self.duration_s}",
             f"t{self.train_days}",
+            params_key(self.identity())[:10],
         ]
-        if self.controller in {"maql", "marl", "max-pressure", "max-pressure-ped"} or _is_plugin(
-            self.controller
-        ):  # the built-in others fix their own size
-            parts.append(f"a{o.actions or 'p'}")  # a4, a6, a8; ap: the program's phases
-        if self.controller in {"maql", "marl"}:
-            parts.append(f"{o.exploration}-i{o.decision_interval_s}")
-            rest = {k: v for k, v in asdict(o).items()
-                    if k not in ("actions", "exploration", "decision_interval_s")}  # fmt: skip
-            default = {k: v for k, v in asdict(ControllerOptions()).items() if k in rest}
-            if rest != default:
-                parts.append(params_key(rest)[:8])
-        if self.demand_scale != 1.0:
-            parts.append(f"x{self.demand_scale:g}")
-        if self.timing is not TimingProfile.MUTCD:
-            parts.append(f"timing-{self.timing.value}")
-        if self.trained_by:
-            parts.append(f"p{params_key({'trained_by': self.trained_by})[:8]}")
-        if self.user_demand is not None:
-            parts.append(f"u{self.user_demand.key}")
         return "_".join(parts)
 
     def describe(self) -> dict[str, Any]:
@@ -381,6 +425,113 @@ class Day:
         return actions
 
 
+def _safe(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9.+-]+", "-", text).strip("-") or "x"
+
+
+def _scenario_label(scenario: str) -> str:
+    """The readable part of a scenario in a run id: a path scenario by its file's stem (its
+    folder stays out: run folders always live under --out)."""
+    if scenario.endswith((".net.xml", ".net.xml.gz")):
+        name = Path(scenario).name
+        return _safe(name.removesuffix(".gz").removesuffix(".net.xml"))
+    return _safe(scenario)
+
+
+_CONTENT_KEYS: dict[tuple[str, object], str] = {}
+
+
+def scenario_content_key(scenario: str) -> str:
+    """The scenario family's :meth:`~ScenarioSource.content_key`, cached per process (a
+    network file's by its size and modification time too, so an edited file is seen)."""
+    stamp: object = None
+    if scenario.endswith((".net.xml", ".net.xml.gz")):
+        try:
+            info = Path(scenario).stat()
+            stamp = (info.st_size, info.st_mtime_ns)
+        except OSError:
+            stamp = "missing"
+    key = (scenario, stamp)
+    if key not in _CONTENT_KEYS:
+        _CONTENT_KEYS[key] = get_source(scenario).content_key()
+    return _CONTENT_KEYS[key]
+
+
+def ped_rate_for(scenario: str, given: str | PedRate | None) -> PedRate:
+    """The pedestrian rate of a run: ``given``, or by default ``high`` (``none`` on a
+    vehicle-only map); a rate other than ``none`` on a vehicle-only map is refused."""
+    from crosslight.scenarios.registry import vehicles_only
+
+    no_peds = vehicles_only(scenario)
+    if given is None:
+        return PedRate.NONE if no_peds else PedRate.HIGH
+    rate = given if isinstance(given, PedRate) else PedRate.parse(given)
+    if no_peds and rate is not PedRate.NONE:
+        raise ConfigError(
+            f"{scenario} is vehicle-only (its published demand has no pedestrians): use "
+            "--ped-rate none, or leave --ped-rate out"
+        )
+    return rate
+
+
+def check_cache_writable() -> None:
+    """The scenario cache must be writable before anything is built into it."""
+    from crosslight.scenarios.base import cache_root
+
+    try:
+        store.ensure_writable_folder(cache_root(), "the scenario cache")
+    except CrosslightError as exc:
+        raise ConfigError(f"{exc} (or set CROSSLIGHT_CACHE to one)") from None
+
+
+def check_run_inputs(settings: RunSettings, out_root: Path) -> None:
+    """Check a single run before any work (README, "Command line"), writing nothing: the
+    controller takes the options given, the policy files can be read and written, the
+    output folder and the scenario cache are writable."""
+    from crosslight.control.registry import make_controller
+
+    learns = hasattr(make_controller(settings.controller, settings.options), "save_policy")
+    if not learns:
+        for flag, given in (
+            ("--train-days", settings.train_days > 0),
+            ("--load-policy", settings.load_policy is not None),
+            ("--save-policy", settings.save_policy is not None),
+        ):
+            if given:
+                raise ConfigError(
+                    f"{flag} applies only to learning controllers (maql, marl), not to "
+                    f"{settings.controller}: leave {flag} out"
+                )
+    if settings.load_policy is not None:
+        path = settings.load_policy
+        if not path.is_file():
+            raise ConfigError(f"--load-policy {path} not found: give a policy file (.npz)")
+        try:
+            path.open("rb").close()
+        except OSError as exc:
+            raise ConfigError(f"--load-policy {path} is unreadable ({exc.strerror})") from None
+    if settings.save_policy is not None:
+        store.ensure_writable_file(settings.save_policy, "--save-policy")
+    store.check_writable_folder(out_root)
+    check_cache_writable()
+
+
+def existing_run_note(settings: RunSettings, out_root: Path, *, force: bool) -> str:
+    """Refuse to overwrite a finished run without ``force``; return a note to show when a
+    run found on disk is redone (damaged, or ``force``), else ""."""
+    damage = job_damage(out_root, settings)
+    if not damage:
+        if not force:
+            raise ConfigError(
+                f"run {settings.run_id} is already finished in {run_dir(out_root, settings)}: "
+                "add --force to run it again (its files are replaced), or give another --out"
+            )
+        return f"note: running {settings.run_id} again (--force)"
+    if damage != "not run yet":
+        return f"note: redoing run {settings.run_id}: {damage}"
+    return ""
+
+
 def _is_plugin(controller: str) -> bool:
     """A controller from outside crosslight (module:Name or an entry point): its action set
     follows the run's --actions, so the run id names it."""
@@ -414,26 +565,25 @@ def _training_day(
 
 def training_dir(out_root: Path, settings: RunSettings) -> Path:
     """Where a training run keeps its checkpoint, policy and learning curve."""
-    return out_root / TRAINING_DIR / settings.run_id
+    return store.training_folder(out_root, settings.run_id)
 
 
-def training_finished(folder: Path) -> bool:
-    """A training folder :func:`train` completed (its ``train.json`` says ``done``)."""
-    try:
-        meta = json.loads((folder / TRAIN_JSON).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return False
-    return (
-        isinstance(meta, dict)
-        and meta.get("status") == "done"
-        and (folder / "policy.npz").is_file()
-    )
+def run_dir(out_root: Path, settings: RunSettings) -> Path:
+    """Where a measured run's folder goes."""
+    return store.run_folder(out_root, settings.run_id)
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
+def job_damage(out_root: Path, settings: RunSettings) -> str:
+    """Why a training or measured run cannot be resumed from disk ("" if it is finished and
+    intact): see :func:`crosslight.experiment.store.check_run`."""
+    if settings.role == "train":
+        return store.check_training(training_dir(out_root, settings), settings.run_id)
+    return store.check_run(run_dir(out_root, settings), settings.run_id)
+
+
+def job_finished(out_root: Path, settings: RunSettings) -> bool:
+    """A training run or a measured run already done and intact (resume skips it)."""
+    return not job_damage(out_root, settings)
 
 
 def _day_row(result: DayResult) -> dict[str, Any]:
@@ -473,9 +623,11 @@ def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None 
         result = _training_day(source, network, controller, settings, day, progress)
         rows.append(_day_row(result))
         controller.save_policy(checkpoint)
-        _write_atomic(progress_file, json.dumps({"days_done": day + 1, "rows": rows}))
-    controller.save_policy(folder / "policy.npz")
-    pd.DataFrame(rows).to_csv(folder / "training.csv", index=False)
+        store.atomic_write_json(progress_file, {"days_done": day + 1, "rows": rows})
+    with store.atomic_path(folder / store.POLICY_NPZ) as tmp:
+        controller.save_policy(tmp)
+    with store.atomic_path(folder / store.TRAINING_CSV) as tmp:
+        pd.DataFrame(rows).to_csv(tmp, index=False)
     meta = {
         "run_id": settings.run_id,
         "scenario": settings.scenario,
@@ -487,10 +639,11 @@ def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None 
         "resumed_at_day": first_day,
         "wall_s": round(wallclock.perf_counter() - started, 3),
         "settings": settings.describe(),
+        "identity": settings.identity(),
         "versions": {"crosslight": __version__, "sumo": sumo_version()},
         "status": "done",
     }
-    _write_atomic(folder / TRAIN_JSON, json.dumps(meta, indent=2))
+    store.write_record(folder, meta, TRAIN_JSON)
     return folder
 
 
@@ -510,8 +663,8 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
             raise ConfigError(f"controller {settings.controller!r} has no policy to load")
         loader(settings.load_policy)
 
-    run_dir = out_root / "runs" / settings.run_id
-    partial = run_dir.with_name(run_dir.name + ".partial")
+    folder = run_dir(out_root, settings)
+    partial = folder.with_name(folder.name + store.PARTIAL_SUFFIX)
     shutil.rmtree(partial, ignore_errors=True)
     partial.mkdir(parents=True)
 
@@ -529,7 +682,7 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
                        out_dir=partial, progress=progress)  # fmt: skip
         series = measured.run()
         days.append(measured.result)
-        series.frame().to_parquet(partial / "timeseries.parquet", index=False)
+        series.frame().to_parquet(partial / store.TIMESERIES_PARQUET, index=False)
 
         if settings.save_policy is not None:
             saver = getattr(controller, "save_policy", None)
@@ -537,9 +690,10 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
                 raise ConfigError(f"controller {settings.controller!r} has no policy to save")
             saver(settings.save_policy)
         if hasattr(controller, "save_policy"):
-            controller.save_policy(partial / "policy.npz")
+            controller.save_policy(partial / store.POLICY_NPZ)
         if settings.train_days > 0 or hasattr(controller, "save_policy"):
-            pd.DataFrame([_day_row(d) for d in days]).to_csv(partial / "training.csv", index=False)
+            rows = pd.DataFrame([_day_row(d) for d in days])
+            rows.to_csv(partial / store.TRAINING_CSV, index=False)
 
         meta = {
             "run_id": settings.run_id,
@@ -553,6 +707,7 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
             "duration_s": scenario.duration_s,
             "train_days": settings.train_days,
             "settings": settings.describe(),
+            "identity": settings.identity(),
             "versions": {"crosslight": __version__, "sumo": sumo_version()},
             "wall_s": round(wallclock.perf_counter() - started, 3),
             "veh_loaded": _count_departures(
@@ -576,14 +731,14 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
         controller_stats = getattr(controller, "stats", None)
         if callable(controller_stats):  # learners: fallback share, state visits (measured day)
             meta["controller_stats"] = controller_stats()
-        (partial / "run.json").write_text(json.dumps(meta, indent=2))
-        if run_dir.exists():
-            shutil.rmtree(run_dir)
-        partial.replace(run_dir)  # a run folder exists only once complete: resume can trust it
+        store.write_record(partial, meta)  # last: with the digests of every file above
+        if folder.exists():
+            shutil.rmtree(folder)
+        partial.replace(folder)  # a run folder exists only once complete: resume can trust it
     except BaseException:  # failed or interrupted: leave no half-written run behind
         shutil.rmtree(partial, ignore_errors=True)
         raise
-    return run_dir
+    return folder
 
 
 def _shield_summary(day: Day) -> dict[str, Any]:

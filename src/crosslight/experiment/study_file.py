@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, Final
 
 from crosslight.errors import ConfigError
-from crosslight.experiment.compare import PlanRequest
+from crosslight.experiment.plan import PlanRequest
 
 # key -> accepted types (lists are lists of strings)
 STUDY_KEYS: Final[dict[str, tuple[type, ...]]] = {

@@ -8,16 +8,18 @@ interval of the mean, t(0.975, n − 1) · std / √n (Student's t; NaN for n = 
 from __future__ import annotations
 
 import csv
+import io
 import math
-from collections.abc import Iterable
-from dataclasses import fields
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Final, get_type_hints
 
 import pandas as pd
 
-from crosslight.errors import CrosslightError
-from crosslight.experiment.metrics import RunMetrics
+from crosslight.errors import CrosslightError, error_line
+from crosslight.experiment import store
+from crosslight.experiment.metrics import RunMetrics, compute_run_metrics
 
 _TYPE_TO_DTYPE: Final = {str: "string", int: "int64", float: "float64"}
 
@@ -56,33 +58,50 @@ def t_quantile_975(df: int) -> float:
 
 
 def write_summary(rows: Iterable[RunMetrics], path: Path) -> Path:
-    """Write ``summary.csv`` (columns in :data:`SUMMARY_COLUMNS` order) and return its path."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="", encoding="utf-8") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(SUMMARY_COLUMNS))
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: _csv_value(v) for k, v in row.as_row().items()})
+    """Write ``summary.csv`` (columns in :data:`SUMMARY_COLUMNS` order, atomically) and return
+    its path."""
+    handle = io.StringIO(newline="")
+    writer = csv.DictWriter(handle, fieldnames=list(SUMMARY_COLUMNS))
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: _csv_value(v) for k, v in row.as_row().items()})
+    with store.atomic_path(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as out:
+        out.write(handle.getvalue())
     return path
 
 
+_REBUILD: Final = "delete it and run `crosslight report` to recompute it from the run folders"
+
+
 def read_summary(path: Path) -> pd.DataFrame:
-    """Read ``summary.csv`` with the column types enforced; raises if it is missing or empty."""
+    """Read ``summary.csv`` with the column types enforced; raises if it is missing, empty or
+    malformed (one line naming the file and the fix)."""
     if not path.is_file():
         raise CrosslightError(f"no summary at {path}: run the experiments first")
     try:
         frame = pd.read_csv(path, dtype={c: "string" for c in IDENTITY_COLUMNS[:4]})
-    except pd.errors.EmptyDataError as exc:
-        raise CrosslightError(f"summary {path} is empty: run the experiments first") from exc
+    except pd.errors.EmptyDataError:
+        raise CrosslightError(f"summary {path} is empty: {_REBUILD}") from None
+    except (pd.errors.ParserError, UnicodeDecodeError, ValueError, OSError) as exc:
+        reason = " ".join(str(exc).split())[:120]
+        raise CrosslightError(
+            f"summary {path} is not a readable CSV ({reason}): {_REBUILD}"
+        ) from None
     missing = [c for c in SUMMARY_COLUMNS if c not in frame.columns]
     if missing:
-        raise CrosslightError(f"summary {path} lacks columns {', '.join(missing)}")
+        raise CrosslightError(f"summary {path} lacks columns {', '.join(missing)}: {_REBUILD}")
     if frame.empty:
-        raise CrosslightError(f"summary {path} has no runs: run the experiments first")
+        raise CrosslightError(f"summary {path} has no runs: {_REBUILD}")
     try:
-        return frame[list(SUMMARY_COLUMNS)].astype(SUMMARY_DTYPES)
+        typed = frame[list(SUMMARY_COLUMNS)].astype(SUMMARY_DTYPES)
     except (TypeError, ValueError) as exc:
-        raise CrosslightError(f"summary {path} has a malformed value: {exc}") from exc
+        reason = " ".join(str(exc).split())[:120]
+        raise CrosslightError(
+            f"summary {path} has a malformed value ({reason}): {_REBUILD}"
+        ) from None
+    if typed[list(IDENTITY_COLUMNS)].isna().any().any():
+        raise CrosslightError(f"summary {path} has rows without a run id or seed: {_REBUILD}")
+    return typed
 
 
 def aggregate(df: pd.DataFrame, metrics: Iterable[str] = METRIC_COLUMNS) -> pd.DataFrame:
@@ -163,3 +182,76 @@ def difference_ci95(a: Iterable[float], b: Iterable[float]) -> tuple[float, floa
 def _variance(values: list[float]) -> float:
     mean = sum(values) / len(values)
     return sum((v - mean) ** 2 for v in values) / (len(values) - 1)
+
+
+# --- summarising run folders ----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RunFailure:
+    run_id: str
+    error: str  # one line
+
+
+@dataclass(frozen=True)
+class Summary:
+    rows: list[RunMetrics]
+    failures: list[RunFailure]  # finished folders whose metrics could not be read
+    path: Path | None  # None if there was nothing to write
+
+
+def summarise(folders: Sequence[Path], summary_path: Path) -> Summary:
+    """Metrics of every run folder into ``summary_path`` (not written if none is readable)."""
+    rows: list[RunMetrics] = []
+    failures: list[RunFailure] = []
+    for folder in folders:
+        try:
+            rows.append(compute_run_metrics(folder))
+        except (CrosslightError, OSError, ValueError) as exc:
+            failures.append(RunFailure(folder.name, f"metrics: {error_line(exc)}"))
+    if not rows:
+        return Summary(rows, failures, None)
+    return Summary(rows, failures, write_summary(rows, summary_path))
+
+
+def summarise_runs(results_dir: Path, run_ids: Sequence[str]) -> Summary:
+    """``summary.csv`` of these runs only (a plan's finished runs: no stale settings)."""
+    folders = [store.run_folder(results_dir, run_id) for run_id in run_ids]
+    return summarise(folders, results_dir / store.SUMMARY_CSV)
+
+
+def rebuild_summary(results_dir: Path) -> Summary:
+    """``summary.csv`` from every finished run stored in ``results_dir`` (for ``report``)."""
+    if not results_dir.is_dir():
+        raise CrosslightError(f"results folder {results_dir} not found: check the path")
+    runs = store.runs_dir(results_dir)
+    stored = sorted(runs.iterdir()) if runs.is_dir() else []
+    for folder in stored:
+        damage = store.check_run(folder, folder.name) if folder.is_dir() else ""
+        if damage and not folder.name.endswith(store.PARTIAL_SUFFIX):
+            raise CrosslightError(
+                f"run folder {folder} cannot be read ({damage}): rerun the compare that made "
+                f"{results_dir} to redo it, or delete the folder"
+            )
+    folders = store.finished_runs(results_dir)
+    if not folders:
+        raise CrosslightError(
+            f"no finished runs in {store.runs_dir(results_dir)}: run `crosslight compare` first"
+        )
+    summary = summarise(folders, results_dir / store.SUMMARY_CSV)
+    if summary.path is None:
+        first = summary.failures[0]
+        raise CrosslightError(f"no readable run in {results_dir}: {first.run_id}: {first.error}")
+    return summary
+
+
+def mixed_settings(rows: Sequence[RunMetrics], results_dir: Path) -> list[str]:
+    """Settings that differ between runs of one group (they should not be averaged)."""
+    seen: dict[str, set[str]] = {}
+    for row in rows:
+        try:
+            record = store.read_record(store.run_folder(results_dir, row.run_id))
+        except CrosslightError:
+            continue
+        seen.setdefault("duration_s", set()).add(str(record.duration_s))
+    return [f"{k}: {', '.join(sorted(v))}" for k, v in seen.items() if len(v) > 1]

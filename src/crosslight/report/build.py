@@ -11,7 +11,6 @@ from __future__ import annotations
 import base64
 import functools
 import html
-import json
 import math
 import re
 from collections import Counter, defaultdict
@@ -22,6 +21,8 @@ from typing import Any, Final
 
 import pandas as pd
 
+from crosslight.errors import CrosslightError
+from crosslight.experiment import store
 from crosslight.experiment.intersections import (
     PEDESTRIAN_LOS_BOUNDS_S,
     VEHICLE_LOS_BOUNDS_S,
@@ -29,7 +30,7 @@ from crosslight.experiment.intersections import (
     pedestrian_los,
     vehicle_los,
 )
-from crosslight.experiment.runner import TRAIN_JSON, TRAINING_DIR
+from crosslight.experiment.metrics import read_parquet
 from crosslight.experiment.summary import (
     aggregate,
     difference_ci95,
@@ -54,8 +55,8 @@ from crosslight.report.figures import (
 )
 from crosslight.scenarios.base import PedRate
 
-SUMMARY_CSV: Final = "summary.csv"
-FIGURES_DIR: Final = "figures"
+SUMMARY_CSV: Final = store.SUMMARY_CSV
+FIGURES_DIR: Final = store.FIGURES_DIR
 OURS: Final = "maql"
 # The seed paper, section V: MAQL's vehicle waiting time is this much lower than MARL's (%).
 PAPER_VEH_WAIT_LOWER_THAN_MARL_PCT: Final[dict[str, float]] = {
@@ -127,7 +128,7 @@ def build_report(results_dir: Path, *, attribution: str | None = None) -> tuple[
     :class:`~crosslight.errors.CrosslightError` if ``summary.csv`` is missing or empty.
     """
     summary = read_summary(results_dir / SUMMARY_CSV)
-    runs = load_stored_runs(results_dir / "runs")
+    runs = load_stored_runs(results_dir, summary["run_id"])
     if attribution is None:
         attribution = _stored_attribution(runs.values())
     precision = _Precision(summary)
@@ -149,10 +150,10 @@ def build_report(results_dir: Path, *, attribution: str | None = None) -> tuple[
         *_figures_section(summary, runs, figures_dir, attribution),
         *_definitions_section(),
     ]
-    md_path = results_dir / "report.md"
-    html_path = results_dir / "report.html"
-    md_path.write_text(render_markdown(blocks, results_dir), encoding="utf-8")
-    html_path.write_text(render_html(blocks), encoding="utf-8")
+    md_path = store.atomic_write_text(
+        results_dir / store.REPORT_MD, render_markdown(blocks, results_dir)
+    )
+    html_path = store.atomic_write_text(results_dir / store.REPORT_HTML, render_html(blocks))
     return md_path, html_path
 
 
@@ -181,18 +182,13 @@ def _n_sentence(summary: pd.DataFrame) -> str:
     return text
 
 
-def load_stored_runs(runs_dir: Path) -> dict[str, StoredRun]:
-    """``run.json`` of every run folder, by run id; unreadable files are skipped."""
+def load_stored_runs(results_dir: Path, run_ids: Iterable[str]) -> dict[str, StoredRun]:
+    """The validated ``run.json`` of every run in ``run_ids``, by run id; a missing or damaged
+    one is an error naming the file and the fix (a report never drops a run silently)."""
     runs: dict[str, StoredRun] = {}
-    if not runs_dir.is_dir():
-        return runs
-    for path in sorted(runs_dir.glob("*/run.json")):
-        try:
-            info = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError):
-            continue
-        if isinstance(info, dict):
-            runs[str(info.get("run_id", path.parent.name))] = StoredRun(path.parent, info)
+    for run_id in dict.fromkeys(str(r) for r in run_ids):
+        folder = store.run_folder(results_dir, run_id)
+        runs[run_id] = StoredRun(folder, store.read_record(folder).as_dict())
     return runs
 
 
@@ -701,7 +697,7 @@ def _definitions_section() -> list[Block]:
     ]
 
 
-TRAINING_CSV = "training.csv"
+TRAINING_CSV = store.TRAINING_CSV
 
 
 def _training_folder(run: StoredRun) -> Path | None:
@@ -709,7 +705,7 @@ def _training_folder(run: StoredRun) -> Path | None:
     trained_by = (run.info.get("settings") or {}).get("trained_by")
     if not trained_by:
         return None
-    return run.run_dir.parent.parent / TRAINING_DIR / str(trained_by)
+    return store.training_folder(run.run_dir.parent.parent, str(trained_by))
 
 
 def _curves(
@@ -736,12 +732,21 @@ def _curves(
         path = folder / name
         if key == "time":
             columns = ["time", "veh_queue", "ped_waiting"]
-            per_controller[controller].append(
-                network_queue_curve(pd.read_parquet(path, columns=columns))
-            )
+            per_controller[controller].append(network_queue_curve(read_parquet(path, columns)))
         else:
-            per_controller[controller].append(pd.read_csv(path))
+            per_controller[controller].append(_read_curve_csv(path))
     return {c: mean_curve(curves, key) for c, curves in per_controller.items()}
+
+
+def _read_curve_csv(path: Path) -> pd.DataFrame:
+    try:
+        frame = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError) as exc:
+        reason = " ".join(str(exc).split())[:120]
+        raise CrosslightError(f"{path} is not a readable CSV ({reason}); rerun the run") from None
+    if "day" not in frame.columns:
+        raise CrosslightError(f"{path} has no day column; rerun the run")
+    return frame
 
 
 def training_budget(runs: dict[str, StoredRun]) -> list[str]:
@@ -752,11 +757,10 @@ def training_budget(runs: dict[str, StoredRun]) -> list[str]:
         if folder is None or folder in found[str(run.info.get("controller"))]:
             continue
         try:
-            meta = json.loads((folder / TRAIN_JSON).read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            continue
-        if isinstance(meta, dict):
-            found[str(run.info.get("controller"))][folder] = meta
+            meta = store.read_training_record(folder).model_dump(mode="json")
+        except CrosslightError:
+            continue  # the training folder was removed: its runs still report
+        found[str(run.info.get("controller"))][folder] = meta
     lines = []
     for controller in ordered_controllers(found):
         metas = list(found[controller].values())

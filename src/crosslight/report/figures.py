@@ -23,6 +23,8 @@ from matplotlib.layout_engine import ConstrainedLayoutEngine
 from matplotlib.lines import Line2D
 from matplotlib.ticker import FuncFormatter, MaxNLocator, MultipleLocator
 
+from crosslight.experiment import store
+
 CONTROLLER_ORDER: Final[tuple[str, ...]] = (
     "fixed-4",
     "actuated-4",
@@ -554,8 +556,8 @@ def _save(fig: Figure, path: Path, attribution: str) -> Path:
         if isinstance(engine, ConstrainedLayoutEngine):
             engine.set(rect=(0.0, 0.035, 1.0, 0.965))
         fig.text(0.995, 0.005, attribution, ha="right", va="bottom", fontsize=7, color="0.35")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI, format="png", metadata={"Description": axis_labels_json(fig)})
+    with store.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=DPI, format="png", metadata={"Description": axis_labels_json(fig)})
     return path
 
 

@@ -100,6 +100,12 @@ class ScenarioSource(Protocol):
         """Build (or find in the cache) the demand for ``demand`` and return the scenario."""
         ...
 
+    def content_key(self) -> str:
+        """A hash of what decides this family's files: the bytes of the files the user gave
+        (a network, a map's routes, a stored build's manifest) or the parameters that
+        generate them. Part of every run id, so a changed input is never resumed."""
+        ...
+
 
 def cache_root() -> Path:
     """Where generated scenarios live: ``$CROSSLIGHT_CACHE`` or ``~/.cache/crosslight``."""
@@ -114,3 +120,15 @@ def params_key(params: dict[str, object]) -> str:
     """A short stable hash of build parameters, used as a cache folder name."""
     blob = json.dumps(params, sort_keys=True, default=str).encode()
     return hashlib.sha256(blob).hexdigest()[:12]
+
+
+def files_key(*paths: Path) -> str:
+    """SHA-256 (hex) of the bytes of ``paths``, in order; a changed byte changes it."""
+    sha = hashlib.sha256()
+    for path in paths:
+        try:
+            sha.update(path.read_bytes())
+        except OSError as exc:
+            raise ConfigError(f"cannot read {path} ({exc.strerror}): check the file") from None
+        sha.update(b"\0")
+    return sha.hexdigest()

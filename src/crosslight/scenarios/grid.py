@@ -58,6 +58,9 @@ class GridSource:
         self.params = params or GridParams()
         self.folder = cache_root() / "grid" / params_key(asdict(self.params))
 
+    def content_key(self) -> str:
+        return params_key({"grid": asdict(self.params)})  # netgenerate's inputs
+
     def network(self) -> Path:
         net = self.folder / "grid.net.xml"
         if net.exists():

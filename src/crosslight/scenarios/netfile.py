@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from crosslight.errors import NetworkError
-from crosslight.scenarios.base import DemandSpec, Scenario, cache_root, params_key
+from crosslight.scenarios.base import DemandSpec, Scenario, cache_root, files_key, params_key
 from crosslight.scenarios.demand import PEMS_I280, DemandWindow, slice_rates, write_demand
 
 VEH_PER_HOUR_PER_SIGNAL = 250.0  # rule of thumb: real queues without gridlock on city grids
@@ -19,7 +19,13 @@ class NetFileSource:
         self.name = str(net_file)
         self.description = f"network file {self.net_file.name} with random demand"
         self.attribution = ""  # the user's own network: its licence is theirs to state
-        self.folder = cache_root() / "netfile" / params_key({"net": str(self.net_file)})
+
+    @property
+    def folder(self) -> Path:
+        """Demand cache of this network: keyed by its path and its bytes (a different network
+        at the same path gets its own demand)."""
+        key = params_key({"net": str(self.net_file), "bytes": self.content_key()})
+        return cache_root() / "netfile" / key
 
     def network(self) -> Path:
         if not self.net_file.is_file():
@@ -27,6 +33,9 @@ class NetFileSource:
                 f"network file {self.net_file} not found: check the path (a SUMO .net.xml)"
             )
         return self.net_file
+
+    def content_key(self) -> str:
+        return files_key(self.network())
 
     def materialise(self, demand: DemandSpec) -> Scenario:
         from crosslight.model.build import build_network_model

@@ -64,6 +64,7 @@ from crosslight.scenarios.base import (
     DemandSpec,
     Scenario,
     cache_root,
+    files_key,
     params_key,
 )
 from crosslight.scenarios.build_report import (
@@ -600,6 +601,10 @@ class OsmScenario:
                 "`crosslight scenario build`"
             )
         return net
+
+    def content_key(self) -> str:
+        # the manifest holds the demand settings (a rebuild with another peak differs)
+        return files_key(self.network(), self.folder / MANIFEST)
 
     def report(self) -> BuildReport:
         return BuildReport.from_json(_read_manifest(self.folder)["report"])

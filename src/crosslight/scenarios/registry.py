@@ -41,6 +41,12 @@ def shadowed_builds() -> list[str]:
     return [name for name in _built_names() if name in BUILTIN_NAMES]
 
 
+def vehicles_only(name: str) -> bool:
+    """Whether the scenario's demand has no pedestrians whatever the rate (the RESCO maps
+    ship vehicle demand only): a pedestrian rate other than ``none`` means nothing there."""
+    return name.startswith("resco:")
+
+
 def get_source(name: str) -> ScenarioSource:
     """The scenario family called ``name``, or a :class:`ScenarioError` naming the choices."""
     builtin = builtin_sources()

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from crosslight.errors import ScenarioError
-from crosslight.scenarios.base import DemandSpec, Scenario
+from crosslight.scenarios.base import DemandSpec, Scenario, files_key
 
 PREFIX = "resco:"
 RESCO_MAPS: tuple[str, ...] = (
@@ -90,6 +90,10 @@ class RescoScenario:
 
     def network(self) -> Path:
         return resco_files(self.map_name).net_file
+
+    def content_key(self) -> str:
+        files = resco_files(self.map_name)
+        return files_key(files.net_file, *files.route_files)
 
     def materialise(self, demand: DemandSpec) -> Scenario:
         # The demand is RESCO's own route file: pedestrian rate, seed and scale cannot change it.

@@ -120,6 +120,9 @@ class SunnyvaleSource:
     def network(self) -> Path:
         return self.built().network()
 
+    def content_key(self) -> str:
+        return self.key  # the shipped map's bytes and every build parameter
+
     def materialise(self, demand: DemandSpec) -> Scenario:
         return self.built().materialise(demand)
 

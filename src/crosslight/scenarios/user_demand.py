@@ -120,11 +120,13 @@ class UserDemandSource:
     def network(self) -> Path:
         return self.base.network()
 
+    def content_key(self) -> str:
+        return params_key({"base": self.base.content_key(), "demand": self.demand.key})
+
     def materialise(self, demand: DemandSpec) -> Scenario:
         net = self.network()
-        folder = (
-            cache_root() / "user-demand" / params_key({"net": str(net), "demand": self.demand.key})
-        )
+        key = params_key({"net": str(net), "demand": self.content_key()})
+        folder = cache_root() / "user-demand" / key
         out = folder / f"{demand.ped_rate.value}-s{demand.seed}-d{demand.duration_s}"
         routes = _materialise(net, out, self.demand, demand)
         has_persons = bool(self.demand.routes) and _count(self.demand.routes, _PERSON_TAGS) > 0

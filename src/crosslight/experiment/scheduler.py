@@ -1,0 +1,380 @@
+"""Run a :class:`~crosslight.experiment.plan.ComparePlan`'s jobs in parallel processes.
+
+:func:`execute` runs them, ``jobs`` at a time, each in its own freshly *spawned* process:
+libsumo holds one simulation per process, and a fresh process per run means a SUMO crash
+(even a segfault) fails only its own run. We manage the processes ourselves rather than through
+``concurrent.futures.ProcessPoolExecutor`` because the pool can neither terminate a running
+task on Ctrl-C without private attributes nor survive a worker that dies (it marks every
+pending future ``BrokenProcessPool``). Each child reports through its own one-way pipe (no
+manager process, no shared lock a killed child could leave held).
+
+Resuming is safe because the runner renames a run folder into place only once it is complete
+and records the digests of its files: a run whose folder
+:func:`~crosslight.experiment.store.check_run` trusts is not run again; a damaged one is
+redone (the observer is told why).
+
+Stops: SIGINT, SIGTERM and SIGHUP all stop the experiment the same way (``Stopped``):
+pending runs are cancelled, running ones terminated, finished ones kept; the exit code is
+128 + the signal number. Every child asks the kernel to kill it when its parent dies
+(``PR_SET_PDEATHSIG``), so a ``kill -9`` of the parent leaves no orphan writing into the
+results folder.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import signal
+import traceback
+from collections import deque
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from multiprocessing import connection
+from multiprocessing.process import BaseProcess
+from pathlib import Path
+from typing import Any, Protocol
+
+from crosslight.errors import error_line
+from crosslight.experiment import store
+from crosslight.experiment.plan import ComparePlan
+from crosslight.experiment.runner import RunSettings, StepProgress, job_damage, job_finished
+from crosslight.experiment.summary import RunFailure
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+class Stopped(KeyboardInterrupt):
+    """SIGINT, SIGTERM or SIGHUP arrived: stop like Ctrl-C, exit 128 + ``signum``."""
+
+    def __init__(self, signum: int = signal.SIGINT) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[None]:
+    """Turn SIGTERM and SIGHUP (and SIGINT) into :class:`Stopped` in the ``with`` block, once:
+    a second signal while stopping is ignored, so the clean-up finishes. Outside the main
+    thread signals are not ours to change and nothing is installed."""
+    raised = False
+
+    def handler(signum: int, frame: object) -> None:
+        nonlocal raised
+        del frame
+        if not raised:
+            raised = True
+            raise Stopped(signum)
+
+    try:
+        previous = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        for s, old in previous.items():
+            signal.signal(s, old)
+
+
+@dataclass(frozen=True)
+class Redo:
+    """A run found on disk that cannot be trusted, and why; it is run again."""
+
+    run_id: str
+    reason: str
+
+
+class CompareObserver(Protocol):
+    """What :func:`execute` tells a display (all calls come from the parent process)."""
+
+    def resumed(self, runs: Sequence[RunSettings]) -> None: ...
+    def redone(self, redo: Sequence[Redo]) -> None: ...
+    def started(self, settings: RunSettings) -> None: ...
+    def progressed(self, settings: RunSettings, progress: StepProgress) -> None: ...
+    def finished(self, settings: RunSettings) -> None: ...
+    def failed(self, settings: RunSettings, failure: RunFailure) -> None: ...
+
+
+class SilentObserver:
+    def resumed(self, runs: Sequence[RunSettings]) -> None:
+        del runs
+
+    def redone(self, redo: Sequence[Redo]) -> None:
+        del redo
+
+    def started(self, settings: RunSettings) -> None:
+        del settings
+
+    def progressed(self, settings: RunSettings, progress: StepProgress) -> None:
+        del settings, progress
+
+    def finished(self, settings: RunSettings) -> None:
+        del settings
+
+    def failed(self, settings: RunSettings, failure: RunFailure) -> None:
+        del settings, failure
+
+
+@dataclass
+class CompareOutcome:
+    """What happened to the plan's runs."""
+
+    plan: ComparePlan
+    resumed: list[RunSettings] = field(default_factory=list)  # finished before, not rerun
+    redone: list[Redo] = field(default_factory=list)  # found damaged on disk, run again
+    ran: list[RunSettings] = field(default_factory=list)  # finished now
+    failed: list[RunFailure] = field(default_factory=list)
+    cancelled: list[RunSettings] = field(default_factory=list)  # never finished (a stop)
+    interrupted: bool = False
+    stop_signal: int = signal.SIGINT  # what stopped it, when interrupted
+
+    def finished_runs(self) -> list[RunSettings]:
+        """Finished runs (resumed or run now), in plan order."""
+        done = {s.run_id for s in (*self.resumed, *self.ran)}
+        return [s for s in self.plan.runs() if s.run_id in done]
+
+    @property
+    def exit_code(self) -> int:
+        if self.interrupted:
+            return 128 + self.stop_signal
+        return 1 if self.failed else 0
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """Ask Linux to SIGKILL this process when its parent dies; exit now if it already has."""
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
+
+
+def _child_main(settings: RunSettings, out: Path, events: Any, parent_pid: int) -> None:
+    """Body of one run's process: run it, stream progress, report how it ended.
+
+    Messages on ``events`` (this child's end of a pipe) are ``(kind, payload)`` with kind
+    ``step`` (payload a :class:`StepProgress`), ``failed`` (an error line) or ``done``.
+    Whether a run finished is decided from its folder on disk, not from these messages.
+    """
+    _die_with_parent(parent_pid)
+    # Ctrl-C, SIGTERM and SIGHUP belong to the parent, which terminates us (SIGTERM's
+    # default action: the runner's clean-up of its .partial folder is not needed, the next
+    # attempt replaces it).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # started ignored (_signals_ignored)
+    from crosslight.experiment.runner import run
+
+    def progress(step: StepProgress) -> None:
+        events.send(("step", step))
+
+    try:
+        run(settings, out, progress=progress)
+    except BaseException as exc:
+        log = store.failed_log(out, settings.run_id)
+        with contextlib.suppress(OSError):
+            store.atomic_write_text(log, traceback.format_exc())
+        with contextlib.suppress(OSError):
+            events.send(("failed", error_line(exc)))
+        raise SystemExit(1) from None
+    events.send(("done", None))
+
+
+def execute(plan: ComparePlan, observer: CompareObserver | None = None) -> CompareOutcome:
+    """Run every unfinished run of ``plan``; a stop signal ends cleanly (``outcome.interrupted``).
+
+    Children are started with ``spawn``, so a script calling this must guard its entry
+    point with ``if __name__ == "__main__":`` (the ``crosslight`` command does).
+    """
+    from crosslight.model.build import build_network_model
+    from crosslight.scenarios.registry import get_source
+
+    watch = observer or SilentObserver()
+    outcome = CompareOutcome(plan)
+    work = plan.work()
+    # Fails once here on an unusable network (e.g. no traffic lights) rather than in every
+    # child, and builds a generated network once instead of in several children at a time.
+    build_network_model(get_source(plan.scenario).network())
+
+    todo: list[tuple[RunSettings, str]] = []
+    for settings, needs in work:
+        damage = job_damage(plan.out, settings)
+        if not damage:
+            outcome.resumed.append(settings)
+            continue
+        if not damage.startswith("not "):  # "not run yet", "not trained yet"
+            outcome.redone.append(Redo(settings.run_id, damage))
+        todo.append((settings, needs))
+    if outcome.resumed:
+        watch.resumed(outcome.resumed)
+    if outcome.redone:
+        watch.redone(outcome.redone)
+    if not todo:
+        return outcome
+    # Longest first (training days dominate): fewer cores idle at the end; a run waiting
+    # for its training run starts once that has finished.
+    todo.sort(key=lambda job: -job[0].days_simulated)
+    store.runs_dir(plan.out).mkdir(parents=True, exist_ok=True)
+
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")
+    scheduler = _Scheduler(plan, todo, context, watch, outcome)
+    try:
+        with stop_on_signals():
+            scheduler.loop()
+    except KeyboardInterrupt as exc:
+        outcome.interrupted = True
+        outcome.stop_signal = exc.signum if isinstance(exc, Stopped) else signal.SIGINT
+        with _signals_ignored():
+            scheduler.stop()
+    return outcome
+
+
+@contextlib.contextmanager
+def _signals_ignored() -> Iterator[None]:
+    """Stop signals ignored in the block: while children start (a terminal's Ctrl-C reaches
+    the whole process group, and a child still importing would die with a traceback; the
+    disposition survives exec, so the child ignores it from its first instruction) and while
+    the parent stops them."""
+    try:
+        previous = {s: signal.signal(s, signal.SIG_IGN) for s in STOP_SIGNALS}
+    except ValueError:  # not the main thread: signals are not ours to change
+        yield
+        return
+    try:
+        yield
+    finally:
+        for s, old in previous.items():
+            signal.signal(s, old)
+
+
+@dataclass
+class _Child:
+    process: BaseProcess
+    settings: RunSettings
+    events: connection.Connection
+    error: str = ""
+
+
+class _Scheduler:
+    def __init__(
+        self,
+        plan: ComparePlan,
+        todo: Iterable[tuple[RunSettings, str]],
+        context: Any,
+        observer: CompareObserver,
+        outcome: CompareOutcome,
+    ) -> None:
+        self.plan = plan
+        self.pending = deque(todo)
+        self.context = context
+        self.observer = observer
+        self.outcome = outcome
+        self.running: dict[str, _Child] = {}
+        self.failed_ids: set[str] = set()
+
+    def _next(self) -> RunSettings | None:
+        """The first pending job whose training run (if any) has finished; a job whose
+        training run failed fails too."""
+        for job in list(self.pending):
+            settings, needs = job
+            if needs and needs in self.failed_ids:
+                self.pending.remove(job)
+                failure = RunFailure(settings.run_id, f"its training run {needs} failed")
+                self.failed_ids.add(settings.run_id)
+                self.outcome.failed.append(failure)
+                self.observer.failed(settings, failure)
+                continue
+            if needs and (needs in self.running or any(p[0].run_id == needs for p in self.pending)):
+                continue
+            self.pending.remove(job)
+            return settings
+        return None
+
+    def loop(self) -> None:
+        while self.pending or self.running:
+            while self.pending and len(self.running) < self.plan.jobs:
+                job = self._next()
+                if job is None:
+                    break
+                self._start(job)
+            self._drain(timeout_s=0.2)
+            for run_id, child in list(self.running.items()):
+                if not child.process.is_alive():
+                    child.process.join()
+                    self._drain(timeout_s=0.0)  # its last message was sent before it exited
+                    self._settle(run_id)
+
+    def _start(self, settings: RunSettings) -> None:
+        reader, writer = self.context.Pipe(duplex=False)
+        process = self.context.Process(
+            target=_child_main,
+            args=(settings, self.plan.out, writer, os.getpid()),
+            name=f"crosslight-run-{settings.run_id}",
+            daemon=True,  # terminated when the parent exits normally
+        )
+        with _signals_ignored():
+            process.start()
+        writer.close()  # the child holds its end: EOF here once it exits
+        self.running[settings.run_id] = _Child(process, settings, reader)
+        self.observer.started(settings)
+
+    def _drain(self, timeout_s: float) -> None:
+        readers = {child.events: child for child in self.running.values()}
+        if not readers:
+            return
+        for ready in connection.wait(list(readers), timeout=timeout_s):
+            child = readers[ready]  # type: ignore[index]
+            while True:
+                try:
+                    if not child.events.poll():
+                        break
+                    kind, payload = child.events.recv()
+                except (EOFError, OSError, ValueError):  # exited, or killed mid-message
+                    break
+                if kind == "step":
+                    self.observer.progressed(child.settings, payload)
+                elif kind == "failed":
+                    child.error = str(payload)
+
+    def _settle(self, run_id: str) -> None:
+        child = self.running.pop(run_id)
+        child.events.close()
+        process, settings = child.process, child.settings
+        if process.exitcode == 0 and job_finished(self.plan.out, settings):
+            self.outcome.ran.append(settings)
+            self.observer.finished(settings)
+            return
+        error = child.error or f"run process died (exit code {process.exitcode})"
+        failure = RunFailure(run_id, error)
+        self.failed_ids.add(run_id)
+        self.outcome.failed.append(failure)
+        self.observer.failed(settings, failure)
+
+    def stop(self) -> None:
+        """A stop signal: cancel what has not started, terminate what runs, keep what
+        finished."""
+        for child in self.running.values():
+            child.process.terminate()
+        for run_id, child in list(self.running.items()):
+            child.process.join(timeout=10)
+            if child.process.is_alive():
+                child.process.kill()
+                child.process.join()
+            child.events.close()
+            # A run that completed just before the signal is kept like any other.
+            if job_finished(self.plan.out, child.settings):
+                self.outcome.ran.append(child.settings)
+            else:
+                self.outcome.cancelled.append(child.settings)
+            del self.running[run_id]
+        self.outcome.cancelled.extend(settings for settings, _needs in self.pending)
+        self.pending.clear()
