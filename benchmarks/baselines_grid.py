@@ -18,7 +18,7 @@ from pathlib import Path
 import pandas as pd
 
 from crosslight.control.registry import controller_names
-from crosslight.experiment.compare import controller_learns
+from crosslight.experiment.plan import controller_learns
 
 # Every registered controller that does not learn across days.
 CONTROLLERS = tuple(c for c in controller_names() if not controller_learns(c))

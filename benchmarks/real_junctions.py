@@ -82,8 +82,8 @@ def _one(job: tuple[str, str, str, int, int, int, str, str]) -> dict[str, object
     scenario, controller, timing, seed, duration, train_days, ped_rate, out = job
     from crosslight.control.registry import ControllerOptions
     from crosslight.control.shield import TimingProfile
-    from crosslight.experiment.compare import controller_learns
     from crosslight.experiment.metrics import compute_run_metrics
+    from crosslight.experiment.plan import controller_learns
     from crosslight.experiment.runner import RunSettings, run
     from crosslight.scenarios.base import PedRate
 

@@ -431,8 +431,8 @@ def _stop_on_signal(signum: int, frame: object) -> None:
 def main() -> None:
     """Entry point: run the app, turning user errors into one line and exit code 2, and a
     stop signal (SIGINT, SIGTERM, SIGHUP) into exit code 128 + its number."""
-    for stop in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(stop, _stop_on_signal)
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, _stop_on_signal)
     try:
         _register_optional_commands()
         # Without standalone mode typer returns (not raises) the code of typer.Exit and 130

@@ -276,12 +276,12 @@ def report_command(
 
 
 def _check_summary_runs(results: Path, summary_path: Path) -> None:
-    """Every run summary.csv names must be a trusted run folder: a report never silently
-    drops a run, nor draws one from damaged files."""
+    """Every run folder summary.csv names must be intact: a report never silently drops a
+    run, nor draws one from damaged files (a row without a folder reports the row only)."""
     frame = read_summary(summary_path)
     for run_id in frame["run_id"]:
         folder = store.run_folder(results, str(run_id))
-        damage = store.check_run(folder, str(run_id))
+        damage = store.check_run(folder, str(run_id)) if folder.is_dir() else ""
         if damage:
             raise CrosslightError(
                 f"run {run_id} of {summary_path} cannot be read ({damage}): rerun the "

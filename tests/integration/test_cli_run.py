@@ -32,7 +32,7 @@ def test_run_static_writes_outputs(tmp_path: Path) -> None:
         "--seed", "1", "--duration", "300", "--out", str(tmp_path),
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
-    run_dir = tmp_path / "runs" / "grid_sumo-static_high_s1_d300_t0"
+    (run_dir,) = (tmp_path / "runs").glob("grid_sumo-static_high_s1_d300_t0_*")
     for name in ("run.json", "timeseries.parquet", "tripinfo.xml", "statistics.xml",
                  "collisions.xml", "noise.xml"):  # fmt: skip
         assert (run_dir / name).stat().st_size > 0, name
@@ -51,9 +51,10 @@ def test_same_seed_same_result(tmp_path: Path) -> None:
     first = crosslight(*args, "--out", str(tmp_path / "a"))
     second = crosslight(*args, "--out", str(tmp_path / "b"))
     assert first.returncode == 0 and second.returncode == 0
-    name = "runs/grid_sumo-static_low_s5_d200_t0/timeseries.parquet"
+    (one,) = (tmp_path / "a" / "runs").glob("grid_sumo-static_low_s5_d200_t0_*")
+    two = tmp_path / "b" / "runs" / one.name  # the same content: the same run id
     pd.testing.assert_frame_equal(
-        pd.read_parquet(tmp_path / "a" / name), pd.read_parquet(tmp_path / "b" / name)
+        pd.read_parquet(one / "timeseries.parquet"), pd.read_parquet(two / "timeseries.parquet")
     )
 
 

@@ -19,14 +19,18 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from crosslight.experiment.runner import RunSettings
 from crosslight.experiment.summary import SUMMARY_COLUMNS, SUMMARY_DTYPES, read_summary
+from crosslight.scenarios.base import PedRate
 
 pytestmark = pytest.mark.integration
 
 SHORT = ("--scenario", "grid", "--controllers", "sumo-static", "--ped-rates", "high,low",
          "--seeds", "2", "--duration", "150")  # fmt: skip
 RUN_IDS = [
-    f"grid_sumo-static_{rate}_s{seed}_d150_t0" for rate in ("high", "low") for seed in (1, 2)
+    RunSettings(controller="sumo-static", ped_rate=PedRate(rate), seed=seed, duration_s=150).run_id
+    for rate in ("high", "low")
+    for seed in (1, 2)
 ]
 
 # files the report must not send readers to (not shipped); spelled in parts so the
@@ -215,7 +219,7 @@ def test_report_rebuilds_from_stored_results(results: dict[str, Path], tmp_path:
 
 def test_a_failed_run_does_not_stop_the_others(tmp_path: Path) -> None:
     # A file where the runner wants its .partial folder makes exactly that run fail.
-    bad = "grid_sumo-static_low_s1_d150_t0"
+    bad = RunSettings(controller="sumo-static", ped_rate=PedRate.LOW, duration_s=150).run_id
     (tmp_path / "runs").mkdir(parents=True)
     (tmp_path / "runs" / f"{bad}.partial").write_text("in the way")
     proc = crosslight("compare", "--scenario", "grid", "--controllers", "sumo-static",
@@ -227,7 +231,7 @@ def test_a_failed_run_does_not_stop_the_others(tmp_path: Path) -> None:
     assert "Traceback" not in proc.stderr
     assert "Traceback" in (tmp_path / "failed" / f"{bad}.txt").read_text()
     summary = read_summary(tmp_path / "summary.csv")
-    assert list(summary["run_id"]) == ["grid_sumo-static_high_s1_d150_t0"]
+    assert list(summary["run_id"]) == [RunSettings(controller="sumo-static", duration_s=150).run_id]
     assert (tmp_path / "report.html").is_file()
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -12,6 +11,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from crosslight.experiment import store
 from crosslight.experiment.metrics import (
     RunMetrics,
     compute_run_metrics,
@@ -112,7 +112,7 @@ def _make_run(root: Path, name: str, trips_end: int, period: float, sim_end: int
         "shield": {"overrides": 3, "violations": 0, "by_reason": {"min_green": 3}},
         "status": "done",
     }
-    (run_dir / "run.json").write_text(json.dumps(run))
+    store.write_record(run_dir, run)
     tripinfo = ET.parse(run_dir / "tripinfo.xml").getroot()
     return RealRun(
         run_dir=run_dir,

@@ -80,11 +80,11 @@ def test_cheap_readme_examples_run(tmp_path: Path) -> None:
     result = proc.stdout.strip().splitlines()[-1]
     assert re.match(r"result: vehicle wait \d+\.\d s, pedestrian wait \d+\.\d s", result)
     assert "teleports 0" in result and "shield violations 0" in result
-    assert (tmp_path / "results" / "runs" / "grid_sumo-static_high_s1_d60_t0").is_dir()
+    assert len(list((tmp_path / "results" / "runs").glob("grid_sumo-static_high_s1_d60_t0_*"))) == 1
 
 
 def test_readme_claims_match_the_code() -> None:
-    from crosslight.experiment.compare import DEFAULT_CONTROLLERS
+    from crosslight.experiment.plan import DEFAULT_CONTROLLERS
 
     text = README.read_text(encoding="utf-8")
     assert f"{len(DEFAULT_CONTROLLERS)} controllers" in text

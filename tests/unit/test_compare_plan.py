@@ -2,25 +2,22 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import pytest
 
 from crosslight.control.registry import controller_names
-from crosslight.errors import ConfigError, CrosslightError
-from crosslight.experiment.compare import (
+from crosslight.errors import ConfigError, CrosslightError, error_line
+from crosslight.experiment.plan import (
     DEFAULT_CONTROLLERS,
     PRESETS,
     ComparePlan,
     PlanRequest,
     controller_learns,
-    error_line,
-    is_finished,
     make_plan,
     parse_list,
-    rebuild_summary,
 )
+from crosslight.experiment.summary import rebuild_summary
 from crosslight.scenarios.base import PedRate
 
 STATIC = ["sumo-static"]
@@ -137,29 +134,15 @@ def test_plan_validates_itself() -> None:
 
 
 def test_exploration_and_actions_reach_the_runs() -> None:
-    plan = make_plan(request(controllers=STATIC, actions=8, exploration="UCB")).plan
+    plan = make_plan(
+        request(controllers=["sumo-static", "maql"], actions=8, exploration="UCB")
+    ).plan
     assert {(r.options.actions, r.options.exploration) for r in plan.runs()} == {(8, "ucb")}
 
 
 def test_parse_list() -> None:
     assert parse_list(" a, b,,c ,") == ["a", "b", "c"]
     assert parse_list("") == []
-
-
-def test_is_finished_trusts_only_done_run_json(tmp_path: Path) -> None:
-    done = tmp_path / "done"
-    done.mkdir()
-    (done / "run.json").write_text(json.dumps({"status": "done"}))
-    assert is_finished(done)
-    running = tmp_path / "running"
-    running.mkdir()
-    (running / "run.json").write_text(json.dumps({"status": "running"}))
-    assert not is_finished(running)
-    broken = tmp_path / "broken"
-    broken.mkdir()
-    (broken / "run.json").write_text('{"status": "do')
-    assert not is_finished(broken)
-    assert not is_finished(tmp_path / "missing")
 
 
 def test_error_line_is_one_line() -> None:

@@ -42,9 +42,11 @@ def test_redirected_output_has_one_line_per_run_with_count_elapsed_and_eta() -> 
     out = io.StringIO()
     _drive(Console(file=out, force_terminal=False, width=200))
     lines = [line for line in out.getvalue().splitlines() if "done" in line]
+    one, two = (r.run_id for r in _runs())
+    assert one.startswith("grid_fixed-4_high_s1_d100_t0_")
     assert lines == [
-        "[1/2] done grid_fixed-4_high_s1_d100_t0 (elapsed 10s, ETA 10s)",
-        "[2/2] done grid_fixed-4_high_s2_d100_t0 (elapsed 20s, ETA 0s)",
+        f"[1/2] done {one} (elapsed 10s, ETA 10s)",
+        f"[2/2] done {two} (elapsed 20s, ETA 0s)",
     ]
     assert "\x1b[" not in out.getvalue()  # no terminal control codes in a log
 
@@ -53,7 +55,7 @@ def test_terminal_shows_bar_with_count_and_eta() -> None:
     out = io.StringIO()
     _drive(Console(file=out, force_terminal=True, width=200))
     text = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", out.getvalue())
-    assert "[1/2] done grid_fixed-4_high_s1_d100_t0" in text
+    assert f"[1/2] done {_runs()[0].run_id}" in text
     assert re.search(r"runs .*2/2 ETA 0s", text), text
 
 

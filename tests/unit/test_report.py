@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 
 from crosslight.errors import CrosslightError
+from crosslight.experiment import store
 from crosslight.experiment.metrics import RunMetrics
 from crosslight.experiment.summary import write_summary
 from crosslight.report.build import build_report
@@ -96,7 +97,6 @@ def _store_run(results: Path, m: RunMetrics) -> None:
         },
         "status": "done",
     }
-    (run_dir / "run.json").write_text(json.dumps(run))
     times = np.arange(0.0, 600.0)
     frames = [
         pd.DataFrame(
@@ -124,6 +124,7 @@ def _store_run(results: Path, m: RunMetrics) -> None:
                 "emergency_stops": 0,
             }
         ).to_csv(run_dir / "training.csv", index=False)
+    store.write_record(run_dir, run)  # last, as the runner does: with the files' digests
 
 
 @pytest.fixture(scope="module")

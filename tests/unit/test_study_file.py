@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from crosslight.errors import ConfigError
-from crosslight.experiment.compare import PlanRequest
+from crosslight.experiment.plan import PlanRequest
 from crosslight.experiment.study_file import apply_study, read_study
 
 

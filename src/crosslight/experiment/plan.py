@@ -298,16 +298,15 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
     if not learners:
         given = [
             flag
-            for flag, value, default in (
-                ("--train-days", request.train_days, None),
-                ("--train-runs", request.train_runs, None),
-                ("--exploration", exploration, "eps"),
+            for flag, given in (
+                ("--train-days", (request.train_days or 0) > 0),
+                ("--exploration", exploration != "eps"),
             )
-            if value != default
+            if given
         ]
         if given:
             raise ConfigError(
-                f"{', '.join(given)} apply only to learning controllers (maql, marl) and none "
+                f"{', '.join(given)} applies only to learning controllers (maql, marl) and none "
                 f"of {', '.join(controllers)} learns: leave {' and '.join(given)} out"
             )
     plan = ComparePlan(

@@ -183,12 +183,14 @@ def _n_sentence(summary: pd.DataFrame) -> str:
 
 
 def load_stored_runs(results_dir: Path, run_ids: Iterable[str]) -> dict[str, StoredRun]:
-    """The validated ``run.json`` of every run in ``run_ids``, by run id; a missing or damaged
-    one is an error naming the file and the fix (a report never drops a run silently)."""
+    """The validated ``run.json`` of every run in ``run_ids`` whose folder is stored, by run
+    id; a damaged one is an error naming the file and the fix (a report never drops a run
+    silently). A run without a folder (a summary.csv alone) reports its row only."""
     runs: dict[str, StoredRun] = {}
     for run_id in dict.fromkeys(str(r) for r in run_ids):
         folder = store.run_folder(results_dir, run_id)
-        runs[run_id] = StoredRun(folder, store.read_record(folder).as_dict())
+        if folder.is_dir():
+            runs[run_id] = StoredRun(folder, store.read_record(folder).as_dict())
     return runs
 
 
