@@ -39,6 +39,9 @@ def scenario_build(
     keep: Annotated[
         str, typer.Option(help="Road kinds to keep that are dropped by default, e.g. service.")
     ] = "",
+    force: Annotated[
+        bool, typer.Option("--force", help="Replace a scenario stored under this name.")
+    ] = False,
 ) -> None:
     """Build a reusable scenario from an OpenStreetMap file (see docs/scenarios.md)."""
     from crosslight.scenarios.build_report import render_build_report
@@ -53,6 +56,7 @@ def scenario_build(
         peak_veh_per_hour=peak_veh_per_hour,
         seed=seed,
         keep_types=[k for k in keep.split(",") if k],
+        force=force,
     )
     for line in render_build_report(report):
         console.print(line, markup=False, highlight=False)
@@ -63,14 +67,23 @@ def scenario_fetch(
     name: Annotated[str, typer.Option(help="Name to store the scenario under.")],
     out: Annotated[Path, typer.Option(help="Folder for the downloaded .osm file.")] = Path("."),
     build: Annotated[bool, typer.Option(help="Build the scenario after downloading.")] = True,
+    force: Annotated[
+        bool, typer.Option("--force", help="Replace a scenario stored under this name.")
+    ] = False,
 ) -> None:
     """Download an OpenStreetMap area (Overpass API, needs internet), then build it."""
+    from crosslight.errors import ScenarioError
     from crosslight.scenarios.fetch import fetch_osm, parse_bbox
-    from crosslight.scenarios.osm import check_user_scenario_name
+    from crosslight.scenarios.osm import check_user_scenario_name, load_built_scenario
 
     if build:  # refuse a name the build would refuse before downloading anything
         check_user_scenario_name(name)
+        if not force and load_built_scenario(name) is not None:
+            raise ScenarioError(
+                f"scenario {name!r} exists already: add --force to replace it, or choose "
+                "another --name"
+            )
     path = fetch_osm(parse_bbox(bbox), name, out)
     console.print(f"downloaded {path}")
     if build:
-        scenario_build(osm=path, name=name)
+        scenario_build(osm=path, name=name, force=force)

@@ -14,6 +14,7 @@ import pytest
 from crosslight.scenarios.sunnyvale import OSM_FILE
 
 pytestmark = pytest.mark.integration
+_ENV = {k: v for k, v in os.environ.items() if k != "CROSSLIGHT_SCENARIOS"}
 
 
 def test_relative_osm_path_and_cache_folder(tmp_path: Path) -> None:
@@ -28,7 +29,7 @@ def test_relative_osm_path_and_cache_folder(tmp_path: Path) -> None:
         [sys.executable, "-m", "crosslight.cli", "scenario", "build",
          "--osm", relative_osm, "--name", "sv-rel"],
         capture_output=True, text=True, cwd=work, check=False,
-        env={**os.environ, "CROSSLIGHT_CACHE": "cache"},
+        env={**_ENV, "CROSSLIGHT_CACHE": "cache"},
     )  # fmt: skip
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "walk network" in proc.stdout

@@ -48,6 +48,7 @@ def cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     root = tmp_path_factory.mktemp("cache")
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("CROSSLIGHT_CACHE", str(root))
+        mp.delenv("CROSSLIGHT_SCENARIOS", raising=False)  # builds go to this private cache
         yield root
 
 
@@ -258,6 +259,7 @@ def test_bad_names_and_levels_are_refused(cache: Path, tmp_path: Path) -> None:
 
 def _crosslight(cache: Path, *args: str) -> subprocess.CompletedProcess[str]:
     env = {**os.environ, "CROSSLIGHT_CACHE": str(cache), "COLUMNS": "250"}
+    env.pop("CROSSLIGHT_SCENARIOS", None)
     return subprocess.run(
         [sys.executable, "-m", "crosslight.cli", *args],
         capture_output=True, text=True, env=env, check=False,

@@ -14,9 +14,9 @@ import pytest
 from crosslight.experiment.runner import (
     RunSettings,
     StepProgress,
+    job_finished,
     train,
     training_dir,
-    training_finished,
 )
 from crosslight.scenarios.base import PedRate
 
@@ -40,12 +40,12 @@ def test_a_killed_training_resumes_from_its_last_checkpoint(tmp_path: Path) -> N
     with pytest.raises(KeyboardInterrupt):
         train(settings, tmp_path / "a", progress=killed_on_day_two)
     folder = training_dir(tmp_path / "a", settings)
-    assert not training_finished(folder)
+    assert not job_finished(tmp_path / "a", settings)
     saved = json.loads((folder / "progress.json").read_text())
     assert saved["days_done"] == 1 and (folder / "checkpoint.npz").is_file()
 
     train(settings, tmp_path / "a")
-    assert training_finished(folder)
+    assert job_finished(tmp_path / "a", settings)
     meta = json.loads((folder / "train.json").read_text())
     assert meta["resumed_at_day"] == 1 and meta["simulated_s"] == 240
     curve = pd.read_csv(folder / "training.csv")

@@ -47,6 +47,7 @@ import gzip
 import json
 import lzma
 import math
+import os
 import re
 import shutil
 import tempfile
@@ -119,7 +120,11 @@ _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 
 def scenarios_dir() -> Path:
-    return cache_root() / "scenarios"
+    """Where ``scenario build`` stores scenarios: ``$CROSSLIGHT_SCENARIOS``, else the cache's
+    ``scenarios/`` (the test suite points it at a temporary folder: it never adds to the
+    user's scenario list)."""
+    env = os.environ.get("CROSSLIGHT_SCENARIOS")
+    return Path(env).absolute() if env else cache_root() / "scenarios"
 
 
 # --------------------------------------------------------------------------- build
@@ -135,16 +140,22 @@ def build_osm_scenario(
     seed: int = 1,
     keep_types: Iterable[str] = (),
     store: Path | None = None,
+    force: bool = False,
 ) -> BuildReport:
     """Build ``osm`` into the stored scenario ``name`` and report what was built.
 
     The scenario goes to ``store/name`` (default: the user's ``scenarios_dir()``, where the
     names of built-in scenarios are refused: a build there would be hidden by the built-in).
+    An existing scenario of that name is replaced only with ``force``.
     """
     if store is None:
         check_user_scenario_name(name)
     else:
         _check_name(name)
+    if not force and ((scenarios_dir() if store is None else store) / name / MANIFEST).exists():
+        raise ScenarioError(
+            f"scenario {name!r} exists already: add --force to replace it, or choose another --name"
+        )
     if peak_veh_per_hour is not None and not peak_veh_per_hour > 0:
         raise ScenarioError(f"--peak-veh-per-hour must be positive, not {peak_veh_per_hour:g}")
     kept = {k.strip().lower() for k in keep_types}
