@@ -101,7 +101,10 @@ def scenario_show(
 
 
 def _register_optional_commands() -> None:
-    """Commands of optional modules (scenario build/fetch) register themselves if present."""
+    """Commands of optional modules (scenario build/fetch) register themselves if present
+    (once: main() may run more than once in one process, as the tests do)."""
+    if any(c.name == "compare" for c in app.registered_commands):
+        return
     from crosslight.cli_scenarios import register
 
     register(scenario_app)

@@ -141,9 +141,10 @@ class RunSettings:
 
     def identity(self) -> dict[str, Any]:
         """Everything that can change this run's result, as plain JSON values."""
-        policy = self.trained_by or (
-            files_key(self.load_policy) if self.load_policy is not None else ""
-        )
+        policy = self.trained_by
+        if not policy and self.load_policy is not None:  # a missing file fails its own check
+            loaded = self.load_policy
+            policy = files_key(loaded) if loaded.is_file() else f"missing {loaded}"
         return {
             "role": self.role,
             "scenario": _scenario_label(self.scenario),
