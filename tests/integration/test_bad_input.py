@@ -555,3 +555,27 @@ def test_the_installed_entry_point_refuses_in_one_line(args: list[str], tmp_path
     )  # fmt: skip
     _assert_refused(proc.returncode, proc.stderr, "")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_full_disk_during_the_report_keeps_the_old_report(
+    paths: Paths, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    results = paths.copy()
+    before = _tree(results)
+    original = Path.write_text
+
+    def full_disk(self: Path, data: str, *args: object, **kwargs: object) -> int:
+        if "report" in self.name:  # the temporary file of report.md / report.html
+            original(self, data[: len(data) // 2], encoding="utf-8")
+            raise OSError(28, "No space left on device", str(self))
+        return original(self, data, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(Path, "write_text", full_disk)
+    code, _out_text, err = _cli(["report", str(results)], capsys)
+    monkeypatch.undo()
+    _assert_refused(code, err, "No space left on device")
+    after = _tree(results)
+    # the figures may be redrawn (identical or not); the reports are the old ones, whole
+    for name in ("report.md", "report.html", "summary.csv"):
+        assert after[name] == before[name], name
+    assert not [name for name in after if ".tmp" in name]  # no temporary file left behind

@@ -439,23 +439,17 @@ def _scenario_label(scenario: str) -> str:
     return _safe(scenario)
 
 
-_CONTENT_KEYS: dict[tuple[str, object], str] = {}
+_CONTENT_KEYS: dict[str, str] = {}
 
 
 def scenario_content_key(scenario: str) -> str:
-    """The scenario family's :meth:`~ScenarioSource.content_key`, cached per process (a
-    network file's by its size and modification time too, so an edited file is seen)."""
-    stamp: object = None
+    """The scenario family's :meth:`~ScenarioSource.content_key`. Cached per process, except
+    for a network file given by path, which is hashed afresh (it may change between runs)."""
     if scenario.endswith((".net.xml", ".net.xml.gz")):
-        try:
-            info = Path(scenario).stat()
-            stamp = (info.st_size, info.st_mtime_ns)
-        except OSError:
-            stamp = "missing"
-    key = (scenario, stamp)
-    if key not in _CONTENT_KEYS:
-        _CONTENT_KEYS[key] = get_source(scenario).content_key()
-    return _CONTENT_KEYS[key]
+        return get_source(scenario).content_key()
+    if scenario not in _CONTENT_KEYS:
+        _CONTENT_KEYS[scenario] = get_source(scenario).content_key()
+    return _CONTENT_KEYS[scenario]
 
 
 def ped_rate_for(scenario: str, given: str | PedRate | None) -> PedRate:
