@@ -132,3 +132,64 @@ def files_key(*paths: Path) -> str:
             raise ConfigError(f"cannot read {path} ({exc.strerror}): check the file") from None
         sha.update(b"\0")
     return sha.hexdigest()
+
+
+COMPLETE_MARKER = ".complete"
+
+
+def mark_complete(work: Path) -> None:
+    """Write the marker of a finished cache folder: the SHA-256 of each of its files, so a
+    later reader can tell a damaged (e.g. truncated) cached file from a good one."""
+    digests = {
+        p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(work.iterdir())
+        if p.is_file() and p.name != COMPLETE_MARKER
+    }
+    (work / COMPLETE_MARKER).write_text(json.dumps(digests, indent=1), encoding="utf-8")
+
+
+def cache_complete(folder: Path) -> bool:
+    """Whether ``folder`` is a finished, intact cache folder. A damaged one is moved aside
+    and removed (the caller builds it again); a marker of an older version (no digests) is
+    trusted if its XML files parse, and upgraded."""
+    marker = folder / COMPLETE_MARKER
+    if not marker.is_file():
+        return False
+    try:
+        digests = json.loads(marker.read_text(encoding="utf-8"))
+        intact = isinstance(digests, dict) and all(
+            hashlib.sha256((folder / name).read_bytes()).hexdigest() == digest
+            for name, digest in digests.items()
+        )
+    except ValueError:  # "ok": written before digests; check the XML instead
+        intact = _xml_files_parse(folder)
+        if intact:
+            mark_complete(folder)
+    except OSError:
+        intact = False
+    if not intact:
+        _discard(folder)
+    return intact
+
+
+def _xml_files_parse(folder: Path) -> bool:
+    import xml.etree.ElementTree as ET
+
+    try:
+        for path in folder.glob("*.xml"):
+            for _event, elem in ET.iterparse(path):
+                elem.clear()
+    except (ET.ParseError, OSError):
+        return False
+    return True
+
+
+def _discard(folder: Path) -> None:
+    import shutil
+
+    aside = folder.with_name(f".{folder.name}.damaged-{os.getpid()}")
+    try:
+        folder.rename(aside)  # atomic: a parallel reader sees the folder whole or not at all
+    except OSError:
+        return  # another process moved it first
+    shutil.rmtree(aside, ignore_errors=True)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from crosslight.errors import ConfigError
+from crosslight.scenarios.base import COMPLETE_MARKER, cache_complete, mark_complete
 from crosslight.sim.sumo_home import run_tool
 
 # Caltrans PeMS typical weekday (Tue-Thu, Mar-May and Sep-Nov 2017), mean of the four I-280
@@ -173,7 +174,7 @@ def write_demand(
     """
     vehicles, pedestrians = folder / "vehicles.rou.xml", folder / "pedestrians.rou.xml"
     routes = (vehicles, pedestrians) if ped_ratio > 0 else (vehicles,)
-    if (folder / ".complete").exists():
+    if cache_complete(folder):
         return routes
     folder.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=".gen-", dir=folder.parent))
@@ -185,11 +186,11 @@ def write_demand(
         (work / "rates.json").write_text(
             json.dumps({"vehicle_per_hour": list(rates), "person_per_hour": ped_rates})
         )
-        (work / ".complete").write_text("ok\n", encoding="utf-8")
+        mark_complete(work)
         try:
             work.rename(folder)
         except OSError:
-            if not (folder / ".complete").exists():  # not another process's finished copy
+            if not (folder / COMPLETE_MARKER).exists():  # not another process's finished copy
                 raise
     finally:
         if work.exists():

@@ -32,7 +32,16 @@ from pathlib import Path
 from typing import Any
 
 from crosslight.errors import ConfigError
-from crosslight.scenarios.base import DemandSpec, Scenario, ScenarioSource, cache_root, params_key
+from crosslight.scenarios.base import (
+    COMPLETE_MARKER,
+    DemandSpec,
+    Scenario,
+    ScenarioSource,
+    cache_complete,
+    cache_root,
+    mark_complete,
+    params_key,
+)
 from crosslight.scenarios.demand import SLICE_S, pedestrian_trips
 from crosslight.sim.sumo_home import run_tool
 
@@ -154,7 +163,7 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> tu
         own = user.routes if user.routes else (vehicles,)
         return (*own, *((pedestrians,) if pedestrians.exists() else ()))
 
-    if (out / ".complete").exists():
+    if cache_complete(out):
         return result()
     out.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=".gen-", dir=out.parent))
@@ -172,11 +181,11 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> tu
             if sum(rates) > 0:
                 ped = [r * spec.ped_rate.ratio for r in rates]
                 pedestrian_trips(net, work / pedestrians.name, ped, spec.duration_s, spec.seed)
-        (work / ".complete").write_text("ok\n", encoding="utf-8")
+        mark_complete(work)
         try:
             work.rename(out)
         except OSError:
-            if not (out / ".complete").exists():  # not another process's finished copy
+            if not (out / COMPLETE_MARKER).exists():  # not another process's finished copy
                 raise
     finally:
         if work.exists():
