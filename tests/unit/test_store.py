@@ -68,7 +68,7 @@ def test_a_damaged_run_is_not_trusted(tmp_path: Path, damage: object, reason: st
 
 def test_a_record_of_another_run_is_not_trusted(tmp_path: Path) -> None:
     folder = _finished_run(tmp_path / "r1", run_id="other")
-    assert "belongs to run other" in store.check_run(folder, "r1")
+    assert "belongs to other" in store.check_run(folder, "r1")
     assert store.check_run(tmp_path / "missing") == "not run yet"
 
 

@@ -71,9 +71,16 @@ def stop_on_signals() -> Iterator[None]:
             raised = True
             raise Stopped(signum)
 
+    with _stop_signals_to(handler):
+        yield
+
+
+@contextlib.contextmanager
+def _stop_signals_to(handler: Any) -> Iterator[None]:
+    """Install ``handler`` for every stop signal in the block, then restore the previous."""
     try:
         previous = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
-    except ValueError:  # not the main thread
+    except ValueError:  # not the main thread: signals are not ours to change
         yield
         return
     try:
@@ -244,16 +251,8 @@ def _signals_ignored() -> Iterator[None]:
     the whole process group, and a child still importing would die with a traceback; the
     disposition survives exec, so the child ignores it from its first instruction) and while
     the parent stops them."""
-    try:
-        previous = {s: signal.signal(s, signal.SIG_IGN) for s in STOP_SIGNALS}
-    except ValueError:  # not the main thread: signals are not ours to change
+    with _stop_signals_to(signal.SIG_IGN):
         yield
-        return
-    try:
-        yield
-    finally:
-        for s, old in previous.items():
-            signal.signal(s, old)
 
 
 @dataclass

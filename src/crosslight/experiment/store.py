@@ -24,7 +24,7 @@ import hashlib
 import json
 import os
 import tempfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, Final, Literal
 
@@ -259,26 +259,29 @@ def check_run(folder: Path, run_id: str | None = None) -> str:
     """Why the run folder cannot be trusted ("" if it can): see the module docstring."""
     if not folder.is_dir():
         return "not run yet"
-    try:
-        record = read_record(folder)
-    except CrosslightError as exc:
-        return str(exc).split("; ")[0]
-    if run_id is not None and record.run_id != run_id:
-        return f"its run.json belongs to run {record.run_id}"
-    return _damage(folder, record.files, RUN_REQUIRED)
+    return _check(folder, run_id, read_record, RUN_REQUIRED)
 
 
 def check_training(folder: Path, run_id: str | None = None) -> str:
     """Why the training folder cannot be trusted ("" if it can)."""
     if not (folder / TRAIN_JSON).is_file():
         return "not trained yet"
+    return _check(folder, run_id, read_training_record, TRAINING_REQUIRED)
+
+
+def _check(
+    folder: Path,
+    run_id: str | None,
+    read: Callable[[Path], RunRecord | TrainingRecord],
+    required: tuple[str, ...],
+) -> str:
     try:
-        record = read_training_record(folder)
+        record = read(folder)
     except CrosslightError as exc:
         return str(exc).split("; ")[0]
     if run_id is not None and record.run_id != run_id:
-        return f"its train.json belongs to training {record.run_id}"
-    return _damage(folder, record.files, TRAINING_REQUIRED)
+        return f"its record belongs to {record.run_id}"
+    return _damage(folder, record.files, required)
 
 
 def finished_runs(results: Path) -> list[Path]:
