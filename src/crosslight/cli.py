@@ -125,13 +125,8 @@ LEARNER_OPTIONS = (
 )  # fmt: skip
 
 
-def given_options(ctx: typer.Context) -> set[str]:
-    """Parameters the user gave on the command line (not left at their defaults)."""
-    source = ctx.get_parameter_source
-    return {k for k in ctx.params if getattr(source(k), "name", "DEFAULT") != "DEFAULT"}
-
-
 def _refuse_learner_options(ctx: typer.Context, controller: str) -> None:
+    from crosslight.cli_compare import given_options
     from crosslight.control.registry import builtin_names
     from crosslight.experiment.plan import controller_learns
 
