@@ -53,6 +53,12 @@ console = Console()
 err_console = Console(stderr=True)
 
 
+def given_options(ctx: typer.Context) -> set[str]:
+    """Parameters the user gave on the command line (not left at their defaults)."""
+    source = ctx.get_parameter_source
+    return {k for k in ctx.params if getattr(source(k), "name", "DEFAULT") != "DEFAULT"}
+
+
 def register(app: typer.Typer) -> None:
     """Add the ``compare`` and ``report`` commands to ``app``."""
     app.command("compare")(compare_command)
@@ -165,7 +171,6 @@ def compare_command(
         counts=counts,
     )
     if config is not None:  # an experiment file (experiment/study_file.py)
-        from crosslight.cli import given_options
         from crosslight.experiment.study_file import apply_study, read_study
 
         request = apply_study(request, read_study(config), given_options(ctx))
