@@ -22,17 +22,15 @@ from crosslight.control.actions import ActionSet, build_action_set
 from crosslight.control.registry import ControllerOptions, parse_actions, resolve_factory
 from crosslight.control.shield import parse_timing
 from crosslight.experiment import store
-from crosslight.experiment.metrics import RunMetrics, compute_run_metrics
-from crosslight.experiment.plan import ComparePlan, PlanRequest, make_plan
-from crosslight.experiment.runner import (
-    ProgressFn,
-    RunSettings,
+from crosslight.experiment.checks import (
     check_cache_writable,
     check_run_inputs,
     existing_run_note,
     ped_rate_for,
-    run_dir,
 )
+from crosslight.experiment.metrics import RunMetrics, compute_run_metrics
+from crosslight.experiment.plan import ComparePlan, PlanRequest, make_plan
+from crosslight.experiment.runner import ProgressFn, RunSettings, run_dir
 from crosslight.experiment.runner import run as run_settings
 from crosslight.experiment.scheduler import CompareOutcome, execute
 from crosslight.experiment.summary import summarise_runs

@@ -262,14 +262,8 @@ def run_command(
     from crosslight.control.registry import ControllerOptions, parse_actions, resolve_factory
     from crosslight.control.shield import parse_timing
     from crosslight.experiment import store
-    from crosslight.experiment.runner import (
-        RunSettings,
-        StepProgress,
-        check_run_inputs,
-        existing_run_note,
-        ped_rate_for,
-        run,
-    )
+    from crosslight.experiment.checks import check_run_inputs, existing_run_note, ped_rate_for
+    from crosslight.experiment.runner import RunSettings, StepProgress, run
     from crosslight.scenarios.registry import get_source
     from crosslight.scenarios.user_demand import UserDemand
     from crosslight.sim.simulation import Backend

@@ -28,6 +28,7 @@ from rich.table import Table
 
 from crosslight.errors import ConfigError, CrosslightError
 from crosslight.experiment import store
+from crosslight.experiment.checks import check_cache_writable
 from crosslight.experiment.metrics import RunMetrics
 from crosslight.experiment.plan import (
     DEFAULT_CONTROLLERS,
@@ -38,7 +39,7 @@ from crosslight.experiment.plan import (
     make_plan,
     parse_list,
 )
-from crosslight.experiment.runner import RunSettings, StepProgress, check_cache_writable
+from crosslight.experiment.runner import RunSettings, StepProgress
 from crosslight.experiment.scheduler import Redo, Stopped, execute
 from crosslight.experiment.summary import (
     RunFailure,

@@ -1,0 +1,88 @@
+"""Checks of a single run before any work starts (README, "Command line"): options that
+do not apply to the controller or the scenario, the policy files, the paths to be written,
+the scenario cache, and a finished run that would be overwritten. ``compare``'s checks are
+in :func:`crosslight.experiment.plan.make_plan`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from crosslight.errors import ConfigError, CrosslightError
+from crosslight.experiment import store
+from crosslight.experiment.runner import RunSettings, job_damage, run_dir
+from crosslight.scenarios.base import PedRate
+
+
+def ped_rate_for(scenario: str, given: str | PedRate | None) -> PedRate:
+    """The pedestrian rate of a run: ``given``, or by default ``high`` (``none`` on a
+    vehicle-only map); a rate other than ``none`` on a vehicle-only map is refused."""
+    from crosslight.scenarios.registry import vehicles_only
+
+    no_peds = vehicles_only(scenario)
+    if given is None:
+        return PedRate.NONE if no_peds else PedRate.HIGH
+    rate = given if isinstance(given, PedRate) else PedRate.parse(given)
+    if no_peds and rate is not PedRate.NONE:
+        raise ConfigError(
+            f"{scenario} is vehicle-only (its published demand has no pedestrians): use "
+            "--ped-rate none, or leave --ped-rate out"
+        )
+    return rate
+
+
+def check_cache_writable() -> None:
+    """The scenario cache must be writable before anything is built into it."""
+    from crosslight.scenarios.base import cache_root
+
+    try:
+        store.ensure_writable_folder(cache_root(), "the scenario cache")
+    except CrosslightError as exc:
+        raise ConfigError(f"{exc} (or set CROSSLIGHT_CACHE to one)") from None
+
+
+def check_run_inputs(settings: RunSettings, out_root: Path) -> None:
+    """Check a single run before any work (README, "Command line"), writing nothing: the
+    controller takes the options given, the policy files can be read and written, the
+    output folder and the scenario cache are writable."""
+    from crosslight.control.registry import make_controller
+
+    learns = hasattr(make_controller(settings.controller, settings.options), "save_policy")
+    if not learns:
+        for flag, given in (
+            ("--train-days", settings.train_days > 0),
+            ("--load-policy", settings.load_policy is not None),
+            ("--save-policy", settings.save_policy is not None),
+        ):
+            if given:
+                raise ConfigError(
+                    f"{flag} applies only to learning controllers (maql, marl), not to "
+                    f"{settings.controller}: leave {flag} out"
+                )
+    if settings.load_policy is not None:
+        path = settings.load_policy
+        if not path.is_file():
+            raise ConfigError(f"--load-policy {path} not found: give a policy file (.npz)")
+        try:
+            path.open("rb").close()
+        except OSError as exc:
+            raise ConfigError(f"--load-policy {path} is unreadable ({exc.strerror})") from None
+    if settings.save_policy is not None:
+        store.ensure_writable_file(settings.save_policy, "--save-policy")
+    store.check_writable_folder(out_root)
+    check_cache_writable()
+
+
+def existing_run_note(settings: RunSettings, out_root: Path, *, force: bool) -> str:
+    """Refuse to overwrite a finished run without ``force``; return a note to show when a
+    run found on disk is redone (damaged, or ``force``), else ""."""
+    damage = job_damage(out_root, settings)
+    if not damage:
+        if not force:
+            raise ConfigError(
+                f"run {settings.run_id} is already finished in {run_dir(out_root, settings)}: "
+                "add --force to run it again (its files are replaced), or give another --out"
+            )
+        return f"note: running {settings.run_id} again (--force)"
+    if damage != "not run yet":
+        return f"note: redoing run {settings.run_id}: {damage}"
+    return ""
