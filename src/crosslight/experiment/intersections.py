@@ -32,11 +32,11 @@ from pathlib import Path
 from typing import Final
 
 import numpy as np
-import pandas as pd
 
+from crosslight.experiment import store
 from crosslight.model.topology import NetworkModel
 
-DETECTORS_XML: Final = "detectors.xml"
+DETECTORS_XML: Final = store.DETECTORS_XML
 DETECTORS_ADD: Final = "detectors.add.xml"
 _PREFIX: Final = "crosslight"
 STOPLINE_OFFSET_M: Final = 0.5
@@ -131,11 +131,11 @@ def intersection_delays(run_dir: Path) -> list[IntersectionDelay]:
     Empty if the run has no ``detectors.xml`` (runs made before it was written).
     """
     detectors = run_dir / DETECTORS_XML
-    series_path = run_dir / "timeseries.parquet"
+    series_path = run_dir / store.TIMESERIES_PARQUET
     if not detectors.is_file() or not series_path.is_file():
         return []
     served = read_served(detectors)
-    series = pd.read_parquet(series_path, columns=["time", "tls_id", "veh_queue", "ped_waiting"])
+    series = store.read_parquet(series_path, ["time", "tls_id", "veh_queue", "ped_waiting"])
     times = np.unique(series["time"].to_numpy(dtype=float))
     step = float(np.median(np.diff(times))) if times.size > 1 else 1.0
     totals = series.groupby("tls_id", observed=True)[["veh_queue", "ped_waiting"]].sum()

@@ -58,8 +58,6 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import pandas as pd
-
 from crosslight.errors import CrosslightError
 from crosslight.experiment import store
 
@@ -336,21 +334,8 @@ def energetic_mean_db(levels_db: list[float]) -> float:
 
 def read_queue_totals(path: Path) -> tuple[int, int]:
     """Cumulated vehicle and pedestrian queues: sums over all steps and intersections."""
-    frame = read_parquet(path, ["veh_queue", "ped_waiting"])
+    frame = store.read_parquet(path, ["veh_queue", "ped_waiting"])
     return int(frame["veh_queue"].sum()), int(frame["ped_waiting"].sum())
-
-
-def read_parquet(path: Path, columns: list[str]) -> pd.DataFrame:
-    """``columns`` of a stored Parquet file; one error line naming the file if it is not a
-    readable Parquet file with those columns."""
-    try:
-        return pd.read_parquet(path, columns=columns)
-    except Exception as exc:  # pyarrow raises several unrelated types for a damaged file
-        reason = " ".join(str(exc).split())[:120]
-        raise CrosslightError(
-            f"{path} is not a readable Parquet file with columns {', '.join(columns)} "
-            f"({reason}); rerun the run"
-        ) from None
 
 
 def _never_inserted_delay(stats: SumoStatistics, vehicles: VehicleTotals) -> float:

@@ -30,6 +30,7 @@ from crosslight.control.registry import (
 )
 from crosslight.control.shield import TimingProfile, parse_timing
 from crosslight.errors import ConfigError
+from crosslight.experiment import store
 from crosslight.experiment.runner import RunSettings, training_dir
 from crosslight.scenarios.base import PedRate
 from crosslight.scenarios.user_demand import UserDemand
@@ -182,7 +183,7 @@ class ComparePlan:
                                 self._settings(
                                     controller, rate, seed,
                                     options=replace(self.options, greedy=True),
-                                    load_policy=training_dir(self.out, training) / "policy.npz",
+                                    load_policy=training_dir(self.out, training) / store.POLICY_NPZ,
                                     trained_by=training.run_id,
                                 )
                             )  # fmt: skip

@@ -251,7 +251,7 @@ def _noise_additional(out_dir: Path, scenario: Scenario) -> Path:
     path = out_dir / "noise.add.xml"
     path.write_text(
         "<additional>\n"
-        f'    <edgeData id="noise" type="harmonoise" file="noise.xml" '
+        f'    <edgeData id="noise" type="harmonoise" file="{store.NOISE_XML}" '
         f'begin="{scenario.begin_s}" end="{scenario.end_s}"/>\n'
         "</additional>\n"
     )

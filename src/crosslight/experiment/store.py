@@ -26,11 +26,15 @@ import os
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
-from typing import Any, Final, Literal
+from typing import TYPE_CHECKING, Any, Final, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from crosslight.errors import CrosslightError
+from crosslight.sim import simulation
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 # --- layout ---------------------------------------------------------------------------------
 
@@ -45,9 +49,9 @@ LOCK_FILE: Final = ".crosslight.lock"
 
 RUN_JSON: Final = "run.json"
 TRAIN_JSON: Final = "train.json"
-TRIPINFO_XML: Final = "tripinfo.xml"
-STATISTICS_XML: Final = "statistics.xml"
-COLLISIONS_XML: Final = "collisions.xml"
+TRIPINFO_XML: Final = simulation.TRIPINFO_XML  # SUMO's, named where SUMO is started
+STATISTICS_XML: Final = simulation.STATISTICS_XML
+COLLISIONS_XML: Final = simulation.COLLISIONS_XML
 NOISE_XML: Final = "noise.xml"
 DETECTORS_XML: Final = "detectors.xml"
 TIMESERIES_PARQUET: Final = "timeseries.parquet"
@@ -294,6 +298,21 @@ def finished_runs(results: Path) -> list[Path]:
         for p in folder.iterdir()
         if p.is_dir() and not p.name.endswith(PARTIAL_SUFFIX) and not check_run(p, p.name)
     )
+
+
+def read_parquet(path: Path, columns: list[str]) -> pd.DataFrame:
+    """``columns`` of a stored Parquet file; one error line naming the file if it is not a
+    readable Parquet file with those columns."""
+    import pandas as pd
+
+    try:
+        return pd.read_parquet(path, columns=columns)
+    except Exception as exc:  # pyarrow raises several unrelated types for a damaged file
+        reason = " ".join(str(exc).split())[:120]
+        raise CrosslightError(
+            f"{path} is not a readable Parquet file with columns {', '.join(columns)} "
+            f"({reason}); rerun the run"
+        ) from None
 
 
 # --- checks before work starts --------------------------------------------------------------

@@ -30,7 +30,6 @@ from crosslight.experiment.intersections import (
     pedestrian_los,
     vehicle_los,
 )
-from crosslight.experiment.metrics import read_parquet
 from crosslight.experiment.summary import (
     aggregate,
     difference_ci95,
@@ -636,7 +635,7 @@ def _figures_section(
             bar_figure(group, kind, path, title, attribution)
             blocks.append(Image(path, f"{heading} ({title})."))
         mine = summary[(summary["scenario"] == scenario) & (summary["ped_rate"] == rate)]
-        queues = _curves(mine, runs, "timeseries.parquet", "time")
+        queues = _curves(mine, runs, store.TIMESERIES_PARQUET, "time")
         if queues:
             path = queue_curve_figure(
                 queues, figures_dir / f"{stem}_queue_time.png", title, attribution,
@@ -734,7 +733,9 @@ def _curves(
         path = folder / name
         if key == "time":
             columns = ["time", "veh_queue", "ped_waiting"]
-            per_controller[controller].append(network_queue_curve(read_parquet(path, columns)))
+            per_controller[controller].append(
+                network_queue_curve(store.read_parquet(path, columns))
+            )
         else:
             per_controller[controller].append(_read_curve_csv(path))
     return {c: mean_curve(curves, key) for c, curves in per_controller.items()}

@@ -24,6 +24,11 @@ import numpy.typing as npt
 from crosslight.errors import ConfigError, CrosslightError, SumoNotFoundError
 from crosslight.sim.sumo_home import sumo_binary, sumo_home
 
+# SUMO's outputs of a measured day, in SimConfig.out_dir (the results store names them too)
+TRIPINFO_XML = "tripinfo.xml"
+STATISTICS_XML = "statistics.xml"
+COLLISIONS_XML = "collisions.xml"
+
 _labels = itertools.count()
 
 
@@ -76,10 +81,10 @@ class SimConfig:
         if self.out_dir is not None:
             out = self.out_dir
             cmd += [
-                "--tripinfo-output", str(out / "tripinfo.xml"),
+                "--tripinfo-output", str(out / TRIPINFO_XML),
                 "--tripinfo-output.write-unfinished", "true",
-                "--statistic-output", str(out / "statistics.xml"),
-                "--collision-output", str(out / "collisions.xml"),
+                "--statistic-output", str(out / STATISTICS_XML),
+                "--collision-output", str(out / COLLISIONS_XML),
             ]  # fmt: skip
         if self.gui:
             cmd += [
