@@ -17,7 +17,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 from typer.exceptions import TyperException
 
-from crosslight.errors import ConfigError, CrosslightError
+from crosslight.errors import ConfigError, CrosslightError, Stopped
 
 app = typer.Typer(
     name="crosslight",
@@ -414,8 +414,6 @@ def _main_options(
 def _stop_on_signal(signum: int, frame: object) -> None:
     """SIGTERM and SIGHUP stop a command like Ctrl-C does (what `kill` and schedulers send)."""
     del frame
-    from crosslight.experiment.scheduler import Stopped
-
     signal.signal(signum, signal.SIG_IGN)  # once: the clean-up is not interrupted again
     raise Stopped(signum)
 

@@ -26,7 +26,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from crosslight.errors import ConfigError, CrosslightError
+from crosslight.errors import ConfigError, CrosslightError, Stopped
 from crosslight.experiment import store
 from crosslight.experiment.checks import check_cache_writable
 from crosslight.experiment.metrics import RunMetrics
@@ -40,7 +40,7 @@ from crosslight.experiment.plan import (
     parse_list,
 )
 from crosslight.experiment.runner import RunSettings, StepProgress
-from crosslight.experiment.scheduler import Redo, Stopped, execute
+from crosslight.experiment.scheduler import Redo, execute
 from crosslight.experiment.summary import (
     RunFailure,
     Summary,

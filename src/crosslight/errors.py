@@ -21,6 +21,20 @@ class ConfigError(CrosslightError):
     """A bad option value."""
 
 
+class Stopped(KeyboardInterrupt):
+    """SIGINT, SIGTERM or SIGHUP arrived: stop like Ctrl-C, exit 128 + ``signum``. (Here, in
+    the module everything imports first, so a signal handler never has to import it while
+    an import is under way.)"""
+
+    def __init__(self, signum: int = 2) -> None:
+        super().__init__(f"signal {signum}")
+        self.signum = signum
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+
 def error_line(exc: BaseException) -> str:
     """One line naming what went wrong (a user error's message; otherwise its type too)."""
     text = " ".join(str(exc).split())

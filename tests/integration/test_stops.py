@@ -135,3 +135,27 @@ def test_a_damaged_finished_run_is_redone(tmp_path: Path) -> None:
                             check=False)  # fmt: skip
     assert forced.returncode == 0, forced.stderr
     assert os.listdir(store.runs_dir(tmp_path)) == [run.name]
+
+
+def test_a_damaged_run_in_a_compare_is_redone_and_said_so(tmp_path: Path) -> None:
+    args = [sys.executable, "-c", "from crosslight.cli import main; main()", *COMPARE[:7],
+            "--seeds", "1", "--duration", "60", "--jobs", "1", "--out", str(tmp_path)]  # fmt: skip
+    first = subprocess.run(args, capture_output=True, text=True, timeout=300, check=False)
+    assert first.returncode == 0, first.stderr
+    (run,) = store.finished_runs(tmp_path)
+    (run / "tripinfo.xml").write_text("<tripinfos>")
+    again = subprocess.run(args, capture_output=True, text=True, timeout=300, check=False)
+    assert again.returncode == 0, again.stderr
+    assert f"redoing {run.name}: tripinfo.xml changed" in again.stderr
+    assert "skipped" not in again.stderr
+    assert list(read_summary(tmp_path / "summary.csv")["run_id"]) == [run.name]
+
+
+@pytest.mark.parametrize("delay_s", [0.3, 1.0, 2.0])
+def test_a_stop_during_start_up_gives_no_traceback(tmp_path: Path, delay_s: float) -> None:
+    proc = _popen(*COMPARE, "--jobs", "1", "--out", str(tmp_path))
+    time.sleep(delay_s)
+    proc.send_signal(signal.SIGTERM)
+    _out, err = proc.communicate(timeout=60)
+    assert proc.returncode in (143, -signal.SIGTERM), err  # -15: before the handlers exist
+    assert "Traceback" not in err

@@ -35,7 +35,7 @@ from multiprocessing.process import BaseProcess
 from pathlib import Path
 from typing import Any, Protocol
 
-from crosslight.errors import error_line
+from crosslight.errors import Stopped, error_line
 from crosslight.experiment import store
 from crosslight.experiment.plan import ComparePlan
 from crosslight.experiment.runner import RunSettings, StepProgress, job_damage, job_finished
@@ -43,18 +43,6 @@ from crosslight.experiment.summary import RunFailure
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
-
-
-class Stopped(KeyboardInterrupt):
-    """SIGINT, SIGTERM or SIGHUP arrived: stop like Ctrl-C, exit 128 + ``signum``."""
-
-    def __init__(self, signum: int = signal.SIGINT) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-    @property
-    def exit_code(self) -> int:
-        return 128 + self.signum
 
 
 @contextlib.contextmanager
