@@ -73,9 +73,11 @@ def scenario_fetch(
 ) -> None:
     """Download an OpenStreetMap area (Overpass API, needs internet), then build it."""
     from crosslight.errors import ScenarioError
+    from crosslight.experiment.store import check_writable_folder
     from crosslight.scenarios.fetch import fetch_osm, parse_bbox
     from crosslight.scenarios.osm import check_user_scenario_name, load_built_scenario
 
+    check_writable_folder(out, "--out")  # before the download, not after it
     if build:  # refuse a name the build would refuse before downloading anything
         check_user_scenario_name(name)
         if not force and load_built_scenario(name) is not None:

@@ -31,7 +31,7 @@ from crosslight.control.registry import (
 from crosslight.control.shield import TimingProfile, parse_timing
 from crosslight.errors import ConfigError
 from crosslight.experiment import store
-from crosslight.experiment.runner import RunSettings, training_dir
+from crosslight.experiment.runner import MAX_DURATION_S, RunSettings, training_dir
 from crosslight.scenarios.base import PedRate
 from crosslight.scenarios.user_demand import UserDemand
 
@@ -114,9 +114,10 @@ class ComparePlan:
             raise ConfigError("--seeds must be 1 or more")
         if self.jobs < 1:
             raise ConfigError(f"--jobs must be 1 or more, not {self.jobs}")
-        if self.duration_s <= 0:
+        if not 0 < self.duration_s <= MAX_DURATION_S:
             raise ConfigError(
-                f"--duration must be a positive number of seconds, not {self.duration_s}"
+                f"--duration must be 1 to {MAX_DURATION_S} seconds (one day: the demand "
+                f"profiles cover one day), not {self.duration_s}"
             )
         if self.train_days < 0:
             raise ConfigError(f"--train-days must be 0 or more, not {self.train_days}")
