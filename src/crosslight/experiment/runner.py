@@ -57,6 +57,7 @@ TRAIN_JSON = store.TRAIN_JSON
 # One simulated day at most: the demand profiles cover one day, and a run's per-step series
 # is held in memory (a longer --duration would grow it without bound).
 MAX_DURATION_S = 86_400
+LEARNERS = frozenset({"maql", "marl"})  # the built-in controllers every learner option reaches
 
 
 @dataclass(frozen=True)
@@ -106,7 +107,7 @@ class RunSettings:
                 f"--duration must be 1 to {MAX_DURATION_S} seconds (one day: the demand "
                 f"profiles cover one day), not {self.duration_s}"
             )
-        if self.options.decision_interval_s > self.duration_s:
+        if self.controller in LEARNERS and self.options.decision_interval_s > self.duration_s:
             raise ConfigError(
                 f"--decision-interval {self.options.decision_interval_s} s is longer than the "
                 f"day (--duration {self.duration_s} s): give a shorter interval"
@@ -133,7 +134,7 @@ class RunSettings:
     def result_options(self) -> dict[str, Any]:
         """The controller options that change this controller's result (for the identity)."""
         o = self.options
-        if self.controller in {"maql", "marl"}:
+        if self.controller in LEARNERS:
             return asdict(o)
         if self.controller in {"max-pressure", "max-pressure-ped"} or _is_plugin(self.controller):
             return {"actions": o.actions}  # the built-in others fix their own action set
