@@ -12,8 +12,9 @@ from crosslight.control.actions import build_action_set
 from crosslight.control.base import Observation, SignalStatus, Stage
 from crosslight.control.maxpressure import MaxPressure
 from crosslight.control.maxpressure_ped import MaxPressurePed, pedestrian_pressure
+from crosslight.control.options import ControllerOptions
 from crosslight.control.qlearning import QLearningController, from_options, maql, marl
-from crosslight.control.registry import ControllerOptions, make_controller
+from crosslight.control.registry import make_controller
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import Intersection, NetworkModel
 
@@ -72,7 +73,7 @@ def test_unfamiliar_states_act_as_max_pressure_and_are_counted() -> None:
     assert stats["decisions"] == 10 and stats["fallback"] == 10
     assert stats["fallback_share"] == 1.0 and stats["tables"] == 1
     # learning went on from the fallback's transitions, into the one shared table
-    assert stats["states"] >= 1
+    assert isinstance(stats["states"], int) and stats["states"] >= 1
 
 
 def test_frozen_evaluation_changes_no_q_value(tmp_path: Path) -> None:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from crosslight.control.registry import ControllerOptions
+from crosslight.control.options import ControllerOptions
 from crosslight.control.shield import TimingProfile
 from crosslight.experiment import runner
 from crosslight.experiment.runner import RunSettings

@@ -44,10 +44,9 @@ def check_run_inputs(settings: RunSettings, out_root: Path) -> None:
     """Check a single run before any work (README, "Command line"), writing nothing: the
     controller takes the options given, the policy files can be read and written, the
     output folder and the scenario cache are writable."""
-    from crosslight.control.registry import make_controller
+    from crosslight.control.registry import controller_learns
 
-    learns = hasattr(make_controller(settings.controller, settings.options), "save_policy")
-    if not learns:
+    if not controller_learns(settings.controller):
         for flag, given in (
             ("--train-days", settings.train_days > 0),
             ("--load-policy", settings.load_policy is not None),

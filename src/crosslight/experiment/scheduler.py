@@ -35,6 +35,7 @@ from multiprocessing.process import BaseProcess
 from pathlib import Path
 from typing import Any, Protocol
 
+from crosslight.control.registry import ControllerEntry, registered_entries, restore_registered
 from crosslight.errors import Stopped, error_line
 from crosslight.experiment import store
 from crosslight.experiment.plan import ComparePlan
@@ -151,8 +152,17 @@ def _die_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
 
-def _child_main(settings: RunSettings, out: Path, events: Any, parent_pid: int) -> None:
+def _child_main(
+    settings: RunSettings,
+    out: Path,
+    events: Any,
+    parent_pid: int,
+    registered: dict[str, ControllerEntry],
+) -> None:
     """Body of one run's process: run it, stream progress, report how it ended.
+
+    ``registered``: the parent's :func:`~crosslight.control.registry.register` calls, made
+    again here (a spawned process starts with the built-in registry only).
 
     Messages on ``events`` (this child's end of a pipe) are ``(kind, payload)`` with kind
     ``step`` (payload a :class:`StepProgress`), ``failed`` (an error line) or ``done``.
@@ -166,6 +176,8 @@ def _child_main(settings: RunSettings, out: Path, events: Any, parent_pid: int) 
     signal.signal(signal.SIGHUP, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # started ignored (_signals_ignored)
     from crosslight.experiment.runner import run
+
+    restore_registered(registered)
 
     def progress(step: StepProgress) -> None:
         events.send(("step", step))
@@ -304,7 +316,7 @@ class _Scheduler:
         reader, writer = self.context.Pipe(duplex=False)
         process = self.context.Process(
             target=_child_main,
-            args=(settings, self.plan.out, writer, os.getpid()),
+            args=(settings, self.plan.out, writer, os.getpid(), registered_entries()),
             name=f"crosslight-run-{settings.run_id}",
             daemon=True,  # terminated when the parent exits normally
         )
