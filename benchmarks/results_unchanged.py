@@ -4,7 +4,9 @@ Runs ``crosslight compare`` on the grid with every registered controller, one se
 days (learners: one training day, one training run, measured frozen and online), then
 compares the ``summary.csv`` it writes with the reference kept next to this script,
 column by column and row by row, ignoring wall times (every column whose name contains
-``wall``). Exit 0 when identical, 1 with the differing cells listed otherwise.
+``wall``) and the run id (a content hash that covers the crosslight version, so it changes
+by design; the rows are matched by scenario, controller, rate and seed). Exit 0 when
+identical, 1 with the differing cells listed otherwise.
 
     CROSSLIGHT_CACHE=/tmp/cl-cache .venv/bin/python benchmarks/results_unchanged.py \
         --out /tmp/cl-unchanged --jobs 2
@@ -39,8 +41,8 @@ def compare_command(out: Path, jobs: int) -> list[str]:
 
 
 def result_columns(frame: pd.DataFrame) -> pd.DataFrame:
-    """The frame without wall-time columns, rows in a fixed order."""
-    kept = [c for c in frame.columns if "wall" not in c]
+    """The frame without wall-time columns and run ids, rows in a fixed order."""
+    kept = [c for c in frame.columns if "wall" not in c and c != "run_id"]
     return frame[kept].sort_values(KEYS).reset_index(drop=True)
 
 
