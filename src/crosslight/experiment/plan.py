@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, Final
 
 from crosslight.control.options import (
+    DEFAULT_OPTIONS,
     ControllerOptions,
     build_options,
     learner_fields,
@@ -284,10 +285,10 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
     if not any(controller_learns(c) for c in controllers):
         learner = set(learner_fields())
         given = ["--train-days"] if (request.train_days or 0) > 0 else []
-        given += [
+        given += [  # learner options set away from their defaults
             s.flag
             for s in option_specs()
-            if s.field in learner and (s.field in request.options or s.key in request.options)
+            if s.field in learner and getattr(options, s.field) != getattr(DEFAULT_OPTIONS, s.field)
         ]
         if given:
             raise ConfigError(
