@@ -111,6 +111,9 @@ def _register_commands() -> None:
 
     register(scenario_app)
     register_compare(app)
+    from crosslight.cli_faults import register as register_faults
+
+    register_faults(app)
 
 
 def _refuse_learner_options(ctx: typer.Context, controller: str) -> None:
@@ -177,6 +180,37 @@ def run_command(
         Path | None,
         typer.Option(help="CSV begin,end,edge,count: edge counts routed by SUMO's routeSampler."),
     ] = None,
+    fault: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="Inject a fault, KIND[:key=value,...] (repeat it): stuck-on, stuck-off, "
+            "dropout, noise, message-loss, message-delay, agent-exception, agent-hang."
+        ),
+    ] = None,
+    faults: Annotated[
+        Path | None, typer.Option(help="TOML file of [[fault]] tables (kind and keys).")
+    ] = None,
+    fault_seed: Annotated[int, typer.Option(help="Seed of the faults (mixed with --seed).")] = 0,
+    fallback_plan: Annotated[
+        str, typer.Option(help="Plan of an intersection whose agent failed: actuated or fixed.")
+    ] = "actuated",
+    agent_budget_ms: Annotated[
+        float | None, typer.Option(help="Watchdog: CPU ms a decision step may use (off).")
+    ] = None,
+    recover_after: Annotated[
+        float,
+        typer.Option(
+            help="Simulated s on the fallback plan before the agent is asked "
+            "again (0: the rest of the day)."
+        ),
+    ] = 60.0,
+    detector_diagnostics: Annotated[
+        bool | None,
+        typer.Option(
+            help="NTCIP 1202-style detector checks; a failed one calls its phase. "
+            "Default: on with --fault/--faults, else off."
+        ),
+    ] = None,
     controller_options: dict[str, Any] | None = None,
 ) -> None:
     """Run one simulation and write its outputs under OUT/runs/<run id>/."""
@@ -205,6 +239,11 @@ def run_command(
         backend_value = Backend(backend)
     except ValueError:
         raise ConfigError(f"unknown backend {backend!r}: use libsumo or traci") from None
+    from crosslight.cli_faults import failsafe_options
+
+    fault_plan, watchdog = failsafe_options(
+        fault, faults, fault_seed, fallback_plan, agent_budget_ms, recover_after
+    )
     settings = RunSettings(
         scenario=scenario,
         controller=controller,
@@ -222,6 +261,9 @@ def run_command(
         load_policy=load_policy,
         save_policy=save_policy,
         user_demand=UserDemand.from_options(routes, counts),
+        faults=fault_plan,
+        watchdog=watchdog,
+        detector_diagnostics=detector_diagnostics,
     )
     progress = Progress(
         TextColumn("[bold]{task.description}"),

@@ -151,6 +151,10 @@ class LearnerOptions:
     ped_pressure: float = _option(
         0.0, "maql: pressure feature and fallback count each waiting person so."
     )
+    # a fail-safe (docs/safety.md): a silent neighbour drops out of eq. (1), counted
+    message_max_age: int = _option(
+        3, "Learners: decision intervals before a neighbour message ages out (0: never)."
+    )
 
     @field_validator("exploration", "learner_state", mode="before")
     @classmethod
@@ -209,7 +213,7 @@ class LearnerOptions:
 
     @field_validator(
         "backoff_visits", "fallback_visits", "epsilon_decay_days", "long_wait_s", "ucb_c",
-        "ped_pressure",
+        "ped_pressure", "message_max_age",
     )  # fmt: skip
     @classmethod
     def _not_negative(cls, value: float) -> float:

@@ -39,6 +39,7 @@ from crosslight.control.base import (
     ShapesShield,
     SignalStatus,
 )
+from crosslight.control.failsafe import WatchdogSettings
 from crosslight.control.options import (
     ControllerOptions,
     LearnerOptions,
@@ -50,6 +51,8 @@ from crosslight.control.shield import ConflictMonitor, Shield, ShieldConfig, Tim
 from crosslight.errors import ConfigError
 from crosslight.experiment import store
 from crosslight.experiment.intersections import write_detectors
+from crosslight.faults.cabinet import Cabinet
+from crosslight.faults.plan import FaultPlan
 from crosslight.model.build import build_network_model
 from crosslight.model.observe import Observer
 from crosslight.model.snapshot import IntersectionSnapshot
@@ -118,6 +121,12 @@ class RunSettings:
     trained_by: str = ""  # the training run whose policy this run loads (part of the run id)
     label: str = ""  # the name results show (e.g. "maql-online"); the controller's by default
     user_demand: UserDemand | None = None  # --routes / --counts: the user's own vehicles
+    faults: FaultPlan | None = None  # injected faults (crosslight.faults), every day of the run
+    watchdog: WatchdogSettings = field(default_factory=WatchdogSettings)  # agent fail-safe
+    # NTCIP 1202-style detector checks, a constant call on failure. None: on when faults are
+    # injected; off otherwise, because on Sunnyvale 7 approaches see no vehicle for 300 s
+    # in a fault-free day and would get a constant call (docs/safety.md).
+    detector_diagnostics: bool | None = None
 
     def __post_init__(self) -> None:
         if not 0 < self.duration_s <= MAX_DURATION_S:
@@ -139,6 +148,13 @@ class RunSettings:
             raise ConfigError("--seed must be 0 or more")
         if self.role == "train" and self.train_days < 1:
             raise ConfigError("a training run needs --train-days 1 or more")
+
+    @property
+    def diagnostics_on(self) -> bool:
+        """Whether the detector diagnostics run (by default: when faults are injected)."""
+        if self.detector_diagnostics is None:
+            return self.faults is not None
+        return self.detector_diagnostics
 
     @property
     def shown_as(self) -> str:
@@ -181,6 +197,8 @@ class RunSettings:
             "timing": self.timing.value,
             "policy": policy,
             "user_demand": self.user_demand.key if self.user_demand else "",
+            "faults": self.faults.describe() if self.faults is not None else None,
+            "failsafe": {**asdict(self.watchdog), "diagnostics": self.detector_diagnostics},
             "versions": {"crosslight": __version__, "sumo": sumo_version()},
         }
 
@@ -207,6 +225,7 @@ class RunSettings:
         for key in ("load_policy", "save_policy"):
             data[key] = str(data[key]) if data[key] else None
         data["user_demand"] = self.user_demand.describe() if self.user_demand else None
+        data["faults"] = self.faults.describe() if self.faults else None
         return data
 
 
@@ -303,6 +322,7 @@ class Day:
         self.result = DayResult(day=day)
         self.shields: dict[str, Shield] = {}
         self.monitor: ConflictMonitor | None = None
+        self.cabinet: Cabinet | None = None  # faults, detector diagnostics, watchdog
 
     def sim_config(self) -> SimConfig:
         extra: list[Path] = list(self.scenario.additional_files)
@@ -422,7 +442,13 @@ class Day:
             action_sets[tls_id] = build_action_set(inter, n_actions)
             self.shields[tls_id] = Shield(inter, action_sets[tls_id], config)
         self.monitor = ConflictMonitor(self.network, config)
-        self.controller.reset(self.network, action_sets, self.settings.seed * 1000 + self.day)
+        st = self.settings
+        self.cabinet = Cabinet(
+            self.network, self.controller, faults=st.faults, watchdog=st.watchdog,
+            diagnostics=st.diagnostics_on, run_seed=st.seed, day=self.day,
+            begin_s=self.scenario.begin_s,
+        )  # fmt: skip
+        self.cabinet.reset(action_sets, st.seed * 1000 + self.day)  # resets the controller
 
     def _control(
         self,
@@ -431,14 +457,19 @@ class Day:
         snaps: Mapping[str, IntersectionSnapshot],
         last_state: dict[str, str],
     ) -> dict[str, int]:
+        # The controller and the shields see what the cabinet's detectors report (faults,
+        # diagnostics); the metrics and the monitor keep the true snapshots.
+        cabinet = self.cabinet
+        seen = cabinet.observe(snaps) if cabinet is not None else snaps
         observations: dict[str, Observation] = {}
         for tls_id, shield in self.shields.items():
-            status: SignalStatus = shield.status(now, snaps[tls_id])
-            observations[tls_id] = Observation(snaps[tls_id], status)
-        proposals = self.controller.decide(now, observations)
+            status: SignalStatus = shield.status(now, seen[tls_id])
+            observations[tls_id] = Observation(seen[tls_id], status)
+        decide = cabinet.decide if cabinet is not None else self.controller.decide
+        proposals = decide(now, observations)
         actions: dict[str, int] = {}
         for tls_id, shield in self.shields.items():
-            state = shield.step(now, proposals.get(tls_id), snaps[tls_id])
+            state = shield.step(now, proposals.get(tls_id), seen[tls_id])
             if self.monitor is not None:
                 state = self.monitor.check(tls_id, now, state, snaps[tls_id])
             if last_state.get(tls_id) != state:
@@ -446,6 +477,19 @@ class Day:
                 last_state[tls_id] = state
             actions[tls_id] = shield.action
         return actions
+
+
+def check_faults(settings: RunSettings, network: NetworkModel, controller: Controller) -> None:
+    """Faults act on what crosslight drives: the run's fault plan must name intersections of
+    the network and the controller must be one whose decisions pass through crosslight."""
+    if settings.faults is None:
+        return
+    if not controller.drives_signals:
+        raise ConfigError(
+            f"faults need a controller crosslight drives; {settings.controller!r} runs SUMO's "
+            "own programs (use e.g. max-pressure, actuated-4 or maql)"
+        )
+    settings.faults.check_intersections(network.ids)
 
 
 def _safe(text: str) -> str:
@@ -602,6 +646,7 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
     source = with_user_demand(get_source(settings.scenario), settings.user_demand)
     network = build_network_model(source.network())
     controller = make_controller(settings.controller, settings.options)
+    check_faults(settings, network, controller)
     learner = controller if isinstance(controller, Learner) else None
     if settings.load_policy is not None:
         if learner is None:
@@ -659,6 +704,8 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
             "scenario_description": scenario.description,
             "attribution": scenario.attribution,
             "shield": _shield_summary(measured),
+            "failsafe": measured.cabinet.failsafe_summary() if measured.cabinet else {},
+            "faults": measured.cabinet.faults_summary() if measured.cabinet else None,
             "emergency_stops_steps": measured.result.emergency_stops,
             "timing_s": {
                 "sumo_step": round(measured.result.sumo_s, 3),
