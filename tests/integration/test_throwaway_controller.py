@@ -103,7 +103,10 @@ def test_a_registered_controller_runs_through_compare_figures_and_report(
     assert len(trainings) == 1 and (trainings[0] / "policy.npz").is_file()
     decisions = json.loads((trainings[0] / "policy.npz").read_text())["decisions"]
     assert decisions > 0
-    assert str(mine["run_id"]).startswith(f"grid_{NAME}_low_s1_d120_t0_p")
+    run_id = str(mine["run_id"])
+    assert run_id.startswith(f"grid_{NAME}_low_s1_d120_t0_")
+    record = json.loads((out / "runs" / run_id / "run.json").read_text())
+    assert record["identity"]["policy"] == trainings[0].name  # the frozen policy it evaluated
     # its entry places and colours it, in the report and every figure
     assert ordered_controllers({"fixed-4", NAME}) == [NAME, "fixed-4"]
     assert controller_colour(NAME) == STYLE.colour
