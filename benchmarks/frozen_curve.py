@@ -1,0 +1,96 @@
+"""The frozen policy's quality after every training day, on validation seeds.
+
+A learning curve (training.csv) shows a learner *while it explores*; what `compare --eval
+frozen` measures is the greedy policy at the end. This script trains one learner day by day
+on the training seeds `compare` uses and, after every day, evaluates the policy of that day
+frozen (greedy, no learning) on validation seeds that are neither training nor final
+evaluation seeds. It shows whether a policy is stable from day to day or collapses on some
+days (docs/results.md, "What the frozen learners do").
+
+    CROSSLIGHT_CACHE=... .venv/bin/python benchmarks/frozen_curve.py --scenario sunnyvale \
+        --controller maql --train-seed 102 --days 10 --out curve-sv
+
+Writes OUT/curve.csv: one row per (training day, validation seed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import shutil
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from crosslight.control.registry import ControllerOptions, make_controller
+from crosslight.experiment import runner
+from crosslight.experiment.metrics import compute_run_metrics
+from crosslight.model.build import build_network_model
+from crosslight.scenarios.base import PedRate
+from crosslight.scenarios.registry import get_source
+
+FIELDS = [
+    "day", "validation_seed", "train_veh_queue_cum", "train_ped_queue_cum",
+    "veh_wait_mean_s", "ped_wait_mean_s", "combined_s", "veh_queue_cum", "wall_s",
+]  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", default="sunnyvale")
+    parser.add_argument("--controller", default="maql")
+    parser.add_argument("--ped-rate", default="high")
+    parser.add_argument("--train-seed", type=int, default=100)
+    parser.add_argument("--days", type=int, default=10)
+    parser.add_argument("--duration", type=int, default=5400)
+    parser.add_argument("--validation-seeds", default="201,202,203")
+    parser.add_argument("--options", default="{}", help="ControllerOptions fields as JSON")
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    seeds = [int(s) for s in args.validation_seeds.split(",")]
+    options = replace(ControllerOptions(), **json.loads(args.options))
+    rate = PedRate(args.ped_rate)
+    settings = runner.RunSettings(
+        scenario=args.scenario, controller=args.controller, ped_rate=rate,
+        seed=args.train_seed, duration_s=args.duration, train_days=args.days,
+        options=options, role="train",
+    )  # fmt: skip
+    source = get_source(args.scenario)
+    network = build_network_model(source.network())
+    controller = make_controller(args.controller, options)
+    args.out.mkdir(parents=True, exist_ok=True)
+    with (args.out / "curve.csv").open("w", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, fieldnames=FIELDS)
+        writer.writeheader()
+        for day in range(args.days):
+            started = time.perf_counter()
+            trained = runner._training_day(source, network, controller, settings, day, None)
+            policy = args.out / f"policy_day{day}.npz"
+            controller.save_policy(policy)  # type: ignore[attr-defined]
+            for seed in seeds:
+                frozen = runner.RunSettings(
+                    scenario=args.scenario, controller=args.controller, ped_rate=rate,
+                    seed=seed, duration_s=args.duration,
+                    options=replace(options, greedy=True), load_policy=policy,
+                    label=f"{args.controller}-day{day}",
+                )  # fmt: skip
+                run_dir = runner.run(frozen, args.out / "eval")
+                m = compute_run_metrics(run_dir)
+                shutil.rmtree(run_dir)
+                writer.writerow({
+                    "day": day, "validation_seed": seed,
+                    "train_veh_queue_cum": trained.veh_queue_cum,
+                    "train_ped_queue_cum": trained.ped_queue_cum,
+                    "veh_wait_mean_s": round(m.veh_wait_mean_s, 3),
+                    "ped_wait_mean_s": round(m.ped_wait_mean_s, 3),
+                    "combined_s": round(m.veh_wait_mean_s + m.ped_wait_mean_s, 3),
+                    "veh_queue_cum": m.veh_queue_cum,
+                    "wall_s": round(time.perf_counter() - started, 1),
+                })  # fmt: skip
+                handle.flush()
+            print(f"day {day} done", flush=True)
+
+
+if __name__ == "__main__":
+    main()
