@@ -6,11 +6,13 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
+from crosslight.control.registry import ControllerOptions
 from crosslight.experiment.runner import (
     RunSettings,
     StepProgress,
@@ -18,6 +20,7 @@ from crosslight.experiment.runner import (
     training_dir,
     training_finished,
 )
+from crosslight.learn.policy import load_policy
 from crosslight.scenarios.base import PedRate
 
 pytestmark = pytest.mark.integration
@@ -53,6 +56,34 @@ def test_a_killed_training_resumes_from_its_last_checkpoint(tmp_path: Path) -> N
     # the day before the kill is kept as it was, and equals an uninterrupted training's
     fresh = pd.read_csv(train(settings, tmp_path / "b") / "training.csv")
     assert fresh.iloc[0].to_dict() == curve.iloc[0].to_dict() == saved["rows"][0]
+
+
+def test_the_frozen_policy_is_the_mean_of_the_last_days_tables(tmp_path: Path) -> None:
+    folder = train(_settings(days=3), tmp_path)
+    days = [load_policy(folder / f"policy_day{d}.npz") for d in range(3)]
+    frozen = load_policy(folder / "policy.npz")
+    assert frozen.extra["averaged_days"] == 3
+    changed = 0
+    for tls_id, agent in frozen.agents.items():
+        for state in agent.table.states():
+            q = agent.table.values(state)
+            tried = [d.agents[tls_id].table for d in days if state in d.agents[tls_id].table]
+            for a in range(len(q)):
+                seen = [t.value(state, a) for t in tried if t.visit_count(state, a) > 0]
+                if seen:
+                    assert q[a] == pytest.approx(sum(seen) / len(seen))
+                    changed += q[a] != pytest.approx(days[-1].agents[tls_id].table.value(state, a))
+    assert changed > 0  # the average is not just the last day's table
+
+
+def test_average_days_1_keeps_the_last_days_table(tmp_path: Path) -> None:
+    settings = replace(_settings(days=2), options=ControllerOptions(average_days=1))
+    folder = train(settings, tmp_path)
+    frozen, last = load_policy(folder / "policy.npz"), load_policy(folder / "policy_day1.npz")
+    assert "averaged_days" not in frozen.extra
+    for tls_id, agent in frozen.agents.items():
+        for state in agent.table.states():
+            assert list(agent.table.values(state)) == list(last.agents[tls_id].table.values(state))
 
 
 def test_compare_trains_once_and_evaluates_the_frozen_policy_on_every_seed(

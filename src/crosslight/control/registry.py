@@ -64,6 +64,9 @@ class ControllerOptions:
     fallback_visits: int = 3  # act as max-pressure in states seen fewer times; 0 = off
     per_person: bool = False  # eq. (1): a waiting person weighs one queued vehicle, not half
     ped_pressure: float = 0.0  # maql: persons waiting add this to a phase's pressure feature
+    # compare's training runs: the frozen policy is the mean of the Q tables at the end of the
+    # last this many training days (1: the last day's table alone)
+    average_days: int = 3
 
 
 Factory = Callable[[ControllerOptions], Controller]

@@ -25,6 +25,7 @@ from crosslight.control.registry import ControllerOptions, builtin_names, make_c
 from crosslight.control.shield import TimingProfile
 from crosslight.errors import ConfigError
 from crosslight.experiment.intersections import write_detectors
+from crosslight.learn.policy import average_policies, load_policy, write_policy
 from crosslight.model.build import build_network_model
 from crosslight.model.observe import Observer
 from crosslight.model.topology import NetworkModel
@@ -472,9 +473,10 @@ def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None 
     for day in range(first_day, settings.train_days):
         result = _training_day(source, network, controller, settings, day, progress)
         rows.append(_day_row(result))
+        controller.save_policy(_day_policy(folder, day))
         controller.save_policy(checkpoint)
         _write_atomic(progress_file, json.dumps({"days_done": day + 1, "rows": rows}))
-    controller.save_policy(folder / "policy.npz")
+    _write_frozen_policy(folder, controller, settings)
     pd.DataFrame(rows).to_csv(folder / "training.csv", index=False)
     meta = {
         "run_id": settings.run_id,
@@ -492,6 +494,22 @@ def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None 
     }
     _write_atomic(folder / TRAIN_JSON, json.dumps(meta, indent=2))
     return folder
+
+
+def _day_policy(folder: Path, day: int) -> Path:
+    return folder / f"policy_day{day}.npz"
+
+
+def _write_frozen_policy(folder: Path, controller: Controller, settings: RunSettings) -> None:
+    """``policy.npz``: the tail average of the last ``average_days`` days' tables
+    (learn/policy.py, :func:`average_policies`), or the last day's table alone."""
+    k = min(settings.options.average_days, settings.train_days)
+    days = range(settings.train_days - k, settings.train_days)
+    files = [_day_policy(folder, day) for day in days]
+    if k <= 1 or not all(f.is_file() for f in files):
+        controller.save_policy(folder / "policy.npz")  # type: ignore[attr-defined]
+        return
+    write_policy(folder / "policy.npz", average_policies([load_policy(f) for f in files]))
 
 
 def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = None) -> Path:

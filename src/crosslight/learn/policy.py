@@ -16,8 +16,8 @@ import json
 import os
 import tempfile
 import zipfile
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -106,6 +106,61 @@ def save_policy(
     extra: Mapping[str, Any] | None = None,
 ) -> Path:
     """Write all agents to ``path`` atomically (a crash never leaves half a file)."""
+    saved = {
+        tls_id: SavedAgent(agent.table, agent.decisions, agent.updates, agent.rng_state())
+        for tls_id, agent in agents.items()
+    }
+    return _write(path, saved, action_set, state_encoder, extra or {})
+
+
+def write_policy(path: Path | str, policy: Policy) -> Path:
+    """Write a :class:`Policy` (e.g. one made by :func:`average_policies`) atomically."""
+    return _write(path, policy.agents, policy.action_set, policy.state_encoder, policy.extra)
+
+
+def average_policies(policies: Sequence[Policy]) -> Policy:
+    """The tail average of policies saved at successive day ends (oldest first).
+
+    The last policy gives the agents, states, visit counts and counters; each Q(s, a) becomes
+    the mean of Q(s, a) over the policies in which action a had been tried in state s. A
+    greedy policy read from a table whose action values differ by less than their day-to-day
+    noise can flip from one day to the next; averaging the last days' tables damps those
+    flips (docs/results.md, "What the frozen learners do"). Policies must share action set and
+    state encoder.
+    """
+    if not policies:
+        raise ValueError("average_policies needs at least one policy")
+    last = policies[-1]
+    for other in policies[:-1]:
+        if other.action_set != last.action_set or other.state_encoder != last.state_encoder:
+            raise ConfigError("only policies of one action set and state encoder can be averaged")
+    agents: dict[str, SavedAgent] = {}
+    for tls_id, agent in last.agents.items():
+        history = [p.agents[tls_id].table for p in policies if tls_id in p.agents]
+        table = QTable(agent.table.n_actions)
+        for state in agent.table.states():
+            total = np.zeros(table.n_actions, dtype=np.float64)
+            count = np.zeros(table.n_actions, dtype=np.int64)
+            for old in history:
+                if old.n_actions != table.n_actions or state not in old:
+                    continue
+                tried = old.visits(state) > 0
+                total += np.where(tried, old.values(state), 0.0)
+                count += tried
+            mean = np.where(count > 0, total / np.maximum(count, 1), agent.table.values(state))
+            table.set_row(state, mean, np.array(agent.table.visits(state)))
+        agents[tls_id] = replace(agent, table=table)
+    extra = {**last.extra, "averaged_days": len(policies)}
+    return replace(last, agents=agents, extra=extra, source=None)
+
+
+def _write(
+    path: Path | str,
+    agents: Mapping[str, SavedAgent],
+    action_set: str,
+    state_encoder: Mapping[str, Any],
+    extra: Mapping[str, Any],
+) -> Path:
     target = Path(path)
     arrays: dict[str, npt.NDArray[Any]] = {}
     agent_headers: list[dict[str, Any]] = []
@@ -126,7 +181,7 @@ def save_policy(
                 "n_actions": table.n_actions,
                 "decisions": agent.decisions,
                 "updates": agent.updates,
-                "rng_state": agent.rng_state(),
+                "rng_state": agent.rng_state,
             }
         )
     header = {
@@ -135,7 +190,7 @@ def save_policy(
         "crosslight_version": __version__,
         "action_set": action_set,
         "state_encoder": dict(state_encoder),
-        "extra": dict(extra or {}),
+        "extra": dict(extra),
         "agents": agent_headers,
     }
     arrays[_HEADER] = np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8)
