@@ -20,10 +20,11 @@ import csv
 import json
 import shutil
 import time
-from dataclasses import replace
 from pathlib import Path
 
-from crosslight.control.registry import ControllerOptions, make_controller
+from crosslight.control.base import Learner
+from crosslight.control.options import build_options
+from crosslight.control.registry import make_controller
 from crosslight.experiment import runner
 from crosslight.experiment.metrics import compute_run_metrics
 from crosslight.model.build import build_network_model
@@ -45,11 +46,12 @@ def main() -> None:
     parser.add_argument("--days", type=int, default=10)
     parser.add_argument("--duration", type=int, default=5400)
     parser.add_argument("--validation-seeds", default="201,202,203")
-    parser.add_argument("--options", default="{}", help="ControllerOptions fields as JSON")
+    parser.add_argument("--options", default="{}", help="controller options as JSON")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     seeds = [int(s) for s in args.validation_seeds.split(",")]
-    options = replace(ControllerOptions(), **json.loads(args.options))
+    given = json.loads(args.options)
+    options = build_options(given)
     rate = PedRate(args.ped_rate)
     settings = runner.RunSettings(
         scenario=args.scenario, controller=args.controller, ped_rate=rate,
@@ -59,6 +61,8 @@ def main() -> None:
     source = get_source(args.scenario)
     network = build_network_model(source.network())
     controller = make_controller(args.controller, options)
+    if not isinstance(controller, Learner):
+        raise SystemExit(f"{args.controller} does not learn")
     args.out.mkdir(parents=True, exist_ok=True)
     with (args.out / "curve.csv").open("w", newline="", encoding="utf-8") as handle:
         writer = csv.DictWriter(handle, fieldnames=FIELDS)
@@ -67,12 +71,12 @@ def main() -> None:
             started = time.perf_counter()
             trained = runner._training_day(source, network, controller, settings, day, None)
             policy = args.out / f"policy_day{day}.npz"
-            controller.save_policy(policy)  # type: ignore[attr-defined]
+            controller.save_policy(policy)
             for seed in seeds:
                 frozen = runner.RunSettings(
                     scenario=args.scenario, controller=args.controller, ped_rate=rate,
                     seed=seed, duration_s=args.duration,
-                    options=replace(options, greedy=True), load_policy=policy,
+                    options=build_options(given, greedy=True), load_policy=policy,
                     label=f"{args.controller}-day{day}",
                 )  # fmt: skip
                 run_dir = runner.run(frozen, args.out / "eval")

@@ -12,7 +12,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from crosslight.control.registry import ControllerOptions
+from crosslight.control.options import ControllerOptions
 from crosslight.experiment.runner import (
     RunSettings,
     StepProgress,

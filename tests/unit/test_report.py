@@ -221,10 +221,11 @@ def test_controller_order_and_colours_are_stable() -> None:
 
 
 def test_every_registered_controller_has_a_place_and_a_colour() -> None:
-    from crosslight.control.registry import controller_names
-    from crosslight.report.figures import _COLOURS, CONTROLLER_ORDER
+    from crosslight.control.registry import controller_names, figure_style
 
-    assert set(controller_names()) == set(CONTROLLER_ORDER) == set(_COLOURS)
+    styles = [figure_style(name) for name in controller_names()]
+    assert None not in styles
+    assert len({s.colour for s in styles if s is not None}) == len(styles)
 
 
 def test_results_table_uses_one_precision_per_column_and_marks_best(
@@ -262,10 +263,13 @@ def test_every_figure_stores_its_labels_and_time_axes_show_the_clock(
     built: tuple[Path, Path, Path],
 ) -> None:
     from PIL import Image as PILImage
+    from PIL.PngImagePlugin import PngImageFile
 
     results, _, _ = built
     for png in (results / "figures").glob("*.png"):
-        axes = json.loads(PILImage.open(png).text["Description"])["axes"]
+        image = PILImage.open(png)
+        assert isinstance(image, PngImageFile)
+        axes = json.loads(image.text["Description"])["axes"]
         for ax in axes:
             if "time" in ax["xlabel"]:
                 assert ax["xlabel"] == "time of day (hh:mm)", png.name
