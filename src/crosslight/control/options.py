@@ -155,6 +155,10 @@ class LearnerOptions:
     message_max_age: int = _option(
         3, "Learners: decision intervals before a neighbour message ages out (0: never)."
     )
+    # compare's training runs (docs/results.md, "What the frozen learners do")
+    average_days: int = _option(
+        3, "Frozen policy: the mean Q-table of the last N training days (1: the last day's)."
+    )
 
     @field_validator("exploration", "learner_state", mode="before")
     @classmethod
@@ -219,6 +223,13 @@ class LearnerOptions:
     def _not_negative(cls, value: float) -> float:
         if value < 0:
             raise ValueError(f"must be 0 or more, not {value:g}")
+        return value
+
+    @field_validator("average_days")
+    @classmethod
+    def _days(cls, value: int) -> int:
+        if value < 1:
+            raise ValueError(f"must be at least 1 day, not {value}")
         return value
 
     @field_validator("temperature")
