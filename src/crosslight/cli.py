@@ -216,7 +216,7 @@ def run_command(
     """Run one simulation and write its outputs under OUT/runs/<run id>/."""
     from crosslight.control.options import build_options
     from crosslight.control.registry import resolve_factory
-    from crosslight.control.shield import parse_timing
+    from crosslight.control.timing import parse_timing
     from crosslight.experiment import store
     from crosslight.experiment.checks import check_run_inputs, existing_run_note, ped_rate_for
     from crosslight.experiment.runner import RunSettings, StepProgress, run
@@ -315,7 +315,7 @@ def run_result_line(run_dir: Path) -> str:
         f"result: vehicle wait {m.veh_wait_mean_s:.1f} s, pedestrian wait "
         f"{m.ped_wait_mean_s:.1f} s, vehicle delay {m.veh_delay_mean_s:.1f} s per trip; "
         f"teleports {m.teleports}, collisions {m.collisions}, shield violations "
-        f"{m.shield_violations}; files in {run_dir}"
+        f"{m.shield_violations}, monitor latches {m.monitor_latches}; files in {run_dir}"
     )
 
 

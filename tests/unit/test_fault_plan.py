@@ -106,7 +106,7 @@ def test_run_ids_name_faults_and_fail_safe_settings_only_when_used() -> None:
         controller="max-pressure", duration_s=900, faults=plan_from_flags(["stuck-off"])
     )
     assert faulty.diagnostics_on
-    assert faulty.run_id != plain.run_id and faulty.run_id != other.run_id  # in the hash
+    assert faulty.run_id not in (plain.run_id, other.run_id)  # in the hash
     budget = RunSettings(controller="max-pressure", duration_s=900,
                          watchdog=WatchdogSettings(agent_budget_s=0.25))  # fmt: skip
     assert budget.run_id != plain.run_id

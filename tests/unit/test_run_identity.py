@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from crosslight.control.options import ControllerOptions
-from crosslight.control.shield import TimingProfile
+from crosslight.control.timing import TimingProfile
 from crosslight.experiment import runner
 from crosslight.experiment.runner import RunSettings
 from crosslight.scenarios.base import PedRate

@@ -161,7 +161,11 @@ def _measure(out: Path, settings: RunSettings, failed: set[str]) -> dict[str, An
 
 
 def monitor_latches(info: dict[str, Any]) -> int:
-    """Intersections a conflict monitor latched in a run (``run.json``'s shield audit)."""
+    """Intersections the signal monitor latched in a run (``run.json`` → ``monitor`` →
+    ``latches``; the shield audit's ``latched`` list in runs written before the monitor)."""
+    monitor = info.get("monitor") or {}
+    if isinstance(monitor.get("latches"), list):
+        return len(monitor["latches"])
     shield = info.get("shield") or {}
     latched = shield.get("latched") or []
     return len(latched) if isinstance(latched, list) else int(latched)

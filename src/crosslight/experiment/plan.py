@@ -34,7 +34,7 @@ from crosslight.control.registry import (
     default_controllers,
     resolve_factory,
 )
-from crosslight.control.shield import TimingProfile, parse_timing
+from crosslight.control.timing import TimingProfile, parse_timing
 from crosslight.errors import ConfigError
 from crosslight.experiment import store
 from crosslight.experiment.runner import MAX_DURATION_S, RunSettings, training_dir

@@ -47,14 +47,18 @@ from crosslight.control.options import (
     learner_fields,
 )
 from crosslight.control.registry import make_controller, result_families
-from crosslight.control.shield import ConflictMonitor, Shield, ShieldConfig, TimingProfile
+from crosslight.control.shield import Shield
+from crosslight.control.signal_monitor import MonitorConfig, MonitorEvent, SignalMonitor
+from crosslight.control.timing import ShieldConfig, TimingProfile
 from crosslight.errors import ConfigError
 from crosslight.experiment import store
 from crosslight.experiment.intersections import write_detectors
 from crosslight.faults.cabinet import Cabinet
 from crosslight.faults.plan import FaultPlan
+from crosslight.learn.policy import average_policies, load_policy, write_policy
 from crosslight.model.build import build_network_model
 from crosslight.model.observe import Observer
+from crosslight.model.right_of_way import SignalRightOfWay
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import NetworkModel
 from crosslight.scenarios.base import (
@@ -241,7 +245,8 @@ class DayResult:
     emergency_stops: int = 0
     sumo_s: float = 0.0  # wall time inside SUMO's simulationStep
     observe_s: float = 0.0  # building the snapshots
-    control_s: float = 0.0  # controller decisions + shield + monitor + sending states
+    control_s: float = 0.0  # controller decisions + shield + sending states
+    monitor_s: float = 0.0  # the signal monitor: reading back and checking every signal
 
 
 class _Timeseries:
@@ -310,6 +315,8 @@ class Day:
         out_dir: Path | None,
         progress: ProgressFn | None = None,
         simulator: OpenSimulator = Simulation,
+        monitor: MonitorConfig | None = None,
+        right_of_way: Mapping[str, SignalRightOfWay] | None = None,
     ) -> None:
         self.scenario = scenario
         self.network = network
@@ -321,7 +328,11 @@ class Day:
         self.simulator = simulator  # SUMO; a scripted in-memory one in unit tests
         self.result = DayResult(day=day)
         self.shields: dict[str, Shield] = {}
-        self.monitor: ConflictMonitor | None = None
+        self.monitor_config = monitor if monitor is not None else MonitorConfig()
+        # SUMO's right-of-way data for the monitor: from the scenario's network file, or given
+        # (a scripted simulation has no network file)
+        self._right_of_way = right_of_way
+        self.monitor = SignalMonitor({}, (), self.monitor_config)  # built when signals start
         self.cabinet: Cabinet | None = None  # faults, detector diagnostics, watchdog
 
     def sim_config(self) -> SimConfig:
@@ -359,7 +370,7 @@ class Day:
             observer = Observer(sim, self.network)
             self._prepare_signals(sim)
             actions = dict.fromkeys(ids, -1)
-            last_state: dict[str, str] = {}
+            last_state = {tls_id: s.start_state for tls_id, s in self.shields.items()}
             every = max(1, self.scenario.duration_s // 200)
             clock = wallclock.perf_counter
             result = self.result
@@ -373,9 +384,12 @@ class Day:
                 if self.controller.drives_signals:
                     actions = self._control(sim, now, snaps, last_state)
                 t3 = clock()
+                self._check_signals(sim, now)
+                t4 = clock()
                 result.sumo_s += t1 - t0
                 result.observe_s += t2 - t1
                 result.control_s += t3 - t2
+                result.monitor_s += t4 - t3
                 veh_total = ped_total = 0
                 for k, tls_id in enumerate(ids):
                     snap = snaps[tls_id]
@@ -416,20 +430,29 @@ class Day:
         snaps: Mapping[str, IntersectionSnapshot],
         last_state: dict[str, str],
     ) -> dict[str, int]:
-        """One step of proposals through the shields and the monitor into SUMO."""
-        return self._control(sim, now, snaps, last_state)
+        """One step of proposals through the shields into SUMO, then the signal monitor."""
+        actions = self._control(sim, now, snaps, last_state)
+        self._check_signals(sim, now)
+        return actions
 
     def shield_summary(self) -> dict[str, Any]:
         """The shield audit so far, as ``run.json`` stores it."""
         return _shield_summary(self)
 
     def _prepare_signals(self, sim: SimulatorPort) -> None:
+        if self._right_of_way is not None:
+            self.monitor = SignalMonitor(self._right_of_way, self.network.ids, self.monitor_config)
+        else:
+            self.monitor = SignalMonitor.for_network(
+                self.scenario.net_file, self.network.ids, self.monitor_config
+            )
         controller = self.controller
         if not controller.drives_signals:
             program = controller.program if isinstance(controller, RunsSumoProgram) else None
             if program is not None and program.program_id is not None:
                 for tls_id in self.network.ids:
                     sim.set_program(tls_id, program.program_id)
+            self.monitor.start(sim, sim.time)  # no shields to stop
             return
         config = ShieldConfig(timing=self.settings.timing)
         n_actions = self.settings.options.actions
@@ -440,8 +463,11 @@ class Day:
         for tls_id in self.network.ids:
             inter = self.network[tls_id]
             action_sets[tls_id] = build_action_set(inter, n_actions)
-            self.shields[tls_id] = Shield(inter, action_sets[tls_id], config)
-        self.monitor = ConflictMonitor(self.network, config)
+            shield = self.shields[tls_id] = Shield(inter, action_sets[tls_id], config)
+            # before the first step: SUMO would otherwise show the network's program for one
+            # step and the shield's start-up all-red would cut its greens without yellow
+            sim.set_signal_state(tls_id, shield.start_state)
+        self._latch_shields(self.monitor.start(sim, sim.time), sim.time)
         st = self.settings
         self.cabinet = Cabinet(
             self.network, self.controller, faults=st.faults, watchdog=st.watchdog,
@@ -468,15 +494,27 @@ class Day:
         decide = cabinet.decide if cabinet is not None else self.controller.decide
         proposals = decide(now, observations)
         actions: dict[str, int] = {}
+        monitor = self.monitor
         for tls_id, shield in self.shields.items():
             state = shield.step(now, proposals.get(tls_id), seen[tls_id])
-            if self.monitor is not None:
-                state = self.monitor.check(tls_id, now, state, snaps[tls_id])
+            actions[tls_id] = shield.action
+            if monitor.latched(tls_id):
+                continue  # the signal monitor drives a latched signal
             if last_state.get(tls_id) != state:
                 sim.set_signal_state(tls_id, state)
                 last_state[tls_id] = state
-            actions[tls_id] = shield.action
         return actions
+
+    def _check_signals(self, sim: SimulatorPort, now: float) -> list[MonitorEvent]:
+        """The signal monitor reads back what SUMO shows; a latch stops the shield too."""
+        return self._latch_shields(self.monitor.step(sim, now), now)
+
+    def _latch_shields(self, events: list[MonitorEvent], now: float) -> list[MonitorEvent]:
+        for event in events:
+            shield = self.shields.get(event.tls_id)
+            if shield is not None:
+                shield.latch(now)
+        return events
 
 
 def check_faults(settings: RunSettings, network: NetworkModel, controller: Controller) -> None:
@@ -568,7 +606,7 @@ def job_finished(out_root: Path, settings: RunSettings) -> bool:
 
 def _day_row(result: DayResult) -> dict[str, Any]:
     # wall times stay out: training.csv is a result and must not differ between runs
-    timing = {"sumo_s", "observe_s", "control_s"}
+    timing = {"sumo_s", "observe_s", "control_s", "monitor_s"}
     return {k: v for k, v in asdict(result).items() if k not in timing}
 
 
@@ -611,10 +649,10 @@ def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None 
     for day in range(first_day, settings.train_days):
         result = _training_day(source, network, controller, settings, day, progress)
         rows.append(_day_row(result))
+        controller.save_policy(_day_policy(folder, day))
         controller.save_policy(checkpoint)
         store.atomic_write_json(progress_file, {"days_done": day + 1, "rows": rows})
-    with store.atomic_path(folder / store.POLICY_NPZ) as tmp:
-        controller.save_policy(tmp)
+    _write_frozen_policy(folder, controller, settings)
     with store.atomic_path(folder / store.TRAINING_CSV) as tmp:
         pd.DataFrame(rows).to_csv(tmp, index=False)
     meta = {
@@ -634,6 +672,26 @@ def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None 
     }
     store.write_record(folder, meta, TRAIN_JSON)
     return folder
+
+
+def _day_policy(folder: Path, day: int) -> Path:
+    return folder / f"policy_day{day}.npz"
+
+
+def _write_frozen_policy(
+    folder: Path, controller: _LearningController, settings: RunSettings
+) -> None:
+    """``policy.npz``: the tail average of the last ``average_days`` days' tables
+    (learn/policy.py, :func:`average_policies`), or the last day's table alone."""
+    k = min(settings.options.average_days, settings.train_days)
+    days = range(settings.train_days - k, settings.train_days)
+    files = [_day_policy(folder, day) for day in days]
+    if k <= 1 or not all(f.is_file() for f in files):
+        with store.atomic_path(folder / store.POLICY_NPZ) as tmp:
+            controller.save_policy(tmp)
+        return
+    with store.atomic_path(folder / store.POLICY_NPZ) as tmp:
+        write_policy(tmp, average_policies([load_policy(f) for f in files]))
 
 
 def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = None) -> Path:
@@ -704,6 +762,7 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
             "scenario_description": scenario.description,
             "attribution": scenario.attribution,
             "shield": _shield_summary(measured),
+            "monitor": measured.monitor.summary(),
             "failsafe": measured.cabinet.failsafe_summary() if measured.cabinet else {},
             "faults": measured.cabinet.faults_summary() if measured.cabinet else None,
             "emergency_stops_steps": measured.result.emergency_stops,
@@ -711,6 +770,7 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
                 "sumo_step": round(measured.result.sumo_s, 3),
                 "observe": round(measured.result.observe_s, 3),
                 "control": round(measured.result.control_s, 3),
+                "monitor": round(measured.result.monitor_s, 3),
                 "steps": measured.result.steps,
             },
             "status": "done",
@@ -728,15 +788,16 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
 
 
 def _shield_summary(day: Day) -> dict[str, Any]:
+    """The shields' audits; ``violations`` are what each shield's self-check found in its own
+    output, ``latched`` the intersections the signal monitor latched (``run.json`` →
+    ``monitor`` has the events)."""
+    latched = [tls for tls in day.network.ids if day.monitor.latched(tls)]
     if not day.shields:
-        return {"overrides": 0, "violations": 0, "by_reason": {}, "by_intersection": {}}
+        return {"overrides": 0, "violations": 0, "by_reason": {}, "by_intersection": {},
+                "latched": latched}  # fmt: skip
     by_intersection: dict[str, Any] = {}
     by_reason: dict[str, int] = {}
-    # Violations: those each shield's own monitor caught (the state was replaced by the
-    # fallback before it reached SUMO) plus those the network-level monitor saw in what was
-    # actually sent.
-    by_kind: dict[str, int] = dict(day.monitor.violations_by_kind()) if day.monitor else {}
-    latched: list[str] = []
+    by_kind: dict[str, int] = {}
     for tls_id, shield in day.shields.items():
         audit = shield.audit.as_dict()
         by_intersection[tls_id] = audit
@@ -744,8 +805,6 @@ def _shield_summary(day: Day) -> dict[str, Any]:
             by_reason[reason] = by_reason.get(reason, 0) + int(count)
         for kind, count in audit["violations"].items():
             by_kind[kind] = by_kind.get(kind, 0) + int(count)
-        if audit["latched"]:
-            latched.append(tls_id)
     return {
         "overrides": sum(by_reason.values()),
         "violations": sum(by_kind.values()),

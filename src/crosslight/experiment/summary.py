@@ -87,6 +87,8 @@ def read_summary(path: Path) -> pd.DataFrame:
         raise CrosslightError(
             f"summary {path} is not a readable CSV ({reason}): {_REBUILD}"
         ) from None
+    if "monitor_latches" not in frame.columns:  # written before the signal monitor existed
+        frame["monitor_latches"] = 0
     missing = [c for c in SUMMARY_COLUMNS if c not in frame.columns]
     if missing:
         raise CrosslightError(f"summary {path} lacks columns {', '.join(missing)}: {_REBUILD}")

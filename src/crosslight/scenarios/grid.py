@@ -8,12 +8,14 @@ all-red (W + 6.1)/v ≈ 2 s, WALK 7 s, pedestrian clearance 16 m / 1.07 m/s = 15
 
 from __future__ import annotations
 
+import math
 import os
 import string
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from crosslight.errors import ConfigError
+from crosslight.model.traffic_engineering import MIN_WALK_S, ite_yellow_s
 from crosslight.scenarios.base import DemandSpec, Scenario, cache_root, params_key
 from crosslight.scenarios.demand import PEMS_I280, DemandWindow, slice_rates, write_demand
 from crosslight.sim.sumo_home import run_tool
@@ -30,6 +32,12 @@ class GridParams:
     through_lanes: int = 2
     left_lane_m: float = 80.0
     speed_mps: float = 13.89
+    # Corner radius. netconvert's 4 m default leaves 0.3 m between a right turner's waiting
+    # point (before the crosswalk it turns into) and the crosswalk it has just crossed, so a
+    # car of 5 m waiting for pedestrians stands on the near crosswalk and people walk through
+    # it after SUMO's 10 s crossing jam time (0-3 "collisions" per 900 s at 1:1 under every
+    # controller). At 8 m the waiting car is clear of it (docs/results.md, "Collisions").
+    junction_radius_m: float = 8.0
     peak_veh_per_hour: float = 2400.0  # whole network, busiest hour of the window
     window_start_s: int = 7 * 3600  # the morning peak, 07:00
 
@@ -76,10 +84,14 @@ class GridSource:
                 "--default.lanenumber", str(p.through_lanes),
                 "--turn-lanes", "1", "--turn-lanes.length", str(p.left_lane_m),
                 "--default.speed", str(p.speed_mps),
+                "--default.junctions.radius", str(p.junction_radius_m),
                 "--tls.set", ",".join(p.tls_ids), "--tls.layout", "opposites",
                 "--sidewalks.guess", "--crossings.guess", "--no-turnarounds", "true",
-                "--tls.yellow.time", "4", "--tls.allred.time", "2",
-                "--tls.crossing-min.time", "7", "--tls.crossing-clearance.time", "15",
+                "--tls.yellow.time", str(math.ceil(ite_yellow_s(p.speed_mps) - 1e-9)),
+                # all-red and clearance for the grid's 16 m crossings (module docstring)
+                "--tls.allred.time", "2",
+                "--tls.crossing-min.time", str(int(MIN_WALK_S)),
+                "--tls.crossing-clearance.time", "15",
                 "--seed", "1", "--no-warnings", "true",
                 "-o", str(tmp),
             ],
