@@ -349,7 +349,11 @@ def _stop_on_signal(signum: int, frame: object) -> None:
     """SIGTERM and SIGHUP stop a command like Ctrl-C does (what `kill` and schedulers send)."""
     del frame
     signal.signal(signum, signal.SIG_IGN)  # once: the clean-up is not interrupted again
+    _received.append(signum)  # the exit code survives click turning the stop into an Abort
     raise Stopped(signum)
+
+
+_received: list[int] = []
 
 
 def main() -> None:
@@ -386,7 +390,7 @@ def main() -> None:
     except (typer.Abort, KeyboardInterrupt) as exc:
         err_console.print("interrupted", markup=False)
         stop = exc.__cause__ if isinstance(exc, typer.Abort) else exc  # click wraps Ctrl-C
-        sys.exit(getattr(stop, "exit_code", 130))
+        sys.exit(getattr(stop, "exit_code", 128 + _received[0] if _received else 130))
 
 
 if __name__ == "__main__":
