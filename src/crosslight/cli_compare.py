@@ -41,7 +41,7 @@ from crosslight.experiment.plan import (
     parse_list,
 )
 from crosslight.experiment.runner import RunSettings, StepProgress
-from crosslight.experiment.scheduler import Redo, execute
+from crosslight.experiment.scheduler import CompareOutcome, Redo, execute
 from crosslight.experiment.summary import (
     RunFailure,
     Summary,
@@ -183,6 +183,23 @@ def compare_command(
     sys.exit(code)
 
 
+def execute_with_progress(
+    plan: ComparePlan, runs: Sequence[RunSettings], header: str
+) -> tuple[CompareOutcome, float] | int:
+    """Print ``header``, execute ``plan`` under the progress display: the outcome and its
+    wall seconds, or the exit code of a stop while starting (nothing to keep then)."""
+    err_console.print(header, markup=False, highlight=False, soft_wrap=True)
+    started = time.perf_counter()
+    display = RichDisplay(runs)
+    try:
+        with display:
+            outcome = execute(plan, display)
+    except KeyboardInterrupt as exc:
+        err_console.print("interrupted", markup=False)
+        return exc.exit_code if isinstance(exc, Stopped) else 130
+    return outcome, time.perf_counter() - started
+
+
 def run_compare(plan: ComparePlan) -> int:
     """Execute ``plan`` with a progress display, summarise and report; return the exit code.
     The caller holds the results folder's lock."""
@@ -198,22 +215,16 @@ def run_compare(plan: ComparePlan) -> int:
             f" ({_n(len(trainings), 'training run')}, each policy then evaluated frozen "
             "on every seed)"
         )
-    err_console.print(
+    header = (
         f"{_n(total, 'run')}: {_n(len(plan.controllers), 'controller')} × "
         f"{_n(len(plan.ped_rates), 'pedestrian rate')} × {_n(len(plan.seeds), 'seed')} on "
         f"{plan.scenario}, {plan.duration_s} s{training}; {min(plan.jobs, total)} at once "
-        f"→ {plan.out}",
-        markup=False, highlight=False, soft_wrap=True,
-    )  # fmt: skip
-    started = time.perf_counter()
-    display = RichDisplay(runs)
-    try:
-        with display:
-            outcome = execute(plan, display)
-    except KeyboardInterrupt as exc:  # outside the run loop (while starting): nothing to keep
-        err_console.print("interrupted", markup=False)
-        return exc.exit_code if isinstance(exc, Stopped) else 130
-    elapsed = time.perf_counter() - started
+        f"→ {plan.out}"
+    )
+    executed = execute_with_progress(plan, runs, header)
+    if isinstance(executed, int):
+        return executed
+    outcome, elapsed = executed
     err_console.print(
         f"{_n(len(outcome.ran), 'run')} finished in {elapsed:.0f} s, "
         f"{len(outcome.resumed)} already finished before, {len(outcome.failed)} failed"

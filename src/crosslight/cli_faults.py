@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 from typing import Annotated
 
@@ -11,7 +10,7 @@ import typer
 from rich.console import Console
 
 from crosslight.control.failsafe import WatchdogSettings
-from crosslight.errors import ConfigError, Stopped
+from crosslight.errors import ConfigError
 from crosslight.faults.plan import FaultPlan, load_fault_file, plan_from_flags
 
 console = Console()
@@ -133,33 +132,27 @@ def faults_command(
 
 def run_fault_matrix(plan: object) -> int:
     """Execute the matrix with compare's display; write the CSVs and the report."""
-    from crosslight.cli_compare import RichDisplay, _build_report, _n, _print_failure
+    from crosslight.cli_compare import _build_report, _n, _print_failure, execute_with_progress
     from crosslight.experiment import store
     from crosslight.experiment.fault_matrix import FaultMatrixPlan, fault_rows, write_faults_csv
     from crosslight.experiment.runner import run_dir
-    from crosslight.experiment.scheduler import execute
     from crosslight.experiment.summary import summarise
 
     assert isinstance(plan, FaultMatrixPlan)
     runs = [settings for settings, _needs in plan.work()]
-    err_console.print(
+    header = (
         f"{_n(len(runs), 'run')}: {_n(len(plan.controllers), 'controller')} × "
         f"{_n(len(plan.seeds), 'seed')} × ({_n(len(plan.faults), 'fault')} + fault-free) on "
-        f"{plan.scenario}, {plan.duration_s} s → {plan.out}",
-        markup=False, highlight=False, soft_wrap=True,
-    )  # fmt: skip
-    started = time.perf_counter()
-    display = RichDisplay(runs)
-    try:
-        with display:
-            outcome = execute(plan, display)
-    except KeyboardInterrupt as exc:
-        err_console.print("interrupted", markup=False)
-        return exc.exit_code if isinstance(exc, Stopped) else 130
+        f"{plan.scenario}, {plan.duration_s} s → {plan.out}"
+    )
+    executed = execute_with_progress(plan, runs, header)
+    if isinstance(executed, int):
+        return executed
+    outcome, elapsed = executed
     for failure in outcome.failed:
         _print_failure(failure)
     err_console.print(
-        f"{_n(len(outcome.ran), 'run')} finished in {time.perf_counter() - started:.0f} s, "
+        f"{_n(len(outcome.ran), 'run')} finished in {elapsed:.0f} s, "
         f"{len(outcome.resumed)} already finished before, {len(outcome.failed)} failed",
         markup=False, highlight=False, soft_wrap=True,
     )  # fmt: skip

@@ -194,11 +194,12 @@ class LearnerOptions:
             return None  # the command line's "negative: ε constant"
         return value
 
-    @field_validator("decision_interval_s")
+    @field_validator("decision_interval_s", "average_days")
     @classmethod
-    def _interval(cls, value: int) -> int:
+    def _at_least_one(cls, value: int, info: Any) -> int:
         if value < 1:
-            raise ValueError(f"must be at least 1 s, not {value}")
+            unit = "s" if info.field_name == "decision_interval_s" else "day"
+            raise ValueError(f"must be at least 1 {unit}, not {value}")
         return value
 
     @field_validator("epsilon", "epsilon_final", "alpha_floor")
@@ -223,13 +224,6 @@ class LearnerOptions:
     def _not_negative(cls, value: float) -> float:
         if value < 0:
             raise ValueError(f"must be 0 or more, not {value:g}")
-        return value
-
-    @field_validator("average_days")
-    @classmethod
-    def _days(cls, value: int) -> int:
-        if value < 1:
-            raise ValueError(f"must be at least 1 day, not {value}")
         return value
 
     @field_validator("temperature")
