@@ -37,6 +37,8 @@ from crosslight.experiment.summary import (
     read_summary,
     t_quantile_975,
 )
+from crosslight.report.blocks import Block, Bullets, Heading, Image, Paragraph, Table
+from crosslight.report.faults import faults_section
 from crosslight.report.figures import (
     BAR_FIGURES,
     NetworkDrawing,
@@ -80,38 +82,6 @@ SIGNIFICANT_DIGITS: Final = 3
 
 
 @dataclass(frozen=True, slots=True)
-class Heading:
-    level: int
-    text: str
-
-
-@dataclass(frozen=True, slots=True)
-class Paragraph:
-    text: str
-
-
-@dataclass(frozen=True, slots=True)
-class Bullets:
-    items: tuple[str, ...]
-
-
-@dataclass(frozen=True, slots=True)
-class Table:
-    header: tuple[str, ...]
-    rows: tuple[tuple[str, ...], ...]
-    bold: frozenset[tuple[int, int]] = frozenset()  # (row, column) of cells to emphasise
-
-
-@dataclass(frozen=True, slots=True)
-class Image:
-    path: Path
-    caption: str
-
-
-Block = Heading | Paragraph | Bullets | Table | Image
-
-
-@dataclass(frozen=True, slots=True)
 class StoredRun:
     """One run folder's ``run.json`` and where the folder is."""
 
@@ -147,7 +117,7 @@ def build_report(results_dir: Path, *, attribution: str | None = None) -> tuple[
         *_shield_section(summary, runs),
         *_safety_section(summary),
         *_figures_section(summary, runs, figures_dir, attribution),
-        *_faults_section(results_dir),
+        *faults_section(results_dir),
         *_definitions_section(),
     ]
     md_path = store.atomic_write_text(
@@ -155,13 +125,6 @@ def build_report(results_dir: Path, *, attribution: str | None = None) -> tuple[
     )
     html_path = store.atomic_write_text(results_dir / store.REPORT_HTML, render_html(blocks))
     return md_path, html_path
-
-
-def _faults_section(results_dir: Path) -> list[Block]:
-    """The fault matrix of ``crosslight faults``, if the folder holds one."""
-    from crosslight.report.faults import faults_section
-
-    return faults_section(results_dir)
 
 
 def _n_sentence(summary: pd.DataFrame) -> str:

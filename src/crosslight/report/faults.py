@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from crosslight.report.build import Block, Heading, Paragraph, Table
+from crosslight.report.blocks import Block, Heading, Paragraph, Table
 
 FAULTS_DETAIL_CSV = "faults_detail.csv"  # faults.csv plus the x_ columns
 
