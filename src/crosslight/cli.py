@@ -6,6 +6,7 @@ is printed as one ``error: ...`` line on stderr with exit code 2, and no traceba
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 from typing import Annotated, Any
@@ -17,7 +18,7 @@ from rich.table import Table
 from typer.exceptions import TyperException
 
 from crosslight.cli_options import with_controller_options
-from crosslight.errors import ConfigError, CrosslightError
+from crosslight.errors import ConfigError, CrosslightError, Stopped
 
 app = typer.Typer(
     name="crosslight",
@@ -101,15 +102,18 @@ def scenario_show(
 
 
 def _register_commands(argv: list[str]) -> None:
-    """The commands of the other CLI modules (scenario build/fetch, compare, report).
+    """The commands of the other CLI modules (scenario build/fetch, compare, report); once
+    (main() may run more than once in one process, as the tests do).
 
-    ``crosslight run`` needs none of them: skipping them spares a run importing compare,
-    the report and pandas (start-up time and memory, docs/benchmarks.md).
+    ``crosslight run`` needs none but the scenario commands: skipping the others spares a
+    run importing compare, the report and pandas (start-up time and memory,
+    docs/benchmarks.md).
     """
     from crosslight.cli_scenarios import register
 
-    register(scenario_app)
-    if argv[1:2] == ["run"]:
+    if not any(c.name == "build" for c in scenario_app.registered_commands):
+        register(scenario_app)
+    if argv[1:2] == ["run"] or any(c.name == "compare" for c in app.registered_commands):
         return
     from crosslight.cli_compare import register as register_compare
 
@@ -119,20 +123,45 @@ def _register_commands(argv: list[str]) -> None:
     register_faults(app)
 
 
+def _refuse_learner_options(ctx: typer.Context, controller: str) -> None:
+    """Learner options given to a built-in controller that does not learn are refused."""
+    from crosslight.cli_options import given_options
+    from crosslight.control.options import learner_fields, option_specs
+    from crosslight.control.registry import builtin_names, controller_learns
+
+    if controller not in builtin_names() or controller_learns(controller):
+        return  # a learner, or a plugin (it gets every option and reads what it wants)
+    learner, given = set(learner_fields()), given_options(ctx)
+    flags = [s.flag for s in option_specs() if s.field in learner and s.field in given]
+    if flags:
+        raise ConfigError(
+            f"{', '.join(flags)}: learner options, and {controller} does not learn: leave "
+            "them out (they apply to maql and marl)"
+        )
+
+
 @app.command("run")
 @with_controller_options
 def run_command(
+    ctx: typer.Context,
     scenario: Annotated[str, typer.Option(help="Scenario name (see `scenario list`).")] = "grid",
     controller: Annotated[str, typer.Option(help="Controller name.")] = "sumo-static",
     ped_rate: Annotated[
-        str, typer.Option(help="Pedestrian rate: high, medium, low, none.")
-    ] = "high",
+        str | None,
+        typer.Option(
+            help="Pedestrian rate: high, medium, low, none. Default: high (none on "
+            "vehicle-only maps)."
+        ),
+    ] = None,
     seed: Annotated[int, typer.Option(help="Seed of demand and SUMO.")] = 1,
     duration: Annotated[int, typer.Option(help="Simulated seconds of the measured day.")] = 5400,
     train_days: Annotated[int, typer.Option(help="Training days before the measured day.")] = 0,
     load_policy: Annotated[Path | None, typer.Option(help="Policy file to start from.")] = None,
     save_policy: Annotated[Path | None, typer.Option(help="Write the learned policy here.")] = None,
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("results"),
+    force: Annotated[
+        bool, typer.Option("--force", help="Run again even if this run is already finished.")
+    ] = False,
     gui: Annotated[bool, typer.Option("--gui", help="Watch in sumo-gui (uses traci).")] = False,
     gui_delay: Annotated[
         float, typer.Option(help="With --gui: milliseconds between steps (0: full speed).")
@@ -195,8 +224,9 @@ def run_command(
     from crosslight.control.options import build_options
     from crosslight.control.registry import resolve_factory
     from crosslight.control.timing import parse_timing
+    from crosslight.experiment import store
+    from crosslight.experiment.checks import check_run_inputs, existing_run_note, ped_rate_for
     from crosslight.experiment.runner import RunSettings, StepProgress, run
-    from crosslight.scenarios.base import PedRate
     from crosslight.scenarios.registry import get_source
     from crosslight.scenarios.user_demand import UserDemand
     from crosslight.sim.simulation import Backend
@@ -204,6 +234,11 @@ def run_command(
     options = build_options(controller_options)  # a bad option fails before any other work
     get_source(scenario)  # fail on an unknown scenario before anything starts
     resolve_factory(controller)  # built-in, module:Name or entry point; else one error line
+    _refuse_learner_options(ctx, controller)
+    if time_to_teleport < -1:
+        raise ConfigError(
+            f"--time-to-teleport must be -1 (never) or 0 or more seconds, not {time_to_teleport}"
+        )
     timing_profile = parse_timing(timing)
     if gui_delay < 0:
         raise ConfigError(f"--gui-delay must be 0 or more milliseconds, not {gui_delay:g}")
@@ -219,7 +254,7 @@ def run_command(
     settings = RunSettings(
         scenario=scenario,
         controller=controller,
-        ped_rate=PedRate.parse(ped_rate),
+        ped_rate=ped_rate_for(scenario, ped_rate),
         seed=seed,
         duration_s=duration,
         train_days=train_days,
@@ -262,11 +297,16 @@ def run_command(
             f"queue={p.veh_queue} ped={p.ped_waiting}",
         )
 
-    try:
-        run_dir = run(settings, out, progress=on_step)
-        progress.update(task, completed=settings.duration_s, status="done")
-    finally:
-        progress.stop()
+    check_run_inputs(settings, out)
+    with store.locked(out):
+        note = existing_run_note(settings, out, force=force)
+        if note:
+            err_console.print(note, markup=False, highlight=False, soft_wrap=True)
+        try:
+            run_dir = run(settings, out, progress=on_step)
+            progress.update(task, completed=settings.duration_s, status="done")
+        finally:
+            progress.stop()
     console.print(run_result_line(run_dir), markup=False, highlight=False, soft_wrap=True)
 
 
@@ -312,10 +352,24 @@ def _main_options(
     del version
 
 
+def _stop_on_signal(signum: int, frame: object) -> None:
+    """SIGTERM and SIGHUP stop a command like Ctrl-C does (what `kill` and schedulers send)."""
+    del frame
+    signal.signal(signum, signal.SIG_IGN)  # once: the clean-up is not interrupted again
+    _received.append(signum)  # the exit code survives click turning the stop into an Abort
+    raise Stopped(signum)
+
+
+_received: list[int] = []
+
+
 def main() -> None:
-    """Entry point: run the app, turning user errors into one line and exit code 2."""
-    _register_commands(sys.argv)
+    """Entry point: run the app, turning user errors into one line and exit code 2, and a
+    stop signal (SIGINT, SIGTERM, SIGHUP) into exit code 128 + its number."""
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, _stop_on_signal)
     try:
+        _register_commands(sys.argv)
         # Without standalone mode typer returns (not raises) the code of typer.Exit and 130
         # on Ctrl-C; pass it on.
         code = app(standalone_mode=False)
@@ -332,9 +386,18 @@ def main() -> None:
         err_console.print(f"error: {exc.format_message()} (see --help)", markup=False,
                           highlight=False, soft_wrap=True)  # fmt: skip
         sys.exit(2)
-    except (typer.Abort, KeyboardInterrupt):
+    except OSError as exc:  # a full disk, a folder made read-only while we ran
+        where = f" {exc.filename}" if exc.filename else ""
+        err_console.print(
+            f"error: cannot write or read{where}: {exc.strerror or exc} (free some space or "
+            "fix the permissions, then run the command again; finished results are kept)",
+            markup=False, highlight=False, soft_wrap=True,
+        )  # fmt: skip
+        sys.exit(2)
+    except (typer.Abort, KeyboardInterrupt) as exc:
         err_console.print("interrupted", markup=False)
-        sys.exit(130)
+        stop = exc.__cause__ if isinstance(exc, typer.Abort) else exc  # click wraps Ctrl-C
+        sys.exit(getattr(stop, "exit_code", 128 + _received[0] if _received else 130))
 
 
 if __name__ == "__main__":

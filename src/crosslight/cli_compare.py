@@ -1,7 +1,8 @@
 """``crosslight compare`` (the paper's experiment) and ``crosslight report DIR``.
 
 Exit codes of ``compare``: 0 all runs finished, 1 some run failed (the others are still
-summarised and reported), 2 bad input, 130 interrupted (finished runs kept and summarised).
+summarised and reported), 2 bad input, 130 / 143 / 129 stopped by SIGINT (Ctrl-C) / SIGTERM /
+SIGHUP (finished runs kept and summarised).
 """
 
 from __future__ import annotations
@@ -25,25 +26,30 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from crosslight.cli_options import with_controller_options
-from crosslight.errors import ConfigError
-from crosslight.experiment.compare import (
+from crosslight.cli_options import given_options, with_controller_options
+from crosslight.errors import ConfigError, CrosslightError, Stopped
+from crosslight.experiment import store
+from crosslight.experiment.checks import check_cache_writable
+from crosslight.experiment.metrics import RunMetrics
+from crosslight.experiment.plan import (
     DEFAULT_CONTROLLERS,
     DEFAULT_PRESET,
     PRESETS,
     ComparePlan,
     PlanRequest,
+    make_plan,
+    parse_list,
+)
+from crosslight.experiment.runner import RunSettings, StepProgress
+from crosslight.experiment.scheduler import CompareOutcome, Redo, execute
+from crosslight.experiment.summary import (
     RunFailure,
     Summary,
-    execute,
-    make_plan,
     mixed_settings,
-    parse_list,
+    read_summary,
     rebuild_summary,
-    summarise_outcome,
+    summarise_runs,
 )
-from crosslight.experiment.metrics import RunMetrics
-from crosslight.experiment.runner import RunSettings, StepProgress
 
 console = Console()
 err_console = Console(stderr=True)
@@ -154,9 +160,7 @@ def compare_command(
     if config is not None:  # an experiment file (experiment/study_file.py)
         from crosslight.experiment.study_file import apply_study, read_study
 
-        source = ctx.get_parameter_source  # DEFAULT: not on the command line
-        given = {k for k in ctx.params if getattr(source(k), "name", "DEFAULT") != "DEFAULT"}
-        request = apply_study(request, read_study(config), given)
+        request = apply_study(request, read_study(config), given_options(ctx))
     if not request.scenario:
         raise ConfigError("--scenario is missing (give it, or scenario = ... in --config)")
     resolved = make_plan(request)
@@ -166,11 +170,33 @@ def compare_command(
             f"warning: skipping controllers not available yet: {', '.join(resolved.unavailable)}",
             markup=False, highlight=False, soft_wrap=True,
         )  # fmt: skip
-    sys.exit(run_compare(plan))
+    store.check_writable_folder(plan.out)
+    check_cache_writable()
+    with store.locked(plan.out):
+        code = run_compare(plan)
+    sys.exit(code)
+
+
+def execute_with_progress(
+    plan: ComparePlan, runs: Sequence[RunSettings], header: str
+) -> tuple[CompareOutcome, float] | int:
+    """Print ``header``, execute ``plan`` under the progress display: the outcome and its
+    wall seconds, or the exit code of a stop while starting (nothing to keep then)."""
+    err_console.print(header, markup=False, highlight=False, soft_wrap=True)
+    started = time.perf_counter()
+    display = RichDisplay(runs)
+    try:
+        with display:
+            outcome = execute(plan, display)
+    except KeyboardInterrupt as exc:
+        err_console.print("interrupted", markup=False)
+        return exc.exit_code if isinstance(exc, Stopped) else 130
+    return outcome, time.perf_counter() - started
 
 
 def run_compare(plan: ComparePlan) -> int:
-    """Execute ``plan`` with a progress display, summarise and report; return the exit code."""
+    """Execute ``plan`` with a progress display, summarise and report; return the exit code.
+    The caller holds the results folder's lock."""
     runs = [settings for settings, _needs in plan.work()]
     total = len(runs)
     trainings = [s for s in runs if s.role == "train"]
@@ -183,22 +209,16 @@ def run_compare(plan: ComparePlan) -> int:
             f" ({_n(len(trainings), 'training run')}, each policy then evaluated frozen "
             "on every seed)"
         )
-    err_console.print(
+    header = (
         f"{_n(total, 'run')}: {_n(len(plan.controllers), 'controller')} × "
         f"{_n(len(plan.ped_rates), 'pedestrian rate')} × {_n(len(plan.seeds), 'seed')} on "
         f"{plan.scenario}, {plan.duration_s} s{training}; {min(plan.jobs, total)} at once "
-        f"→ {plan.out}",
-        markup=False, highlight=False, soft_wrap=True,
-    )  # fmt: skip
-    started = time.perf_counter()
-    display = RichDisplay(runs)
-    try:
-        with display:
-            outcome = execute(plan, display)
-    except KeyboardInterrupt:  # outside the run loop (e.g. while starting): nothing to keep
-        err_console.print("interrupted", markup=False)
-        return 130
-    elapsed = time.perf_counter() - started
+        f"→ {plan.out}"
+    )
+    executed = execute_with_progress(plan, runs, header)
+    if isinstance(executed, int):
+        return executed
+    outcome, elapsed = executed
     err_console.print(
         f"{_n(len(outcome.ran), 'run')} finished in {elapsed:.0f} s, "
         f"{len(outcome.resumed)} already finished before, {len(outcome.failed)} failed"
@@ -212,7 +232,7 @@ def run_compare(plan: ComparePlan) -> int:
             markup=False, highlight=False, soft_wrap=True,
         )  # fmt: skip
 
-    summary = summarise_outcome(outcome)
+    summary = summarise_runs(plan.out, [s.run_id for s in outcome.finished_runs()])
     for failure in summary.failures:
         _print_failure(failure)
     code = outcome.exit_code
@@ -240,17 +260,37 @@ def report_command(
 
     summary.csv is recomputed from the run folders if it is missing.
     """
-    summary_path = results / "summary.csv"
-    if not summary_path.is_file():
-        summary: Summary = rebuild_summary(results)
-        for failure in summary.failures:
-            _print_failure(failure)
-        for line in mixed_settings(summary.rows, results):
-            err_console.print(f"warning: runs with different settings are averaged ({line})",
-                              markup=False, highlight=False)  # fmt: skip
-        console.print(f"summary: {summary.path} ({_n(len(summary.rows), 'run')}, recomputed)",
-                      markup=False)  # fmt: skip
-    _build_report(results)
+    if not results.is_dir():
+        raise CrosslightError(f"results folder {results} not found: check the path")
+    store.check_writable_folder(results, "results folder")
+    with store.locked(results):
+        summary_path = results / store.SUMMARY_CSV
+        if not summary_path.is_file():
+            summary: Summary = rebuild_summary(results)
+            for failure in summary.failures:
+                _print_failure(failure)
+            for line in mixed_settings(summary.rows, results):
+                err_console.print(f"warning: runs with different settings are averaged ({line})",
+                                  markup=False, highlight=False)  # fmt: skip
+            console.print(f"summary: {summary.path} ({_n(len(summary.rows), 'run')}, recomputed)",
+                          markup=False)  # fmt: skip
+        _check_summary_runs(results, summary_path)
+        _build_report(results)
+
+
+def _check_summary_runs(results: Path, summary_path: Path) -> None:
+    """Every run folder summary.csv names must be intact: a report never silently drops a
+    run, nor draws one from damaged files (a row without a folder reports the row only)."""
+    frame = read_summary(summary_path)
+    for run_id in frame["run_id"]:
+        folder = store.run_folder(results, str(run_id))
+        damage = store.check_run(folder, str(run_id)) if folder.is_dir() else ""
+        if damage:
+            raise CrosslightError(
+                f"run {run_id} of {summary_path} cannot be read ({damage}): rerun the "
+                f"compare that made {results} to redo it, or delete {summary_path} to "
+                "report the intact runs only"
+            )
 
 
 def _build_report(results: Path) -> None:
@@ -393,6 +433,13 @@ class RichDisplay:
             self.eta.total -= run_work(settings)
         self.count += len(runs)
         self.progress.advance(self.overall, len(runs))
+
+    def redone(self, redo: Sequence[Redo]) -> None:
+        for item in redo:
+            self.progress.console.print(
+                f"redoing {item.run_id}: {item.reason}", markup=False, highlight=False,
+                soft_wrap=True,
+            )  # fmt: skip
 
     def started(self, settings: RunSettings) -> None:
         days = settings.days_simulated

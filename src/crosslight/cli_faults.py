@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 from typing import Annotated
 
@@ -82,12 +81,12 @@ def faults_command(
     report with a section per fault kind and controller."""
     from crosslight.control.options import ControllerOptions
     from crosslight.control.registry import resolve_factory
-    from crosslight.experiment.compare import default_jobs, parse_list
     from crosslight.experiment.fault_matrix import (
         DEFAULT_FAULTS,
         FaultMatrixPlan,
         parse_faults,
     )
+    from crosslight.experiment.plan import default_jobs, parse_list
     from crosslight.scenarios.base import PedRate
     from crosslight.scenarios.registry import get_source
 
@@ -124,44 +123,45 @@ def faults_command(
         watchdog=WatchdogSettings(agent_budget_s=agent_budget_ms / 1000.0),
         detector_diagnostics=detector_diagnostics,
     )
-    sys.exit(run_fault_matrix(plan))
+    from crosslight.experiment import store
+
+    with store.locked(plan.out):  # one process per results folder, as compare
+        code = run_fault_matrix(plan)
+    sys.exit(code)
 
 
 def run_fault_matrix(plan: object) -> int:
     """Execute the matrix with compare's display; write the CSVs and the report."""
-    from crosslight.cli_compare import RichDisplay, _build_report, _n, _print_failure
-    from crosslight.experiment.compare import execute, run_dir, summarise
+    from crosslight.cli_compare import _build_report, _n, _print_failure, execute_with_progress
+    from crosslight.experiment import store
     from crosslight.experiment.fault_matrix import FaultMatrixPlan, fault_rows, write_faults_csv
+    from crosslight.experiment.runner import run_dir
+    from crosslight.experiment.summary import summarise
 
     assert isinstance(plan, FaultMatrixPlan)
     runs = [settings for settings, _needs in plan.work()]
-    err_console.print(
+    header = (
         f"{_n(len(runs), 'run')}: {_n(len(plan.controllers), 'controller')} × "
         f"{_n(len(plan.seeds), 'seed')} × ({_n(len(plan.faults), 'fault')} + fault-free) on "
-        f"{plan.scenario}, {plan.duration_s} s → {plan.out}",
-        markup=False, highlight=False, soft_wrap=True,
-    )  # fmt: skip
-    started = time.perf_counter()
-    display = RichDisplay(runs)
-    try:
-        with display:
-            outcome = execute(plan, display)
-    except KeyboardInterrupt:
-        err_console.print("interrupted", markup=False)
-        return 130
+        f"{plan.scenario}, {plan.duration_s} s → {plan.out}"
+    )
+    executed = execute_with_progress(plan, runs, header)
+    if isinstance(executed, int):
+        return executed
+    outcome, elapsed = executed
     for failure in outcome.failed:
         _print_failure(failure)
     err_console.print(
-        f"{_n(len(outcome.ran), 'run')} finished in {time.perf_counter() - started:.0f} s, "
+        f"{_n(len(outcome.ran), 'run')} finished in {elapsed:.0f} s, "
         f"{len(outcome.resumed)} already finished before, {len(outcome.failed)} failed",
         markup=False, highlight=False, soft_wrap=True,
     )  # fmt: skip
     if outcome.interrupted:
-        return 130
-    from crosslight.experiment.compare import job_finished
+        return outcome.exit_code
+    from crosslight.experiment.runner import job_finished
 
     clean = [run_dir(plan.out, s) for s in plan.clean_runs() if job_finished(plan.out, s)]
-    summary = summarise(clean, plan.out / "summary.csv")
+    summary = summarise(clean, plan.out / store.SUMMARY_CSV)
     frame = fault_rows(plan, outcome)
     path = write_faults_csv(frame, plan.out)
     console.print(f"faults: {path} ({_n(len(frame), 'row')})", markup=False)

@@ -63,3 +63,9 @@ def with_controller_options(command: Command) -> Command:
     wrapper.__signature__ = own.replace(parameters=parameters)  # type: ignore[attr-defined]
     wrapper.__annotations__ = {p.name: p.annotation for p in parameters}
     return wrapper  # type: ignore[return-value]
+
+
+def given_options(ctx: typer.Context) -> set[str]:
+    """Parameters the user gave on the command line (not left at their defaults)."""
+    source = ctx.get_parameter_source
+    return {k for k in ctx.params if getattr(source(k), "name", "DEFAULT") != "DEFAULT"}

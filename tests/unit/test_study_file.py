@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from crosslight.errors import ConfigError
-from crosslight.experiment.compare import PlanRequest
+from crosslight.experiment.plan import PlanRequest
 from crosslight.experiment.study_file import apply_study, read_study
 
 
@@ -55,7 +55,7 @@ def test_explicit_cli_options_override_the_file(tmp_path: Path) -> None:
 
 
 def test_controller_options_in_a_study_file_reach_the_plan_under_the_cli(tmp_path: Path) -> None:
-    from crosslight.experiment.compare import make_plan
+    from crosslight.experiment.plan import make_plan
 
     path = tmp_path / "study.toml"
     path.write_text(
@@ -71,7 +71,7 @@ def test_controller_options_in_a_study_file_reach_the_plan_under_the_cli(tmp_pat
 
 
 def test_a_bad_controller_option_in_a_study_file_is_one_config_error(tmp_path: Path) -> None:
-    from crosslight.experiment.compare import make_plan
+    from crosslight.experiment.plan import make_plan
 
     path = tmp_path / "study.toml"
     path.write_text('scenario = "grid"\ncontrollers = ["maql"]\nexploration = "sometimes"\n')

@@ -155,6 +155,10 @@ class LearnerOptions:
     message_max_age: int = _option(
         3, "Learners: decision intervals before a neighbour message ages out (0: never)."
     )
+    # compare's training runs (docs/results.md, "What the frozen learners do")
+    average_days: int = _option(
+        3, "Frozen policy: the mean Q-table of the last N training days (1: the last day's)."
+    )
 
     @field_validator("exploration", "learner_state", mode="before")
     @classmethod
@@ -190,11 +194,12 @@ class LearnerOptions:
             return None  # the command line's "negative: ε constant"
         return value
 
-    @field_validator("decision_interval_s")
+    @field_validator("decision_interval_s", "average_days")
     @classmethod
-    def _interval(cls, value: int) -> int:
+    def _at_least_one(cls, value: int, info: Any) -> int:
         if value < 1:
-            raise ValueError(f"must be at least 1 s, not {value}")
+            unit = "s" if info.field_name == "decision_interval_s" else "day"
+            raise ValueError(f"must be at least 1 {unit}, not {value}")
         return value
 
     @field_validator("epsilon", "epsilon_final", "alpha_floor")

@@ -15,7 +15,6 @@ included) has the same watchdog, with an agent time budget so ``agent-hang`` is 
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -24,9 +23,11 @@ import pandas as pd
 
 from crosslight.control.failsafe import WatchdogSettings
 from crosslight.errors import ConfigError
-from crosslight.experiment.compare import CompareOutcome, ComparePlan, job_finished, run_dir
+from crosslight.experiment import store
 from crosslight.experiment.metrics import compute_run_metrics
-from crosslight.experiment.runner import RunSettings
+from crosslight.experiment.plan import ComparePlan
+from crosslight.experiment.runner import RunSettings, job_finished, run_dir
+from crosslight.experiment.scheduler import CompareOutcome
 from crosslight.faults.plan import FaultPlan, parse_fault
 
 FAULTS_CSV = "faults.csv"
@@ -122,8 +123,10 @@ _EXTRA = ("x_detectors_failed", "x_agent_fallback_steps", "x_local_only_share", 
 def write_faults_csv(frame: pd.DataFrame, out: Path) -> Path:
     """``faults.csv`` with the issue's columns (the ``x_`` extras feed the report)."""
     path = out / FAULTS_CSV
-    frame[list(FAULT_COLUMNS)].to_csv(path, index=False)
-    frame.to_csv(out / "faults_detail.csv", index=False)
+    with store.atomic_path(path) as tmp:
+        frame[list(FAULT_COLUMNS)].to_csv(tmp, index=False)
+    with store.atomic_path(out / "faults_detail.csv") as tmp:
+        frame.to_csv(tmp, index=False)
     return path
 
 
@@ -141,7 +144,7 @@ def _measure(out: Path, settings: RunSettings, failed: set[str]) -> dict[str, An
         return empty
     folder = run_dir(out, settings)
     metrics = compute_run_metrics(folder)
-    info = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+    info = store.read_record(folder).as_dict()
     failsafe = info.get("failsafe") or {}
     combined = metrics.veh_wait_mean_s + (metrics.ped_wait_mean_s or 0.0)
     stats = info.get("controller_stats") or {}

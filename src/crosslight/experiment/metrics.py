@@ -53,7 +53,6 @@ Safety counters (docs/safety.md)
 
 from __future__ import annotations
 
-import json
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Mapping
@@ -62,16 +61,17 @@ from pathlib import Path
 from typing import Any
 
 from crosslight.errors import CrosslightError
+from crosslight.experiment import store
 
 GASOLINE_DENSITY_KG_PER_L = 0.745
 MG_PER_KG = 1e6
 
-RUN_JSON = "run.json"
-TRIPINFO_XML = "tripinfo.xml"
-STATISTICS_XML = "statistics.xml"
-COLLISIONS_XML = "collisions.xml"
-NOISE_XML = "noise.xml"
-TIMESERIES_PARQUET = "timeseries.parquet"
+RUN_JSON = store.RUN_JSON
+TRIPINFO_XML = store.TRIPINFO_XML
+STATISTICS_XML = store.STATISTICS_XML
+COLLISIONS_XML = store.COLLISIONS_XML
+NOISE_XML = store.NOISE_XML
+TIMESERIES_PARQUET = store.TIMESERIES_PARQUET
 
 
 @dataclass(frozen=True, slots=True)
@@ -168,7 +168,7 @@ class SumoStatistics:
 
 def compute_run_metrics(run_dir: Path) -> RunMetrics:
     """Measure one finished run folder; raises :class:`CrosslightError` if it is incomplete."""
-    run = read_run_json(run_dir)
+    run = store.read_record(run_dir).as_dict()
     stats = read_statistics(_required(run_dir, STATISTICS_XML))
     end_s = float(run.get("begin_s", 0.0)) + float(run.get("duration_s", stats.end_s))
     vehicles, persons = read_tripinfo(_required(run_dir, TRIPINFO_XML), end_s)
@@ -222,22 +222,6 @@ def compute_run_metrics(run_dir: Path) -> RunMetrics:
         wall_s=float(run.get("wall_s", math.nan)),
         monitor_latches=len((run.get("monitor") or {}).get("latches") or ()),
     )
-
-
-def read_run_json(run_dir: Path) -> dict[str, Any]:
-    """``run.json`` of a finished run (``status == "done"``)."""
-    path = _required(run_dir, RUN_JSON)
-    try:
-        run: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise CrosslightError(f"{path} is not valid JSON ({exc}); rerun the run") from exc
-    status = run.get("status")
-    if status != "done":
-        raise CrosslightError(f"run {run_dir.name} has status {status!r}, not 'done'; rerun it")
-    missing = [k for k in ("scenario", "controller", "ped_rate", "seed") if k not in run]
-    if missing:
-        raise CrosslightError(f"{path} lacks {', '.join(missing)}")
-    return run
 
 
 def read_tripinfo(path: Path, end_s: float) -> tuple[VehicleTotals, PersonTotals]:
@@ -354,14 +338,8 @@ def energetic_mean_db(levels_db: list[float]) -> float:
 
 def read_queue_totals(path: Path) -> tuple[int, int]:
     """Cumulated vehicle and pedestrian queues: sums over all steps and intersections."""
-    # pyarrow alone, and calls of it that do not import pandas (`pa.array`, `read_table`,
-    # `to_numpy` do): `crosslight run` then never loads pandas (~0.4 s, ~45 MiB)
-    import pyarrow.compute as pc
-    import pyarrow.parquet as pq
-
-    table = pq.ParquetFile(path).read(["veh_queue", "ped_waiting"], use_pandas_metadata=False)
-    veh, ped = (pc.sum(table.column(name)).as_py() for name in ("veh_queue", "ped_waiting"))
-    return int(veh or 0), int(ped or 0)
+    veh, ped = store.sum_parquet_columns(path, ["veh_queue", "ped_waiting"])
+    return veh, ped
 
 
 def _never_inserted_delay(stats: SumoStatistics, vehicles: VehicleTotals) -> float:
@@ -383,15 +361,15 @@ def _iter_elements(path: Path, tags: set[str]) -> Iterator[ET.Element]:
             if elem.tag in tags:
                 yield elem
                 elem.clear()
-    except ET.ParseError as exc:
-        raise CrosslightError(f"{path} is not complete XML ({exc}); rerun the run") from exc
+    except (ET.ParseError, OSError) as exc:
+        raise CrosslightError(f"{path} is not complete XML ({exc}); rerun the run") from None
 
 
 def _parse_small(path: Path) -> ET.Element:
     try:
         return ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise CrosslightError(f"{path} is not complete XML ({exc}); rerun the run") from exc
+    except (ET.ParseError, OSError) as exc:
+        raise CrosslightError(f"{path} is not complete XML ({exc}); rerun the run") from None
 
 
 def _required(run_dir: Path, name: str) -> Path:

@@ -2,17 +2,25 @@
 
 Writes ``run.json``, ``timeseries.parquet``, SUMO's ``tripinfo.xml`` / ``statistics.xml`` /
 ``collisions.xml`` / ``noise.xml`` and, for learning controllers, ``training.csv`` into the run
-folder (layout documented in README, "Outputs").
+folder (layout documented in README, "Outputs"; names and the record in
+:mod:`crosslight.experiment.store`).
+
+A run is known by its content: :attr:`RunSettings.run_id` is a readable prefix plus a hash
+of everything that can change the result (:meth:`RunSettings.identity`): the scenario's
+content key (the bytes of the user's files, or the parameters that generate them), every
+setting that reaches the simulation, the loaded policy, the crosslight and SUMO versions.
 """
 
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import tempfile
 import time as wallclock
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, Protocol, cast
 
@@ -35,7 +43,6 @@ from crosslight.control.failsafe import WatchdogSettings
 from crosslight.control.options import (
     ControllerOptions,
     LearnerOptions,
-    OptionsFamily,
     SignalOptions,
     learner_fields,
 )
@@ -44,9 +51,11 @@ from crosslight.control.shield import Shield
 from crosslight.control.signal_monitor import MonitorConfig, MonitorEvent, SignalMonitor
 from crosslight.control.timing import ShieldConfig, TimingProfile
 from crosslight.errors import ConfigError
+from crosslight.experiment import store
 from crosslight.experiment.intersections import write_detectors
 from crosslight.faults.cabinet import Cabinet
 from crosslight.faults.plan import FaultPlan
+from crosslight.learn.policy import average_policies, load_policy, write_policy
 from crosslight.model.build import cached_network_model
 from crosslight.model.observe import Observer
 from crosslight.model.right_of_way import SignalRightOfWay
@@ -58,6 +67,7 @@ from crosslight.scenarios.base import (
     Scenario,
     ScenarioSource,
     cache_root,
+    files_key,
     params_key,
 )
 from crosslight.scenarios.registry import get_source
@@ -72,8 +82,11 @@ if TYPE_CHECKING:
 
 ProgressFn = Callable[["StepProgress"], None]
 Role = Literal["run", "train"]
-TRAINING_DIR = "training"  # training runs' folders, beside "runs"
-TRAIN_JSON = "train.json"
+TRAINING_DIR = store.TRAINING_DIR
+TRAIN_JSON = store.TRAIN_JSON
+# One simulated day at most: the demand profiles cover one day, and a run's per-step series
+# is held in memory (a longer --duration would grow it without bound).
+MAX_DURATION_S = 86_400
 MODEL_CACHE = "network-models"  # under the scenario cache: pickled intersection models
 
 
@@ -125,8 +138,19 @@ class RunSettings:
     detector_diagnostics: bool | None = None
 
     def __post_init__(self) -> None:
-        if self.duration_s <= 0:
-            raise ConfigError("--duration must be a positive number of seconds")
+        if not 0 < self.duration_s <= MAX_DURATION_S:
+            raise ConfigError(
+                f"--duration must be 1 to {MAX_DURATION_S} seconds (one day: the demand "
+                f"profiles cover one day), not {self.duration_s}"
+            )
+        learns = LearnerOptions in result_families(self.controller)
+        if learns and self.options.decision_interval_s > self.duration_s:
+            raise ConfigError(
+                f"--decision-interval {self.options.decision_interval_s} s is longer than the "
+                f"day (--duration {self.duration_s} s): give a shorter interval"
+            )
+        if self.demand_scale <= 0:
+            raise ConfigError(f"the demand scale must be positive, not {self.demand_scale:g}")
         if self.train_days < 0:
             raise ConfigError("--train-days must be 0 or more")
         if self.seed < 0:
@@ -151,32 +175,55 @@ class RunSettings:
         """Days this run steps through: training days, plus the measured day of a run."""
         return self.train_days + (0 if self.role == "train" else 1)
 
-    @property
+    def result_options(self) -> dict[str, Any]:
+        """The controller options that change this controller's result (for the identity)."""
+        families = result_families(self.controller)  # the registry entry's
+        fields = ["actions"] if SignalOptions in families else []
+        fields += learner_fields() if LearnerOptions in families else []
+        values = asdict(self.options)
+        return {name: values[name] for name in fields}
+
+    def identity(self) -> dict[str, Any]:
+        """Everything that can change this run's result, as plain JSON values."""
+        policy = self.trained_by
+        if not policy and self.load_policy is not None:  # a missing file fails its own check
+            loaded = self.load_policy
+            policy = files_key(loaded) if loaded.is_file() else f"missing {loaded}"
+        return {
+            "role": self.role,
+            "scenario": _scenario_label(self.scenario),
+            "scenario_content": scenario_content_key(self.scenario),
+            "controller": self.controller,
+            "label": self.label,
+            "ped_rate": self.ped_rate.value,
+            "seed": self.seed,
+            "duration_s": self.duration_s,
+            "train_days": self.train_days,
+            "demand_scale": self.demand_scale,
+            "options": self.result_options(),
+            "backend": self.backend.value,
+            "time_to_teleport_s": self.time_to_teleport_s,
+            "timing": self.timing.value,
+            "policy": policy,
+            "user_demand": self.user_demand.key if self.user_demand else "",
+            "faults": self.faults.describe() if self.faults is not None else None,
+            "failsafe": {**asdict(self.watchdog), "diagnostics": self.detector_diagnostics},
+            "versions": {"crosslight": __version__, "sumo": sumo_version()},
+        }
+
+    @cached_property
     def run_id(self) -> str:
-        """A folder name unique to everything that changes the result."""
+        """A readable prefix (what ran) and a hash of :meth:`identity` (how, on what)."""
         parts = [
             *(["train"] if self.role == "train" else []),
-            self.scenario.replace(":", "-"),
-            (self.label or self.controller).replace(":", "-"),  # a plugin's module:Name
+            _scenario_label(self.scenario),
+            _safe(self.label or self.controller),  # a plugin's module:Name
             self.ped_rate.value,
             f"s{self.seed}",
             f"d{self.duration_s}",
             f"t{self.train_days}",
+            params_key(self.identity())[:10],
         ]
-        parts.extend(_option_parts(self.options, result_families(self.controller)))
-        if self.demand_scale != 1.0:
-            parts.append(f"x{self.demand_scale:g}")
-        if self.timing is not TimingProfile.MUTCD:
-            parts.append(f"timing-{self.timing.value}")
-        if self.trained_by:
-            parts.append(f"p{params_key({'trained_by': self.trained_by})[:8]}")
-        if self.user_demand is not None:
-            parts.append(f"u{self.user_demand.key}")
-        if self.faults is not None:
-            parts.append(f"f{params_key(self.faults.describe())[:8]}")
-        if self.watchdog != WatchdogSettings() or self.detector_diagnostics is not None:
-            failsafe = {**asdict(self.watchdog), "diagnostics": self.detector_diagnostics}
-            parts.append(f"w{params_key(failsafe)[:8]}")
         return "_".join(parts)
 
     def describe(self) -> dict[str, Any]:
@@ -293,7 +340,7 @@ def _noise_additional(out_dir: Path, scenario: Scenario) -> Path:
     path = out_dir / "noise.add.xml"
     path.write_text(
         "<additional>\n"
-        f'    <edgeData id="noise" type="harmonoise" file="noise.xml" '
+        f'    <edgeData id="noise" type="harmonoise" file="{store.NOISE_XML}" '
         f'begin="{scenario.begin_s}" end="{scenario.end_s}"/>\n'
         "</additional>\n"
     )
@@ -535,24 +582,30 @@ def check_faults(settings: RunSettings, network: NetworkModel, controller: Contr
     settings.faults.check_intersections(network.ids)
 
 
-def _option_parts(options: ControllerOptions, families: tuple[OptionsFamily, ...]) -> list[str]:
-    """Run-id parts of the option families that change a controller's result (its registry
-    entry's): ``a4`` (the action set), ``eps-i5`` and a hash of the other learner options
-    when they differ from the defaults."""
-    parts: list[str] = []
-    if SignalOptions in families:
-        parts.append(f"a{options.actions or 'p'}")  # a4, a6, a8; ap: the program's phases
-    if LearnerOptions in families:
-        parts.append(f"{options.exploration}-i{options.decision_interval_s}")
-        named = ("exploration", "decision_interval_s")
-        keys = [k for k in learner_fields() if k not in named]
-        rest = {k: v for k, v in asdict(options).items() if k in keys}
-        if rest != {k: v for k, v in asdict(_DEFAULT_OPTIONS).items() if k in keys}:
-            parts.append(params_key(rest)[:8])
-    return parts
+def _safe(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9.+-]+", "-", text).strip("-") or "x"
 
 
-_DEFAULT_OPTIONS = ControllerOptions()
+def _scenario_label(scenario: str) -> str:
+    """The readable part of a scenario in a run id: a path scenario by its file's stem (its
+    folder stays out: run folders always live under --out)."""
+    if scenario.endswith((".net.xml", ".net.xml.gz")):
+        name = Path(scenario).name
+        return _safe(name.removesuffix(".gz").removesuffix(".net.xml"))
+    return _safe(scenario)
+
+
+_CONTENT_KEYS: dict[str, str] = {}
+
+
+def scenario_content_key(scenario: str) -> str:
+    """The scenario family's :meth:`~ScenarioSource.content_key`. Cached per process, except
+    for a network file given by path, which is hashed afresh (it may change between runs)."""
+    if scenario.endswith((".net.xml", ".net.xml.gz")):
+        return get_source(scenario).content_key()
+    if scenario not in _CONTENT_KEYS:
+        _CONTENT_KEYS[scenario] = get_source(scenario).content_key()
+    return _CONTENT_KEYS[scenario]
 
 
 def _training_seed(seed: int, day: int) -> int:
@@ -582,26 +635,25 @@ def _training_day(
 
 def training_dir(out_root: Path, settings: RunSettings) -> Path:
     """Where a training run keeps its checkpoint, policy and learning curve."""
-    return out_root / TRAINING_DIR / settings.run_id
+    return store.training_folder(out_root, settings.run_id)
 
 
-def training_finished(folder: Path) -> bool:
-    """A training folder :func:`train` completed (its ``train.json`` says ``done``)."""
-    try:
-        meta = json.loads((folder / TRAIN_JSON).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return False
-    return (
-        isinstance(meta, dict)
-        and meta.get("status") == "done"
-        and (folder / "policy.npz").is_file()
-    )
+def run_dir(out_root: Path, settings: RunSettings) -> Path:
+    """Where a measured run's folder goes."""
+    return store.run_folder(out_root, settings.run_id)
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
+def job_damage(out_root: Path, settings: RunSettings) -> str:
+    """Why a training or measured run cannot be resumed from disk ("" if it is finished and
+    intact): see :func:`crosslight.experiment.store.check_run`."""
+    if settings.role == "train":
+        return store.check_training(training_dir(out_root, settings), settings.run_id)
+    return store.check_run(run_dir(out_root, settings), settings.run_id)
+
+
+def job_finished(out_root: Path, settings: RunSettings) -> bool:
+    """A training run or a measured run already done and intact (resume skips it)."""
+    return not job_damage(out_root, settings)
 
 
 def _day_row(result: DayResult) -> dict[str, Any]:
@@ -655,10 +707,12 @@ def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None 
     for day in range(first_day, settings.train_days):
         result = _training_day(source, network, controller, settings, day, progress)
         rows.append(_day_row(result))
+        controller.save_policy(_day_policy(folder, day))
         controller.save_policy(checkpoint)
-        _write_atomic(progress_file, json.dumps({"days_done": day + 1, "rows": rows}))
-    controller.save_policy(folder / "policy.npz")
-    _write_training_csv(folder / "training.csv", rows)
+        store.atomic_write_json(progress_file, {"days_done": day + 1, "rows": rows})
+    _write_frozen_policy(folder, controller, settings)
+    with store.atomic_path(folder / store.TRAINING_CSV) as tmp:
+        _write_training_csv(tmp, rows)
     meta = {
         "run_id": settings.run_id,
         "scenario": settings.scenario,
@@ -670,11 +724,32 @@ def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None 
         "resumed_at_day": first_day,
         "wall_s": round(wallclock.perf_counter() - started, 3),
         "settings": settings.describe(),
+        "identity": settings.identity(),
         "versions": {"crosslight": __version__, "sumo": sumo_version()},
         "status": "done",
     }
-    _write_atomic(folder / TRAIN_JSON, json.dumps(meta, indent=2))
+    store.write_record(folder, meta, TRAIN_JSON)
     return folder
+
+
+def _day_policy(folder: Path, day: int) -> Path:
+    return folder / f"policy_day{day}.npz"
+
+
+def _write_frozen_policy(
+    folder: Path, controller: _LearningController, settings: RunSettings
+) -> None:
+    """``policy.npz``: the tail average of the last ``average_days`` days' tables
+    (learn/policy.py, :func:`average_policies`), or the last day's table alone."""
+    k = min(settings.options.average_days, settings.train_days)
+    days = range(settings.train_days - k, settings.train_days)
+    files = [_day_policy(folder, day) for day in days]
+    if k <= 1 or not all(f.is_file() for f in files):
+        with store.atomic_path(folder / store.POLICY_NPZ) as tmp:
+            controller.save_policy(tmp)
+        return
+    with store.atomic_path(folder / store.POLICY_NPZ) as tmp:
+        write_policy(tmp, average_policies([load_policy(f) for f in files]))
 
 
 def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = None) -> Path:
@@ -694,8 +769,8 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
             raise ConfigError(f"controller {settings.controller!r} has no policy to load")
         learner.load_policy(settings.load_policy)
 
-    run_dir = out_root / "runs" / settings.run_id
-    partial = run_dir.with_name(run_dir.name + ".partial")
+    folder = run_dir(out_root, settings)
+    partial = folder.with_name(folder.name + store.PARTIAL_SUFFIX)
     shutil.rmtree(partial, ignore_errors=True)
     partial.mkdir(parents=True)
 
@@ -713,16 +788,16 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
                        out_dir=partial, progress=progress)  # fmt: skip
         series = measured.run()
         days.append(measured.result)
-        series.write_parquet(partial / "timeseries.parquet")
+        series.write_parquet(partial / store.TIMESERIES_PARQUET)
 
         if settings.save_policy is not None:
             if learner is None:
                 raise ConfigError(f"controller {settings.controller!r} has no policy to save")
             learner.save_policy(settings.save_policy)
         if learner is not None:
-            learner.save_policy(partial / "policy.npz")
+            learner.save_policy(partial / store.POLICY_NPZ)
         if settings.train_days > 0 or learner is not None:
-            _write_training_csv(partial / "training.csv", [_day_row(d) for d in days])
+            _write_training_csv(partial / store.TRAINING_CSV, [_day_row(d) for d in days])
 
         meta = {
             "run_id": settings.run_id,
@@ -736,6 +811,7 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
             "duration_s": scenario.duration_s,
             "train_days": settings.train_days,
             "settings": settings.describe(),
+            "identity": settings.identity(),
             "versions": {"crosslight": __version__, "sumo": sumo_version()},
             "wall_s": round(wallclock.perf_counter() - started, 3),
             "veh_loaded": count_departures(scenario.route_files, VEHICLE_TAGS, scenario.end_s),
@@ -758,14 +834,14 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
         }
         if isinstance(controller, ReportsStats):  # learners: fallback share, state visits
             meta["controller_stats"] = controller.stats()
-        (partial / "run.json").write_text(json.dumps(meta, indent=2))
-        if run_dir.exists():
-            shutil.rmtree(run_dir)
-        partial.replace(run_dir)  # a run folder exists only once complete: resume can trust it
+        store.write_record(partial, meta)  # last: with the digests of every file above
+        if folder.exists():
+            shutil.rmtree(folder)
+        partial.replace(folder)  # a run folder exists only once complete: resume can trust it
     except BaseException:  # failed or interrupted: leave no half-written run behind
         shutil.rmtree(partial, ignore_errors=True)
         raise
-    return run_dir
+    return folder
 
 
 def _shield_summary(day: Day) -> dict[str, Any]:

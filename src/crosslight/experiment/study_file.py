@@ -30,7 +30,7 @@ from typing import Any, Final
 
 from crosslight.control.options import option_specs
 from crosslight.errors import ConfigError
-from crosslight.experiment.compare import PlanRequest
+from crosslight.experiment.plan import PlanRequest
 
 # key -> accepted types (lists are lists of strings)
 STUDY_KEYS: Final[dict[str, tuple[type, ...]]] = {

@@ -24,6 +24,7 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import FuncFormatter, MaxNLocator, MultipleLocator
 
 from crosslight.control.registry import figure_rank, figure_style
+from crosslight.experiment import store
 
 PED_RATE_ORDER: Final[tuple[str, ...]] = ("high", "medium", "low", "none")
 DPI: Final = 150
@@ -505,8 +506,8 @@ def _save(fig: Figure, path: Path, attribution: str) -> Path:
         if isinstance(engine, ConstrainedLayoutEngine):
             engine.set(rect=(0.0, 0.035, 1.0, 0.965))
         fig.text(0.995, 0.005, attribution, ha="right", va="bottom", fontsize=7, color="0.35")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI, format="png", metadata={"Description": axis_labels_json(fig)})
+    with store.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=DPI, format="png", metadata={"Description": axis_labels_json(fig)})
     return path
 
 

@@ -100,6 +100,12 @@ class ScenarioSource(Protocol):
         """Build (or find in the cache) the demand for ``demand`` and return the scenario."""
         ...
 
+    def content_key(self) -> str:
+        """A hash of what decides this family's files: the bytes of the files the user gave
+        (a network, a map's routes, a stored build's manifest) or the parameters that
+        generate them. Part of every run id, so a changed input is never resumed."""
+        ...
+
 
 def cache_root() -> Path:
     """Where generated scenarios live: ``$CROSSLIGHT_CACHE`` or ``~/.cache/crosslight``."""
@@ -114,3 +120,76 @@ def params_key(params: dict[str, object]) -> str:
     """A short stable hash of build parameters, used as a cache folder name."""
     blob = json.dumps(params, sort_keys=True, default=str).encode()
     return hashlib.sha256(blob).hexdigest()[:12]
+
+
+def files_key(*paths: Path) -> str:
+    """SHA-256 (hex) of the bytes of ``paths``, in order; a changed byte changes it."""
+    sha = hashlib.sha256()
+    for path in paths:
+        try:
+            sha.update(path.read_bytes())
+        except OSError as exc:
+            raise ConfigError(f"cannot read {path} ({exc.strerror}): check the file") from None
+        sha.update(b"\0")
+    return sha.hexdigest()
+
+
+COMPLETE_MARKER = ".complete"
+
+
+def mark_complete(work: Path) -> None:
+    """Write the marker of a finished cache folder: the SHA-256 of each of its files, so a
+    later reader can tell a damaged (e.g. truncated) cached file from a good one."""
+    digests = {
+        p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(work.iterdir())
+        if p.is_file() and p.name != COMPLETE_MARKER
+    }
+    (work / COMPLETE_MARKER).write_text(json.dumps(digests, indent=1), encoding="utf-8")
+
+
+def cache_complete(folder: Path) -> bool:
+    """Whether ``folder`` is a finished, intact cache folder. A damaged one is moved aside
+    and removed (the caller builds it again); a marker of an older version (no digests) is
+    trusted if its XML files parse, and upgraded."""
+    marker = folder / COMPLETE_MARKER
+    if not marker.is_file():
+        return False
+    try:
+        digests = json.loads(marker.read_text(encoding="utf-8"))
+        intact = isinstance(digests, dict) and all(
+            hashlib.sha256((folder / name).read_bytes()).hexdigest() == digest
+            for name, digest in digests.items()
+        )
+    except ValueError:  # "ok": written before digests; check the XML instead
+        intact = _xml_files_parse(folder)
+        if intact:
+            mark_complete(folder)
+    except OSError:
+        intact = False
+    if not intact:
+        _discard(folder)
+    return intact
+
+
+def _xml_files_parse(folder: Path) -> bool:
+    import xml.etree.ElementTree as ET
+
+    try:
+        for path in folder.glob("*.xml"):
+            for _event, elem in ET.iterparse(path):
+                elem.clear()
+    except (ET.ParseError, OSError):
+        return False
+    return True
+
+
+def _discard(folder: Path) -> None:
+    import shutil
+
+    aside = folder.with_name(f".{folder.name}.damaged-{os.getpid()}")
+    try:
+        folder.rename(aside)  # atomic: a parallel reader sees the folder whole or not at all
+    except OSError:
+        return  # another process moved it first
+    shutil.rmtree(aside, ignore_errors=True)

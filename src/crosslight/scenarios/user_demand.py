@@ -32,7 +32,16 @@ from pathlib import Path
 from typing import Any
 
 from crosslight.errors import ConfigError
-from crosslight.scenarios.base import DemandSpec, Scenario, ScenarioSource, cache_root, params_key
+from crosslight.scenarios.base import (
+    COMPLETE_MARKER,
+    DemandSpec,
+    Scenario,
+    ScenarioSource,
+    cache_complete,
+    cache_root,
+    mark_complete,
+    params_key,
+)
 from crosslight.scenarios.demand import SLICE_S, pedestrian_trips
 from crosslight.scenarios.routes import PERSON_TAGS, VEHICLE_TAGS
 from crosslight.sim.sumo_home import run_tool
@@ -119,11 +128,13 @@ class UserDemandSource:
     def network(self) -> Path:
         return self.base.network()
 
+    def content_key(self) -> str:
+        return params_key({"base": self.base.content_key(), "demand": self.demand.key})
+
     def materialise(self, demand: DemandSpec) -> Scenario:
         net = self.network()
-        folder = (
-            cache_root() / "user-demand" / params_key({"net": str(net), "demand": self.demand.key})
-        )
+        key = params_key({"net": str(net), "demand": self.content_key()})
+        folder = cache_root() / "user-demand" / key
         out = folder / f"{demand.ped_rate.value}-s{demand.seed}-d{demand.duration_s}"
         routes = _materialise(net, out, self.demand, demand)
         has_persons = bool(self.demand.routes) and _count(self.demand.routes, PERSON_TAGS) > 0
@@ -151,7 +162,7 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> tu
         own = user.routes if user.routes else (vehicles,)
         return (*own, *((pedestrians,) if pedestrians.exists() else ()))
 
-    if (out / ".complete").exists():
+    if cache_complete(out):
         return result()
     out.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=".gen-", dir=out.parent))
@@ -169,11 +180,11 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> tu
             if sum(rates) > 0:
                 ped = [r * spec.ped_rate.ratio for r in rates]
                 pedestrian_trips(net, work / pedestrians.name, ped, spec.duration_s, spec.seed)
-        (work / ".complete").write_text("ok\n", encoding="utf-8")
+        mark_complete(work)
         try:
             work.rename(out)
         except OSError:
-            if not (out / ".complete").exists():  # not another process's finished copy
+            if not (out / COMPLETE_MARKER).exists():  # not another process's finished copy
                 raise
     finally:
         if work.exists():
