@@ -78,7 +78,11 @@ def timed(cmd: list[str]) -> tuple[float, float]:
 
 def variants(scenario_name: str, duration: int, seed: int, traci: bool) -> dict[str, list[str]]:
     """The commands to time on one scenario: plain SUMO first."""
-    scenario = get_source(scenario_name).materialise(DemandSpec(PedRate.HIGH, seed, duration))
+    source = get_source(scenario_name)
+    scenario = source.materialise(DemandSpec(PedRate.HIGH, seed, duration))
+    if scenario.vehicles_only:  # RESCO's published demand: no pedestrians to ask for
+        scenario = source.materialise(DemandSpec(PedRate.NONE, seed, duration))
+    ped_rate = PedRate.NONE if scenario.vehicles_only else PedRate.HIGH
     work = Path(tempfile.mkdtemp(prefix="crosslight-bench-"))
     plain_out = work / "plain"
     plain_out.mkdir()
@@ -95,8 +99,8 @@ def variants(scenario_name: str, duration: int, seed: int, traci: bool) -> dict[
     subprocess.run([*config.command(), "--save-configuration", str(sumocfg)], check=True,
                    capture_output=True)  # fmt: skip
     crosslight = [str(Path(sys.executable).with_name("crosslight")), "run", "--scenario",
-                  scenario_name, "--controller", "sumo-static", "--ped-rate", "high",
-                  "--seed", str(seed), "--duration", str(duration)]  # fmt: skip
+                  scenario_name, "--controller", "sumo-static", "--ped-rate", ped_rate.value,
+                  "--seed", str(seed), "--duration", str(duration), "--force"]  # fmt: skip
     commands = {
         PLAIN: [str(sumo_binary("sumo")), "-c", str(sumocfg)],
         "crosslight run (libsumo)": [*crosslight, "--out", str(work / "libsumo")],
