@@ -19,6 +19,7 @@ from crosslight.control.base import SumoProgram
 from crosslight.control.maxpressure import MaxPressure
 from crosslight.control.options import ControllerOptions
 from crosslight.control.registry import make_controller
+from crosslight.errors import CrosslightError
 from crosslight.experiment.metrics import read_queue_totals
 from crosslight.experiment.runner import Day, RunSettings
 from crosslight.model.observe import Observer
@@ -180,3 +181,10 @@ def test_stepping_past_the_script_is_an_error() -> None:
     assert sim.is_done()
     with pytest.raises(RuntimeError, match="past the end"):
         sim.step()
+
+
+def test_a_damaged_time_series_is_one_error_line_naming_it(tmp_path: Path) -> None:
+    damaged = tmp_path / "timeseries.parquet"
+    damaged.write_bytes(b"not parquet")
+    with pytest.raises(CrosslightError, match="is not a readable Parquet file with columns"):
+        read_queue_totals(damaged)

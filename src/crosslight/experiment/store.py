@@ -308,11 +308,15 @@ def read_parquet(path: Path, columns: list[str]) -> pd.DataFrame:
     try:
         return pd.read_parquet(path, columns=columns)
     except Exception as exc:  # pyarrow raises several unrelated types for a damaged file
-        reason = " ".join(str(exc).split())[:120]
-        raise CrosslightError(
-            f"{path} is not a readable Parquet file with columns {', '.join(columns)} "
-            f"({reason}); rerun the run"
-        ) from None
+        raise _unreadable_parquet(path, columns, exc) from None
+
+
+def _unreadable_parquet(path: Path, columns: list[str], exc: Exception) -> CrosslightError:
+    reason = " ".join(str(exc).split())[:120]
+    return CrosslightError(
+        f"{path} is not a readable Parquet file with columns {', '.join(columns)} "
+        f"({reason}); rerun the run"
+    )
 
 
 def sum_parquet_columns(path: Path, columns: list[str]) -> list[int]:
@@ -326,11 +330,7 @@ def sum_parquet_columns(path: Path, columns: list[str]) -> list[int]:
         table = pq.ParquetFile(path).read(columns, use_pandas_metadata=False)
         return [int(pc.sum(table.column(name)).as_py() or 0) for name in columns]
     except Exception as exc:  # pyarrow raises several unrelated types for a damaged file
-        reason = " ".join(str(exc).split())[:120]
-        raise CrosslightError(
-            f"{path} is not a readable Parquet file with columns {', '.join(columns)} "
-            f"({reason}); rerun the run"
-        ) from None
+        raise _unreadable_parquet(path, columns, exc) from None
 
 
 # --- checks before work starts --------------------------------------------------------------
