@@ -1,0 +1,45 @@
+"""The ``crosslight`` command's entry point: a Ctrl-C while the CLI is still importing."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+# A finder that raises KeyboardInterrupt when crosslight.cli is imported: what a Ctrl-C
+# during the import of the command-line interface does, at a known moment.
+_INTERRUPTED_IMPORT = """
+import sys
+
+class CtrlCOnImport:
+    def find_spec(self, name, path=None, target=None):
+        if name == "crosslight.cli":
+            raise KeyboardInterrupt
+        return None
+
+sys.meta_path.insert(0, CtrlCOnImport())
+from crosslight.command import main
+main()
+"""
+
+
+def test_ctrl_c_while_the_cli_imports_says_interrupted_without_a_traceback() -> None:
+    proc = subprocess.run(
+        [sys.executable, "-c", _INTERRUPTED_IMPORT],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 130
+    assert proc.stderr.strip() == "interrupted"
+    assert "Traceback" not in proc.stderr
+
+
+def test_the_entry_point_runs_the_cli() -> None:
+    code = "import sys; sys.argv = ['crosslight', '--version']\n"
+    code += "from crosslight.command import main\nmain()\n"
+    proc = subprocess.run(
+        [sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "crosslight" in proc.stdout.lower()
