@@ -129,6 +129,15 @@ class Learner(Protocol):
 
 
 @runtime_checkable
+class CountsTrainingDays(Protocol):
+    """A learner whose schedules go by training day (ε decaying over the days): told which
+    day comes next when it starts from a saved policy mid-training (a resumed training, a
+    parallel-training worker), since the policy file does not set it."""
+
+    def start_at_day(self, day: int) -> None: ...
+
+
+@runtime_checkable
 class ReportsStats(Protocol):
     """A controller with statistics of its day for ``run.json`` (``controller_stats``)."""
 

@@ -34,6 +34,7 @@ from crosslight.errors import ConfigError, CrosslightError
 
 STATE_KINDS: Final = ("compact", "queues")
 EXPLORATIONS: Final = ("eps", "boltzmann", "ucb", "greedy")
+MAX_TRAIN_WORKERS: Final = 64
 
 
 def _option(default: Any, help_text: str, **cli: str | bool) -> Any:
@@ -159,6 +160,11 @@ class LearnerOptions:
     average_days: int = _option(
         3, "Frozen policy: the mean Q-table of the last N training days (1: the last day's)."
     )
+    # parallel experience (experiment/training_pool.py): W processes simulate W training days
+    # at once from the same tables, merged at the day's end (learn/policy.py)
+    train_workers: int = _option(
+        1, "Processes one training run simulates its days in (W days per round, merged)."
+    )
 
     @field_validator("exploration", "learner_state", mode="before")
     @classmethod
@@ -200,6 +206,13 @@ class LearnerOptions:
         if value < 1:
             unit = "s" if info.field_name == "decision_interval_s" else "day"
             raise ValueError(f"must be at least 1 {unit}, not {value}")
+        return value
+
+    @field_validator("train_workers")
+    @classmethod
+    def _workers(cls, value: int) -> int:
+        if not 1 <= value <= MAX_TRAIN_WORKERS:
+            raise ValueError(f"must be 1 to {MAX_TRAIN_WORKERS} processes, not {value}")
         return value
 
     @field_validator("epsilon", "epsilon_final", "alpha_floor")

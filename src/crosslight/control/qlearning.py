@@ -324,6 +324,10 @@ class QLearningController:
     def end_day(self) -> None:
         self.days_completed += 1
 
+    def start_at_day(self, day: int) -> None:
+        """The next day simulated is training day ``day`` (0-based): its ε."""
+        self.days_completed = day
+
     # -- learning curve and persistence ------------------------------------------------------
     def stats(self) -> dict[str, object]:
         """Decisions of the day just simulated, the share taken in unfamiliar states and by

@@ -13,12 +13,13 @@ setting that reaches the simulation, the loaded policy, the crosslight and SUMO 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import re
 import shutil
 import tempfile
 import time as wallclock
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import asdict, dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
@@ -31,6 +32,7 @@ from crosslight import __version__
 from crosslight.control.actions import ActionSet, build_action_set
 from crosslight.control.base import (
     Controller,
+    CountsTrainingDays,
     Learner,
     Observation,
     PreparesProgram,
@@ -53,9 +55,19 @@ from crosslight.control.timing import ShieldConfig, TimingProfile
 from crosslight.errors import ConfigError
 from crosslight.experiment import store
 from crosslight.experiment.intersections import write_detectors
+from crosslight.experiment.training_pool import ProcessPool, TrainingPool, worker_progress
 from crosslight.faults.cabinet import Cabinet
 from crosslight.faults.plan import FaultPlan
-from crosslight.learn.policy import average_policies, load_policy, write_policy
+from crosslight.learn.policy import (
+    Policy,
+    average_policies,
+    load_policy,
+    merge_policies,
+    policy_from_bytes,
+    policy_to_bytes,
+    reseed_policy,
+    write_policy,
+)
 from crosslight.model.build import cached_network_model
 from crosslight.model.observe import Observer
 from crosslight.model.right_of_way import SignalRightOfWay
@@ -181,7 +193,17 @@ class RunSettings:
         fields = ["actions"] if SignalOptions in families else []
         fields += learner_fields() if LearnerOptions in families else []
         values = asdict(self.options)
-        return {name: values[name] for name in fields}
+        chosen = {name: values[name] for name in fields}
+        # one worker is how every run trained before the option existed (run ids unchanged);
+        # more change the result of a run that trains, and nothing else
+        if chosen.get("train_workers") == 1 or self.train_days == 0:
+            chosen.pop("train_workers", None)
+        return chosen
+
+    @property
+    def train_workers(self) -> int:
+        """Processes the training days are simulated in (1: this one, day after day)."""
+        return self.options.train_workers if self.train_days > 0 else 1
 
     def identity(self) -> dict[str, Any]:
         """Everything that can change this run's result, as plain JSON values."""
@@ -221,7 +243,7 @@ class RunSettings:
             self.ped_rate.value,
             f"s{self.seed}",
             f"d{self.duration_s}",
-            f"t{self.train_days}",
+            f"t{self.train_days}" + (f"w{self.train_workers}" if self.train_workers > 1 else ""),
             params_key(self.identity())[:10],
         ]
         return "_".join(parts)
@@ -679,40 +701,66 @@ def _learner(settings: RunSettings) -> _LearningController:
     return cast(_LearningController, controller)
 
 
-def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = None) -> Path:
+def train(
+    settings: RunSettings,
+    out_root: Path,
+    *,
+    progress: ProgressFn | None = None,
+    pool: TrainingPool | None = None,
+) -> Path:
     """Train a learner for ``settings.train_days`` days on training demand seeds.
 
     Writes ``out_root/training/<run id>/``: ``checkpoint.npz`` and ``progress.json`` after
-    every day (atomically: a killed training resumes from its last finished day),
-    ``policy.npz`` and ``training.csv`` (one row per day) at the end, and ``train.json``
-    (settings, training budget in simulated and wall seconds, ``status: done``) last.
+    every day, or every round of parallel days (atomically: a killed training resumes from
+    its last finished one), ``policy_day<N>.npz`` (the tables after day N), ``policy.npz``
+    and ``training.csv`` (one row per day) at the end, and ``train.json`` (settings,
+    training budget in simulated, wall and CPU seconds, throughput, ``status: done``) last.
+
+    With ``train_workers`` W > 1 the days are simulated in rounds of W at once
+    (:func:`_training_rounds`), in W spawned processes
+    (:class:`~crosslight.experiment.training_pool.ProcessPool`) or in ``pool`` when given
+    (it must offer W processes). With one worker the days run here, one after another,
+    unless a ``pool`` is given (then in rounds of one day: the same result, tested).
     """
-    started = wallclock.perf_counter()
-    source = get_source(settings.scenario)
-    network = cached_network_model(source.network(), cache_root() / MODEL_CACHE)
-    controller = _learner(settings)
+    started, cpu_started = wallclock.perf_counter(), wallclock.process_time()
     folder = training_dir(out_root, settings)
     folder.mkdir(parents=True, exist_ok=True)
     checkpoint, progress_file = folder / "checkpoint.npz", folder / "progress.json"
-    rows: list[dict[str, Any]] = []
-    first_day = 0
-    if checkpoint.is_file() and progress_file.is_file():
-        try:
-            saved = json.loads(progress_file.read_text(encoding="utf-8"))
-            first_day, rows = int(saved["days_done"]), list(saved["rows"])
+    first_day, rows = _saved_progress(progress_file, checkpoint)
+    worker_cpu_s = 0.0
+    if settings.train_workers == 1 and pool is None:
+        source = get_source(settings.scenario)
+        network = cached_network_model(source.network(), cache_root() / MODEL_CACHE)
+        controller = _learner(settings)
+        if first_day > 0:
             controller.load_policy(checkpoint)
-        except (OSError, ValueError, KeyError, TypeError, ConfigError):
-            first_day, rows = 0, []  # a damaged checkpoint: start again
-            controller = _learner(settings)
-    for day in range(first_day, settings.train_days):
-        result = _training_day(source, network, controller, settings, day, progress)
-        rows.append(_day_row(result))
-        controller.save_policy(_day_policy(folder, day))
-        controller.save_policy(checkpoint)
-        store.atomic_write_json(progress_file, {"days_done": day + 1, "rows": rows})
-    _write_frozen_policy(folder, controller, settings)
+            if isinstance(controller, CountsTrainingDays):  # ε of the day it resumes on
+                controller.start_at_day(first_day)
+        for day in range(first_day, settings.train_days):
+            result = _training_day(source, network, controller, settings, day, progress)
+            rows.append(_day_row(result))
+            controller.save_policy(_day_policy(folder, day))
+            controller.save_policy(checkpoint)
+            store.atomic_write_json(progress_file, {"days_done": day + 1, "rows": rows})
+        _write_frozen_policy(folder, settings, controller.save_policy)
+    else:
+        start = checkpoint.read_bytes() if first_day > 0 else None
+        for done in _training_rounds(settings, first_day, start, progress, pool):
+            rows.extend(done.rows)
+            worker_cpu_s += done.cpu_s
+            for path in (_day_policy(folder, done.last_day), checkpoint):
+                with store.atomic_path(path) as tmp:
+                    tmp.write_bytes(done.tables)
+            store.atomic_write_json(progress_file, {"days_done": done.last_day + 1, "rows": rows})
+
+        def final_tables(path: Path) -> None:
+            path.write_bytes(checkpoint.read_bytes())
+
+        _write_frozen_policy(folder, settings, final_tables)
     with store.atomic_path(folder / store.TRAINING_CSV) as tmp:
         _write_training_csv(tmp, rows)
+    wall_s = wallclock.perf_counter() - started
+    simulated_now = (settings.train_days - first_day) * settings.duration_s
     meta = {
         "run_id": settings.run_id,
         "scenario": settings.scenario,
@@ -720,9 +768,14 @@ def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None 
         "ped_rate": settings.ped_rate.value,
         "seed": settings.seed,
         "train_days": settings.train_days,
+        "train_workers": settings.train_workers,
         "simulated_s": settings.train_days * settings.duration_s,
         "resumed_at_day": first_day,
-        "wall_s": round(wallclock.perf_counter() - started, 3),
+        # this call's days (a resumed training's earlier days took earlier wall time)
+        "simulated_s_this_call": simulated_now,
+        "wall_s": round(wall_s, 3),
+        "cpu_s": round(wallclock.process_time() - cpu_started + worker_cpu_s, 3),
+        "sim_s_per_wall_s": round(simulated_now / wall_s, 2) if wall_s > 0 else None,
         "settings": settings.describe(),
         "identity": settings.identity(),
         "versions": {"crosslight": __version__, "sumo": sumo_version()},
@@ -732,24 +785,148 @@ def train(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None 
     return folder
 
 
+def _saved_progress(progress_file: Path, checkpoint: Path) -> tuple[int, list[dict[str, Any]]]:
+    """Days done and their rows from a killed training's last checkpoint; (0, []) if there
+    is none or it is damaged (start again)."""
+    if not (checkpoint.is_file() and progress_file.is_file()):
+        return 0, []
+    try:
+        saved = json.loads(progress_file.read_text(encoding="utf-8"))
+        first_day, rows = int(saved["days_done"]), list(saved["rows"])
+        load_policy(checkpoint)
+    except (OSError, ValueError, KeyError, TypeError, ConfigError):
+        return 0, []
+    return first_day, rows
+
+
+@dataclass(frozen=True)
+class DayJob:
+    """One day of a parallel-training round, as a worker process gets it (picklable)."""
+
+    settings: RunSettings
+    day: int  # 0-based training day: its demand seed and ε
+    worker: int  # position in the round (worker 0 continues the shared random streams)
+    start: bytes | None  # the round's shared tables (a policy file); None: empty tables
+
+
+@dataclass(frozen=True)
+class DayOutcome:
+    """What a worker hands back: the day's training.csv row and end-of-day tables."""
+
+    row: dict[str, Any]
+    tables: bytes
+    wall_s: float
+    cpu_s: float
+
+
+def simulate_training_day(job: DayJob) -> DayOutcome:
+    """Simulate one training day from the round's tables (the function pools map).
+
+    Workers after the first get fresh random streams from (run seed, day, worker): all
+    start from the same tables, and identical streams would explore alike."""
+    started, cpu_started = wallclock.perf_counter(), wallclock.process_time()
+    settings = job.settings
+    source = get_source(settings.scenario)
+    network = cached_network_model(source.network(), cache_root() / MODEL_CACHE)
+    controller = _learner(settings)
+    with tempfile.TemporaryDirectory(prefix="crosslight-day-") as tmp:
+        if job.start is not None:
+            start = policy_from_bytes(job.start)
+            if job.worker > 0:
+                start = reseed_policy(start, (settings.seed, job.day, job.worker))
+            controller.load_policy(write_policy(Path(tmp) / "start.npz", start))
+        if isinstance(controller, CountsTrainingDays):
+            controller.start_at_day(job.day)
+        result = _training_day(source, network, controller, settings, job.day, worker_progress())
+        end = Path(tmp) / "end.npz"
+        controller.save_policy(end)
+        tables = end.read_bytes()
+    return DayOutcome(
+        _day_row(result), tables, wallclock.perf_counter() - started,
+        wallclock.process_time() - cpu_started,
+    )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class _Round:
+    rows: list[dict[str, Any]]
+    last_day: int
+    tables: bytes  # merged, as a policy file
+    cpu_s: float
+
+
+def _training_rounds(
+    settings: RunSettings,
+    first_day: int,
+    start: bytes | None,
+    progress: ProgressFn | None,
+    pool: TrainingPool | None,
+) -> Iterator[_Round]:
+    """Days ``first_day``… in rounds of ``train_workers``: every day of a round starts from
+    the same tables (``start``, then the last round's merge), simulated at once, merged by
+    :func:`~crosslight.learn.policy.merge_policies`. Day ``d`` keeps its demand seed and ε,
+    so only the tables a day starts from differ from training day after day."""
+    workers = settings.train_workers
+    report = _RoundProgress(progress)
+    own = ProcessPool(workers, progress=report) if pool is None else None
+    with own if own is not None else contextlib.nullcontext():
+        mapper: TrainingPool = own if own is not None else cast(TrainingPool, pool)
+        for first in range(first_day, settings.train_days, workers):
+            days = range(first, min(first + workers, settings.train_days))
+            report.start_round(first)
+            jobs = [DayJob(settings, day, w, start) for w, day in enumerate(days)]
+            outcomes = mapper.map(simulate_training_day, jobs)
+            shared: Policy | None = policy_from_bytes(start) if start is not None else None
+            ends = [policy_from_bytes(o.tables) for o in outcomes]
+            start = policy_to_bytes(merge_policies(shared, ends))
+            yield _Round([o.row for o in outcomes], days[-1], start, sum(o.cpu_s for o in outcomes))
+
+
+class _RoundProgress:
+    """The workers' progress as one: the round's first day, and the simulated seconds of
+    all its days so far (a display's share of the work done stays right)."""
+
+    def __init__(self, progress: ProgressFn | None) -> None:
+        self.progress = progress
+        self.first_day = 0
+        self._times: dict[int, float] = {}
+
+    def start_round(self, first_day: int) -> None:
+        self.first_day, self._times = first_day, {}
+
+    def __call__(self, worker: int, step: Any) -> None:
+        if self.progress is None or not isinstance(step, StepProgress):
+            return
+        self._times[worker] = step.sim_time_s
+        self.progress(replace(step, day=self.first_day, sim_time_s=sum(self._times.values())))
+
+
 def _day_policy(folder: Path, day: int) -> Path:
     return folder / f"policy_day{day}.npz"
 
 
 def _write_frozen_policy(
-    folder: Path, controller: _LearningController, settings: RunSettings
+    folder: Path, settings: RunSettings, write_last: Callable[[Path], None]
 ) -> None:
-    """``policy.npz``: the tail average of the last ``average_days`` days' tables
-    (learn/policy.py, :func:`average_policies`), or the last day's table alone."""
+    """``policy.npz``: the tail average (learn/policy.py, :func:`average_policies`) of the
+    tables saved after each of the last ``average_days`` days, or the last tables alone
+    (``write_last``). Parallel training saves tables after each round only (after its last
+    day): the average takes the rounds that end within the last ``average_days`` days."""
     k = min(settings.options.average_days, settings.train_days)
-    days = range(settings.train_days - k, settings.train_days)
+    days = [d for d in _snapshot_days(settings) if d >= settings.train_days - k]
     files = [_day_policy(folder, day) for day in days]
-    if k <= 1 or not all(f.is_file() for f in files):
+    if len(files) <= 1 or not all(f.is_file() for f in files):
         with store.atomic_path(folder / store.POLICY_NPZ) as tmp:
-            controller.save_policy(tmp)
+            write_last(tmp)
         return
     with store.atomic_path(folder / store.POLICY_NPZ) as tmp:
         write_policy(tmp, average_policies([load_policy(f) for f in files]))
+
+
+def _snapshot_days(settings: RunSettings) -> list[int]:
+    """The days after which a training saves its tables: every day, or each round's last."""
+    workers, days = settings.train_workers, settings.train_days
+    return [min(first + workers, days) - 1 for first in range(0, days, workers)]
 
 
 def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = None) -> Path:
@@ -775,10 +952,13 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
     partial.mkdir(parents=True)
 
     try:
-        days = [
-            _training_day(source, network, controller, settings, day, progress)
-            for day in range(settings.train_days)
-        ]
+        if settings.train_workers > 1 and learner is not None:
+            rows = _train_in_rounds(settings, learner, partial, progress)
+        else:
+            rows = [
+                _day_row(_training_day(source, network, controller, settings, day, progress))
+                for day in range(settings.train_days)
+            ]
 
         demand = DemandSpec(
             settings.ped_rate, settings.seed, settings.duration_s, settings.demand_scale
@@ -787,7 +967,8 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
         measured = Day(scenario, network, controller, settings, day=settings.train_days,
                        out_dir=partial, progress=progress)  # fmt: skip
         series = measured.run()
-        days.append(measured.result)
+        rows.append(_day_row(measured.result))
+        (partial / _TRAINED_NPZ).unlink(missing_ok=True)
         series.write_parquet(partial / store.TIMESERIES_PARQUET)
 
         if settings.save_policy is not None:
@@ -797,7 +978,7 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
         if learner is not None:
             learner.save_policy(partial / store.POLICY_NPZ)
         if settings.train_days > 0 or learner is not None:
-            _write_training_csv(partial / store.TRAINING_CSV, [_day_row(d) for d in days])
+            _write_training_csv(partial / store.TRAINING_CSV, rows)
 
         meta = {
             "run_id": settings.run_id,
@@ -842,6 +1023,28 @@ def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = 
         shutil.rmtree(partial, ignore_errors=True)
         raise
     return folder
+
+
+_TRAINED_NPZ = ".trained.npz"  # a run's parallel-trained tables until its measured day starts
+
+
+def _train_in_rounds(
+    settings: RunSettings, learner: Learner, partial: Path, progress: ProgressFn | None
+) -> list[dict[str, Any]]:
+    """A run's training days in rounds of parallel days (:func:`_training_rounds`); the
+    learner then starts the measured day from the merged tables, with that day's ε."""
+    start = settings.load_policy.read_bytes() if settings.load_policy is not None else None
+    rows: list[dict[str, Any]] = []
+    for done in _training_rounds(settings, 0, start, progress, None):
+        rows.extend(done.rows)
+        start = done.tables
+    assert start is not None  # train_days > 0: at least one round
+    trained = partial / _TRAINED_NPZ
+    trained.write_bytes(start)
+    learner.load_policy(trained)  # installed when the measured day resets the learner
+    if isinstance(learner, CountsTrainingDays):
+        learner.start_at_day(settings.train_days)
+    return rows
 
 
 def _shield_summary(day: Day) -> dict[str, Any]:

@@ -297,3 +297,94 @@ def _read_agent(archive: Any, k: int, entry: dict[str, Any]) -> SavedAgent:
         updates=int(entry["updates"]),
         rng_state=dict(rng_state) if rng_state is not None else None,
     )
+
+
+def merge_policies(start: Policy | None, ends: Sequence[Policy]) -> Policy:
+    """The tables of one round of parallel training: ``ends`` are the policies of workers
+    that each began from ``start`` (``None``: empty tables) and simulated one day.
+
+    For every agent, state and action, with ``ΔN_w = N_w(s, a) − N_start(s, a)`` the
+    updates worker ``w`` made: ``Q(s, a) = Σ_w ΔN_w · Q_w(s, a) / Σ_w ΔN_w`` where some
+    worker made one, ``Q_start(s, a)`` otherwise, and ``N(s, a) = N_start(s, a) + Σ_w ΔN_w``
+    (each update counted once, so a visit-decayed α goes on as if the days had been
+    simulated one after another); decisions and updates add up the same way. The random
+    streams are the first worker's. One worker's policy is returned unchanged (values,
+    counts, counters). Why this rule: docs/design.md, "Parallel training".
+    """
+    if not ends:
+        raise ValueError("merge_policies needs at least one worker's policy")
+    first = ends[0]
+    for other in (*ends[1:], *([start] if start is not None else [])):
+        if other.action_set != first.action_set or other.state_encoder != first.state_encoder:
+            raise ConfigError("only policies of one action set and state encoder can be merged")
+    agents: dict[str, SavedAgent] = {}
+    for tls_id in first.agents:
+        begun = start.agents.get(tls_id) if start is not None else None
+        mine = [p.agents[tls_id] for p in ends]
+        agents[tls_id] = _merge_agent(begun, mine)
+    extra = {**ends[-1].extra, "merged_workers": len(ends)}
+    return replace(first, agents=agents, extra=extra, source=None)
+
+
+def _merge_agent(start: SavedAgent | None, ends: Sequence[SavedAgent]) -> SavedAgent:
+    n_actions = ends[0].table.n_actions
+    if any(e.table.n_actions != n_actions for e in ends) or (
+        start is not None and start.table.n_actions != n_actions
+    ):
+        raise ConfigError("only tables with the same number of actions can be merged")
+    base = start.table if start is not None else QTable(n_actions)
+    states: dict[tuple[int, ...], None] = dict.fromkeys(base.states())
+    for end in ends:
+        states.update(dict.fromkeys(end.table.states()))  # first seen first: deterministic
+    table = QTable(n_actions)
+    for state in states:
+        q0, n0 = base.values(state), base.visits(state)
+        weighted = np.zeros(n_actions, dtype=np.float64)
+        added = np.zeros(n_actions, dtype=np.int64)
+        for end in ends:
+            new = end.table.visits(state) - n0
+            weighted += new * end.table.values(state)
+            added += new
+        q = np.where(added > 0, weighted / np.maximum(added, 1), q0)
+        if len(ends) == 1:  # exactly the worker's row (no rounding through the division)
+            q = np.array(ends[0].table.values(state))
+        table.set_row(state, q, n0 + added)
+    before_d = start.decisions if start is not None else 0
+    before_u = start.updates if start is not None else 0
+    return SavedAgent(
+        table=table,
+        decisions=before_d + sum(e.decisions - before_d for e in ends),
+        updates=before_u + sum(e.updates - before_u for e in ends),
+        rng_state=ends[0].rng_state,
+    )
+
+
+def reseed_policy(policy: Policy, entropy: Sequence[int]) -> Policy:
+    """``policy`` with every agent's random stream replaced by a fresh one derived from
+    ``entropy`` (``SeedSequence(entropy).spawn`` in sorted agent order): a parallel-training
+    worker other than the first starts from the shared tables with its own exploration."""
+    ids = sorted(policy.agents)
+    children = np.random.SeedSequence(list(entropy)).spawn(len(ids))
+    agents = {
+        tls_id: replace(
+            policy.agents[tls_id],
+            rng_state=dict(np.random.PCG64(child).state),
+        )
+        for tls_id, child in zip(ids, children, strict=True)
+    }
+    return replace(policy, agents=agents, source=None)
+
+
+def policy_to_bytes(policy: Policy) -> bytes:
+    """The file :func:`write_policy` would write, as bytes (to send to another process)."""
+    with tempfile.TemporaryDirectory(prefix="crosslight-policy-") as tmp:
+        path = write_policy(Path(tmp) / "policy.npz", policy)
+        return path.read_bytes()
+
+
+def policy_from_bytes(data: bytes) -> Policy:
+    """A policy from the bytes of its file (:func:`policy_to_bytes`, a saved file's)."""
+    with tempfile.TemporaryDirectory(prefix="crosslight-policy-") as tmp:
+        path = Path(tmp) / "policy.npz"
+        path.write_bytes(data)
+        return replace(load_policy(path), source=None)
