@@ -322,7 +322,7 @@ def merge_policies(start: Policy | None, ends: Sequence[Policy]) -> Policy:
         begun = start.agents.get(tls_id) if start is not None else None
         mine = [p.agents[tls_id] for p in ends]
         agents[tls_id] = _merge_agent(begun, mine)
-    extra = {**ends[-1].extra, "merged_workers": len(ends)}
+    extra = {**ends[-1].extra, **({"merged_workers": len(ends)} if len(ends) > 1 else {})}
     return replace(first, agents=agents, extra=extra, source=None)
 
 

@@ -1,0 +1,114 @@
+"""Parallel training on real SUMO: two workers are deterministic, one worker is the
+day-after-day training, and a killed parallel training resumes to the same tables."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from crosslight.control.base import Learner
+from crosslight.control.options import ControllerOptions
+from crosslight.control.registry import make_controller
+from crosslight.experiment.runner import (
+    RunSettings,
+    StepProgress,
+    _training_day,
+    job_finished,
+    train,
+)
+from crosslight.experiment.training_pool import SerialPool
+from crosslight.model.build import build_network_model
+from crosslight.scenarios.base import PedRate
+from crosslight.scenarios.registry import get_source
+
+pytestmark = pytest.mark.integration
+
+
+def _settings(days: int, workers: int) -> RunSettings:
+    return RunSettings(
+        scenario="grid", controller="maql", ped_rate=PedRate.HIGH, seed=100,
+        duration_s=120, train_days=days, role="train",
+        options=ControllerOptions(train_workers=workers),
+    )  # fmt: skip
+
+
+def _arrays(path: Path) -> dict[str, object]:
+    """A policy file's contents (the zip's own time stamps aside)."""
+    with np.load(path, allow_pickle=False) as archive:
+        return {name: archive[name].tolist() for name in archive.files}
+
+
+@pytest.fixture(scope="module")
+def two_workers(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """An uninterrupted training of 4 days in 2 workers (2 rounds)."""
+    return train(_settings(days=4, workers=2), tmp_path_factory.mktemp("two-workers"))
+
+
+def test_two_workers_train_the_same_tables_twice(two_workers: Path, tmp_path: Path) -> None:
+    settings = _settings(days=4, workers=2)
+    first, second = two_workers, train(settings, tmp_path / "b")
+    assert _arrays(first / "policy.npz") == _arrays(second / "policy.npz")
+    assert _arrays(first / "policy_day3.npz") == _arrays(second / "policy_day3.npz")
+    curve = pd.read_csv(first / "training.csv")
+    assert list(curve["day"]) == [0, 1, 2, 3]
+    assert curve.equals(pd.read_csv(second / "training.csv"))
+    meta = json.loads((first / "train.json").read_text())
+    assert meta["train_workers"] == 2 and meta["simulated_s"] == 480
+    assert meta["sim_s_per_wall_s"] > 0 and meta["cpu_s"] > 0
+    # the day after day training of the same days learns other tables
+    alone = train(_settings(days=4, workers=1), tmp_path / "c")
+    assert _arrays(alone / "policy_day3.npz") != _arrays(first / "policy_day3.npz")
+
+
+def test_one_worker_is_the_day_after_day_training(tmp_path: Path) -> None:
+    settings = _settings(days=3, workers=1)
+    folder = train(settings, tmp_path / "a")
+    # the loop as it was before parallel training: one controller, day after day
+    source = get_source("grid")
+    network = build_network_model(source.network())
+    controller = make_controller("maql", settings.options)
+    assert isinstance(controller, Learner)
+    for day in range(3):
+        _training_day(source, network, controller, settings, day, None)  # type: ignore[arg-type]
+        controller.save_policy(tmp_path / f"day{day}.npz")
+        assert _arrays(folder / f"policy_day{day}.npz") == _arrays(tmp_path / f"day{day}.npz")
+    # rounds of one day through a pool: every day a fresh learner from the saved tables
+    pooled = train(settings, tmp_path / "b", pool=SerialPool())
+    for day in range(3):
+        assert _arrays(pooled / f"policy_day{day}.npz") == _arrays(folder / f"policy_day{day}.npz")
+    assert _arrays(pooled / "policy.npz") == _arrays(folder / "policy.npz")
+
+
+def test_a_killed_parallel_training_resumes_to_the_same_tables(
+    two_workers: Path, tmp_path: Path
+) -> None:
+    settings = _settings(days=4, workers=2)
+
+    def killed_in_round_two(step: StepProgress) -> None:
+        if step.day == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train(settings, tmp_path / "a", progress=killed_in_round_two)
+    assert not job_finished(tmp_path / "a", settings)
+    folder = train(settings, tmp_path / "a")
+    assert json.loads((folder / "train.json").read_text())["resumed_at_day"] == 2
+    assert _arrays(folder / "policy.npz") == _arrays(two_workers / "policy.npz")
+
+
+def test_a_resumed_training_goes_on_with_the_days_exploration(tmp_path: Path) -> None:
+    settings = _settings(days=2, workers=1)
+
+    def killed_on_day_two(step: StepProgress) -> None:
+        if step.day == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train(settings, tmp_path / "a", progress=killed_on_day_two)
+    resumed = train(settings, tmp_path / "a")
+    fresh = train(settings, tmp_path / "b")
+    assert _arrays(resumed / "policy.npz") == _arrays(fresh / "policy.npz")
