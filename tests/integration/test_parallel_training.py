@@ -73,7 +73,7 @@ def test_one_worker_is_the_day_after_day_training(tmp_path: Path) -> None:
     controller = make_controller("maql", settings.options)
     assert isinstance(controller, Learner)
     for day in range(3):
-        _training_day(source, network, controller, settings, day, None)  # type: ignore[arg-type]
+        _training_day(source, network, controller, settings, day, None)
         controller.save_policy(tmp_path / f"day{day}.npz")
         assert _arrays(folder / f"policy_day{day}.npz") == _arrays(tmp_path / f"day{day}.npz")
     # rounds of one day through a pool: every day a fresh learner from the saved tables
