@@ -164,20 +164,26 @@ def main() -> None:
     simulated = args.days * args.duration
     base = statistics.median(times["1 worker"].wall_s)
     plain = statistics.median(times[PLAIN].wall_s)
-    print(f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, maql on the grid, {args.days} training days "
-          f"of {args.duration} s ({simulated} simulated s), seed {args.seed}, SUMO "
-          f"{sumo_version()}, {os.cpu_count()} cores, load average (1/5/15 min) at the start "
-          f"{'/'.join(f'{x:.1f}' for x in load_start)}, at the end "
-          f"{'/'.join(f'{x:.1f}' for x in load_end)}; median of {args.repeat} whole processes")
-    print("| variant | wall time | simulated s per wall s | throughput vs 1 worker | "
-          "wall vs plain SUMO | CPU time | train()'s own sim s per wall s | runs (wall) |")
+    print(
+        f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, maql on the grid, {args.days} training days "
+        f"of {args.duration} s ({simulated} simulated s), seed {args.seed}, SUMO "
+        f"{sumo_version()}, {os.cpu_count()} cores, load average (1/5/15 min) at the start "
+        f"{'/'.join(f'{x:.1f}' for x in load_start)}, at the end "
+        f"{'/'.join(f'{x:.1f}' for x in load_end)}; median of {args.repeat} whole processes"
+    )
+    print(
+        "| variant | wall time | simulated s per wall s | throughput vs 1 worker | "
+        "wall vs plain SUMO | CPU time | train()'s own sim s per wall s | runs (wall) |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for name, t in times.items():
         med = statistics.median(t.wall_s)
         own = f"{statistics.median(inner[name]):.0f}" if name in inner else "-"
         spread = f"{min(t.wall_s):.1f}–{max(t.wall_s):.1f} s"
-        print(f"| {name} | {med:.1f} s | {simulated / med:.0f} | {base / med:.2f}x | "
-              f"{med / plain:.2f}x | {statistics.median(t.cpu_s):.1f} s | {own} | {spread} |")
+        print(
+            f"| {name} | {med:.1f} s | {simulated / med:.0f} | {base / med:.2f}x | "
+            f"{med / plain:.2f}x | {statistics.median(t.cpu_s):.1f} s | {own} | {spread} |"
+        )
     shutil.rmtree(work, ignore_errors=True)
 
 
