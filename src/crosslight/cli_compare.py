@@ -40,7 +40,7 @@ from crosslight.experiment.plan import (
     make_plan,
     parse_list,
 )
-from crosslight.experiment.runner import RunSettings, StepProgress
+from crosslight.experiment.runner import RunSettings, StepProgress, training_dir
 from crosslight.experiment.scheduler import CompareOutcome, Redo, execute
 from crosslight.experiment.summary import (
     RunFailure,
@@ -225,6 +225,7 @@ def run_compare(plan: ComparePlan) -> int:
         + (f", {len(outcome.cancelled)} cancelled (interrupted)" if outcome.interrupted else ""),
         markup=False, highlight=False, soft_wrap=True,
     )  # fmt: skip
+    _print_training_throughput(plan.out, outcome.ran)
     if outcome.failed:
         err_console.print(
             f"{_n(len(outcome.failed), 'run')} failed (listed above); tracebacks in "
@@ -249,6 +250,29 @@ def run_compare(plan: ComparePlan) -> int:
                       markup=False, highlight=False)  # fmt: skip
     _print_waiting_table(summary.rows)
     return code
+
+
+def _print_training_throughput(out: Path, ran: Sequence[RunSettings]) -> None:
+    """One line on the training runs finished now: their simulated seconds per wall second
+    (each run's own: several ran at once)."""
+    from crosslight.report.build import training_throughput
+
+    metas = []
+    for settings in ran:
+        if settings.role != "train":
+            continue
+        try:
+            record = store.read_training_record(training_dir(out, settings))
+        except CrosslightError:
+            continue
+        metas.append(record.model_dump(mode="json"))
+    if metas:
+        simulated = sum(float(m.get("simulated_s_this_call", 0)) for m in metas)
+        err_console.print(
+            f"{_n(len(metas), 'training run')}: {simulated:,.0f} simulated s"
+            f"{training_throughput(metas)}",
+            markup=False, highlight=False, soft_wrap=True,
+        )  # fmt: skip
 
 
 def report_command(

@@ -49,3 +49,19 @@ def test_rounds_save_their_tables_after_each_rounds_last_day() -> None:
     assert days(4, 2) == [1, 3]
     assert days(5, 2) == [1, 3, 4]  # the last round is shorter
     assert days(3, 4) == [2]
+
+
+def test_the_report_states_the_throughput_of_the_days_the_wall_time_measured() -> None:
+    from crosslight.report.build import training_throughput
+
+    resumed = {"simulated_s": 7200, "simulated_s_this_call": 3600, "wall_s": 90.0,
+               "train_workers": 2}  # fmt: skip
+    fresh = {"simulated_s": 7200, "simulated_s_this_call": 7200, "wall_s": 90.0,
+             "train_workers": 2}  # fmt: skip
+    text = training_throughput([resumed, fresh])
+    assert text == " (60 simulated s per wall s, 2 training workers each)"
+    # a train.json from before the throughput fields: all its days, one worker
+    assert training_throughput([{"simulated_s": 600, "wall_s": 20.0}]) == (
+        " (30 simulated s per wall s, 1 training worker each)"
+    )
+    assert training_throughput([{"simulated_s": 600, "wall_s": 0}]) == ""

@@ -14,7 +14,7 @@ import html
 import math
 import re
 from collections import Counter, defaultdict
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
@@ -791,10 +791,26 @@ def training_budget(runs: dict[str, StoredRun]) -> list[str]:
         wall = sum(float(m.get("wall_s", 0)) for m in metas)
         lines.append(
             f"{controller}: {len(metas)} training runs × {'/'.join(map(str, days))} days "
-            f"= {simulated:,.0f} simulated s in {wall:,.0f} s wall time; each frozen policy "
-            "evaluated on every seed (no learning, no exploration)"
+            f"= {simulated:,.0f} simulated s in {wall:,.0f} s wall time"
+            f"{training_throughput(metas)}; each frozen policy evaluated on every seed "
+            "(no learning, no exploration)"
         )
     return lines
+
+
+def training_throughput(metas: Sequence[Mapping[str, Any]]) -> str:
+    """`` (N simulated s per wall s, W workers each)``: the days simulated in the calls the
+    wall times measured (a resumed training's earlier days are in neither)."""
+    simulated = sum(float(m.get("simulated_s_this_call", m.get("simulated_s", 0))) for m in metas)
+    wall = sum(float(m.get("wall_s", 0)) for m in metas)
+    if wall <= 0:
+        return ""
+    workers = sorted({int(m.get("train_workers", 1)) for m in metas})
+    noun = "worker" if workers == [1] else "workers"
+    return (
+        f" ({simulated / wall:,.0f} simulated s per wall s, "
+        f"{'/'.join(map(str, workers))} training {noun} each)"
+    )
 
 
 # --- rendering ------------------------------------------------------------------------------
