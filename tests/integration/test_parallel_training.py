@@ -4,6 +4,8 @@ day-after-day training, and a killed parallel training resumes to the same table
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -112,3 +114,30 @@ def test_a_resumed_training_goes_on_with_the_days_exploration(tmp_path: Path) ->
     resumed = train(settings, tmp_path / "a")
     fresh = train(settings, tmp_path / "b")
     assert _arrays(resumed / "policy.npz") == _arrays(fresh / "policy.npz")
+
+
+def test_run_trains_in_rounds_then_measures_with_the_merged_tables(tmp_path: Path) -> None:
+    args = [
+        sys.executable, "-m", "crosslight.cli", "run", "--scenario", "grid",
+        "--controller", "maql", "--duration", "60", "--train-days", "2",
+        "--train-workers", "2", "--out", str(tmp_path),
+    ]  # fmt: skip
+    done = subprocess.run(args, capture_output=True, text=True, timeout=600, check=False)
+    assert done.returncode == 0, done.stderr
+    (folder,) = (tmp_path / "runs").iterdir()
+    assert "_t2w2_" in folder.name
+    curve = pd.read_csv(folder / "training.csv")
+    assert list(curve["day"]) == [0, 1, 2]  # two training days, then the measured day
+    assert not (folder / ".trained.npz").exists()
+    info = json.loads((folder / "run.json").read_text())
+    assert info["identity"]["options"]["train_workers"] == 2
+
+
+def test_a_bad_worker_count_is_one_error_line(tmp_path: Path) -> None:
+    args = [sys.executable, "-m", "crosslight.cli", "run", "--controller", "maql",
+            "--train-days", "1", "--train-workers", "0", "--out", str(tmp_path)]  # fmt: skip
+    done = subprocess.run(args, capture_output=True, text=True, timeout=120, check=False)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        "error: --train-workers: must be 1 to 64 processes, not 0"
+    ]
