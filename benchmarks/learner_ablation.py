@@ -88,6 +88,13 @@ CONFIGS: dict[str, tuple[str, tuple[str, ...]]] = {
         ("--elapsed-state", "--pressure-state", "--epsilon-final", "-1", "--alpha-floor", "0"),
     ),
     "maql-pressure-per-person": ("maql", ("--elapsed-state", "--pressure-state", "--per-person")),
+    # the phase-competition state (control/phase_state.py)
+    "maql-phase": ("maql", ("--learner-state", "phase")),
+    "marl-phase": ("marl", ("--learner-state", "phase")),
+    "maql-phase-no-share": ("maql", ("--learner-state", "phase", "--no-share")),
+    "maql-phase-no-fallback": ("maql", ("--learner-state", "phase", "--fallback-visits", "0")),
+    "maql-phase-no-long-wait": ("maql", ("--learner-state", "phase", "--long-wait", "0")),
+    "maql-phase-per-person": ("maql", ("--learner-state", "phase", "--per-person")),
     "maql-pressure-queues-state": (
         "maql",
         ("--elapsed-state", "--pressure-state", "--learner-state", "queues"),
@@ -101,14 +108,14 @@ def _crosslight(args: list[str]) -> None:
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
-def _chain(job: tuple[str, str, int, int, str]) -> list[dict[str, object]]:
-    name, scenario, duration, train_days, out = job
+def _chain(job: tuple[str, str, int, int, str, tuple[str, ...]]) -> list[dict[str, object]]:
+    name, scenario, duration, train_days, out, every = job
     from crosslight.experiment.metrics import compute_run_metrics
 
     controller, extra = CONFIGS[name]
     root = Path(out) / name
     common = ["run", "--scenario", scenario, "--controller", controller,
-              "--duration", str(duration), *extra]  # fmt: skip
+              "--duration", str(duration), *every, *extra]  # fmt: skip
     started = time.perf_counter()
     policy = root / "policy.npz"
     if controller in LEARNERS and not policy.exists():
@@ -131,6 +138,8 @@ def _chain(job: tuple[str, str, int, int, str]) -> list[dict[str, object]]:
             "veh_wait_total_s": metrics["veh_wait_total_s"],
             "ped_wait_total_s": metrics["ped_wait_total_s"],
             "veh_arrived": metrics["veh_arrived"], "ped_arrived": metrics["ped_arrived"],
+            "veh_queue_cum": metrics["veh_queue_cum"],
+            "veh_delay_mean_s": metrics["veh_delay_mean_s"],
             "teleports": metrics["teleports"],
             "shield_violations": metrics["shield_violations"],
             "fallback_share": stats.get("fallback_share"),
@@ -157,9 +166,9 @@ def combined_wait(group: pd.DataFrame) -> float:
 def table(df: pd.DataFrame) -> str:
     """Markdown: per config, means over the validation seeds."""
     lines = [
-        "| config | veh wait (s) | ped wait (s) | per person (s) | fallback share | "
-        "states | median visits | chain wall (s) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| config | veh wait (s) | ped wait (s) | per person (s) | veh delay (s) | "
+        "fallback share | states | median visits | chain wall (s) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, group in df.groupby("config", sort=False):
         veh, ped = group["veh_wait_mean_s"].mean(), group["ped_wait_mean_s"].mean()
@@ -172,7 +181,8 @@ def table(df: pd.DataFrame) -> str:
             return "–" if pd.isna(x) else format(x, spec)
 
         lines.append(
-            f"| {name} | {veh:.1f} | {ped:.1f} | {combined:.1f} | {fmt(share, '.1%')} | "
+            f"| {name} | {veh:.1f} | {ped:.1f} | {combined:.1f} | "
+            f"{group['veh_delay_mean_s'].mean():.1f} | {fmt(share, '.1%')} | "
             f"{fmt(states, '.0f')} | {fmt(visits, '.1f')} | {group['chain_wall_s'].iloc[0]:.0f} |"
         )
     return "\n".join(lines)
@@ -186,12 +196,18 @@ def main() -> int:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--configs", default=",".join(CONFIGS))
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument(
+        "--extra",
+        default="",
+        help="options added to every run, e.g. '--ped-rate none --timing program'",
+    )
     args = parser.parse_args()
     names = [c.strip() for c in args.configs.split(",") if c.strip()]
     unknown = sorted(set(names) - set(CONFIGS))
     if unknown:
         parser.error(f"unknown configs {unknown}; choose from {', '.join(CONFIGS)}")
-    jobs = [(n, args.scenario, args.duration, args.train_days, str(args.out)) for n in names]
+    every = tuple(args.extra.split())
+    jobs = [(n, args.scenario, args.duration, args.train_days, str(args.out), every) for n in names]
     # An executor, not a Pool: a worker that dies raises BrokenProcessPool instead of hanging.
     with ProcessPoolExecutor(max(1, args.jobs), mp_context=mp.get_context("spawn")) as pool:
         results = list(pool.map(_chain, jobs))

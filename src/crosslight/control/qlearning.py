@@ -41,6 +41,7 @@ from crosslight.control.compact_state import (
     share_key,
 )
 from crosslight.control.options import STATE_KINDS, ControllerOptions
+from crosslight.control.phase_state import PhaseChoices, PhaseStateSettings, encode_choices
 from crosslight.control.reward import (
     RewardWeights,
     pedestrian_aware_reward,
@@ -91,6 +92,7 @@ class QLearningSettings:
     # -- beyond the paper's literal settings (docs/results.md, "A learner that wins") -------
     state: str = "queues"  # "compact": control/compact_state.py; "queues": S_i of IV-B
     compact: CompactStateSettings = field(default_factory=CompactStateSettings)
+    phase: PhaseStateSettings = field(default_factory=PhaseStateSettings)
     share: bool = False  # one table per (shape, action set), compact state only
     semi_mdp: bool = False  # rewards summed over the committed interval, γ per second
     alpha_floor: float = 0.0
@@ -206,7 +208,7 @@ class QLearningController:
 
     def decide(self, time: float, observations: Mapping[str, Observation]) -> Mapping[str, int]:
         bus = self._bus
-        compact = self.settings.state == "compact"
+        compact = self.settings.state != "queues"
         if bus is not None:
             for tls_id, obs in observations.items():
                 inter = self._agents[tls_id].intersection
@@ -232,7 +234,9 @@ class QLearningController:
                 run.clock.update(time, obs.snapshot.signal_state)
             if time - run.last_decision < interval or not obs.signal.may_switch:
                 continue  # Algorithm 1: decide only when the phase may end, nobody crossing
-            if compact:
+            if self.settings.state == "phase":
+                action = self._decide_phase(run, obs, messages)
+            elif compact:
                 action = self._decide_compact(run, obs, messages)
             else:
                 action = self._decide_queues(run, obs)
@@ -321,6 +325,49 @@ class QLearningController:
         run.state, run.action = decision.state, canonical
         return action
 
+    def _decide_phase(
+        self, run: _AgentRun, obs: Observation, messages: tuple[NeighbourMessage, ...]
+    ) -> int:
+        """Phase-competition state (control/phase_state.py): one value per candidate's key."""
+        s = self.settings
+        assert run.action_set is not None and run.clock is not None
+        choices: PhaseChoices = encode_choices(
+            s.phase, run.intersection, run.action_set, obs.snapshot, obs.signal,
+            messages=messages, last_green=run.clock.last_green,
+        )  # fmt: skip
+        agent, table = run.agent, run.agent.table
+        values = np.array([table.value(k, 0) for k in choices.keys])
+        if run.state is not None and not s.greedy:
+            if s.semi_mdp:
+                reward, discount = run.discounted.total, s.gamma**run.discounted.steps
+            else:
+                reward, discount = run.discounted.mean(), s.gamma
+            agent.learn_toward(run.state, 0, reward + discount * float(values.max()))
+            values = np.array([table.value(k, 0) for k in choices.keys])
+        counts = self._counts
+        counts["decisions"] += 1
+        visits = np.array([table.visit_count(k, 0) for k in choices.keys], dtype=np.int64)
+        chosen: int | None = None  # position in choices.candidates
+        positions = list(range(len(choices.candidates)))
+        if int(visits.min()) < s.fallback_visits:
+            counts["unfamiliar"] += 1
+            rng = self._explore_rng
+            if not s.greedy and rng is not None and rng.random() < self._epsilon_today:
+                counts["explored"] += 1
+                chosen = int(rng.choice(positions))
+        elif s.greedy:
+            tried = [i for i in positions if visits[i] > 0]
+            if tried:
+                chosen = max(tried, key=lambda i: (values[i], -i))
+        else:
+            chosen = agent.exploration.choose(values, visits, positions, agent.decisions, agent.rng)
+            agent.decisions += 1
+        if chosen is None:
+            counts["fallback"] += 1
+            chosen = choices.candidates.index(choices.fallback)
+        run.state, run.action = choices.keys[chosen], 0
+        return choices.candidates[chosen]
+
     def end_day(self) -> None:
         self.days_completed += 1
 
@@ -360,6 +407,8 @@ class QLearningController:
         return agents
 
     def _policy_encoder(self) -> dict[str, object]:
+        if self.settings.state == "phase":
+            return {**self.settings.phase.to_dict(), "share": self.settings.share}
         if self.settings.state == "compact":
             return {**self.settings.compact.to_dict(), "share": self.settings.share}
         return {**self.encoder.to_dict(), "backoff_visits": self.settings.backoff_visits}
@@ -403,10 +452,12 @@ class QLearningController:
                 table=table,
             )
 
-        compact = s.state == "compact"
+        compact = s.state != "queues"
         for tls_id in network.ids:
             n = len(action_sets[tls_id])
             group = share_key(network[tls_id], action_sets[tls_id]) if compact and s.share else ""
+            if s.state == "phase":  # one value per candidate key, whatever the junction
+                n, group = 1, "phase" if s.share else ""
             coarse = (
                 new_agent(n, coarse_rngs[tls_id]) if s.backoff_visits > 0 and not compact else None
             )
@@ -490,6 +541,14 @@ def from_options(options: ControllerOptions, *, pedestrians: bool) -> QLearningS
         )
     semi_mdp = options.semi_mdp
     gamma = options.gamma if options.gamma is not None else (0.95 if semi_mdp else 0.5)
+    phase = PhaseStateSettings(
+        pedestrians=pedestrians,
+        advantage_edges=(-4.0, 0.0, 4.0),
+        long_wait_s=options.long_wait_s,
+        elapsed_bins=(0.0, 10.0, 30.0),
+        neighbour_downstream=pedestrians,
+        ped_pressure=options.ped_pressure if pedestrians else 0.0,
+    )
     compact = CompactStateSettings(
         pedestrians=pedestrians,
         pressure=options.pressure_state,
@@ -515,6 +574,7 @@ def from_options(options: ControllerOptions, *, pedestrians: bool) -> QLearningS
         gamma=gamma,
         state=options.learner_state,
         compact=compact,
+        phase=phase,
         share=options.share,
         semi_mdp=semi_mdp,
         alpha_floor=options.alpha_floor,

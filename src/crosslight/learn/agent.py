@@ -118,6 +118,16 @@ class QAgent:
         self.table.update(state, action, target, alpha)
         self.updates += 1
 
+    def learn_toward(self, state: State, action: int, target: float) -> None:
+        """Q(s,a) ← (1−α)Q(s,a) + α·target, for a target the caller built (the phase state's
+        best next candidate lives under other keys: control/phase_state.py)."""
+        if not math.isfinite(target):
+            raise ValueError(f"target must be finite, got {target}")
+        visits = self.table.visit_count(state, action) + 1
+        alpha = self.learning_rate(visits, self.updates)
+        self.table.update(state, action, target, alpha)
+        self.updates += 1
+
     def counters(self) -> dict[str, int]:
         return {"decisions": self.decisions, "updates": self.updates}
 

@@ -1,0 +1,218 @@
+"""The phase-competition state: one small feature vector per *candidate* phase, one value each.
+
+The compact state (:mod:`crosslight.control.compact_state`) describes the intersection
+relative to the current phase only: "the largest queue on red" says that some phase should
+come, not which. Where an intersection has several legal successors (a NEMA-4 junction's
+protected lefts, the irregular programs of real maps) a table keyed on it can only learn a
+fixed order of phases, and max-pressure, which picks the successor by its pressure, wins
+(docs/results.md, resco:cologne8).
+
+Here the learner scores each legal candidate b on features of b itself, in the spirit of
+FRAP's phase competition (Zheng et al., CIKM 2019), kept tabular:
+
+- ``keep``: 1 when b is the current phase (an extension), 0 for a change;
+- ``adv``: b's pressure minus the largest pressure among the other candidates (max-pressure's
+  own statistic, binned so that 0 is a bin edge: max-pressure picks the only b with adv > 0),
+  the downstream load taken from the neighbours' messages;
+- ``served``: the largest halting lane queue b gives green to;
+- ``ped``: people waiting at crosswalks b shows WALK on (pedestrian variant only);
+- ``long``: somebody on a link b serves has waited ``long_wait_s`` or more since its last green;
+- ``el``: the current green's elapsed time, binned (the same for every candidate of one
+  decision; with ``keep`` it lets an extension's value fall as the green ages).
+
+Q(s, b) is read from one table entry keyed by the candidate's features (a state-action
+aggregation). Every candidate of every decision at every intersection of a shared table
+lands in one small table (2 × 4 × 4 × 4 × 2 × 4 = 1,024 keys for maql), so each key is met
+hundreds of times a day, and a greedy policy can represent max-pressure exactly (a value that
+grows with ``adv``) as well as depart from it where switching costs or pedestrians say so.
+The Q-learning target is unchanged: the reward of eq. (1) over the committed interval plus the
+discounted best candidate value at the next decision.
+
+Everything here is a pure function of a snapshot, a signal status and received messages.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+from crosslight.comm.bus import NeighbourMessage
+from crosslight.control.actions import ActionSet
+from crosslight.control.base import SignalStatus
+from crosslight.control.compact_state import (
+    downstream_from_messages,
+    max_pressure_choice,
+    phase_pressures,
+    signed_bin,
+)
+from crosslight.control.maxpressure import MaxPressureSettings, lane_upstream_queues
+from crosslight.control.state import check_bin_edges, discretise
+from crosslight.errors import ConfigError
+from crosslight.model.snapshot import IntersectionSnapshot
+from crosslight.model.topology import Intersection
+
+Key = tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class PhaseStateSettings:
+    """Which candidate features there are, and their bins (module docstring)."""
+
+    pedestrians: bool = True
+    advantage_edges: tuple[float, ...] = (-4.0, 0.0, 4.0)
+    queue_bins: tuple[float, ...] = (0.0, 3.0, 8.0)
+    ped_bins: tuple[float, ...] = (0.0, 1.0, 6.0)
+    long_wait_s: float = 60.0  # 0: no long-wait feature
+    elapsed_bins: tuple[float, ...] = (0.0, 10.0, 30.0)  # (): no elapsed-green feature
+    neighbour_downstream: bool = True
+    # each waiting person adds this much to the pressure of a phase showing WALK to them
+    ped_pressure: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "queue_bins", check_bin_edges(self.queue_bins, "queue bins"))
+        object.__setattr__(self, "ped_bins", check_bin_edges(self.ped_bins, "pedestrian bins"))
+        if self.elapsed_bins:
+            object.__setattr__(
+                self, "elapsed_bins", check_bin_edges(self.elapsed_bins, "elapsed-green bins")
+            )
+        edges = tuple(float(e) for e in self.advantage_edges)
+        if list(edges) != sorted(set(edges)) or not all(math.isfinite(e) for e in edges):
+            raise ConfigError(f"pressure edges {self.advantage_edges} must increase strictly")
+        object.__setattr__(self, "advantage_edges", edges)
+        if self.long_wait_s < 0:
+            raise ConfigError("the long-wait threshold must be >= 0 s")
+        if not self.ped_pressure >= 0.0:
+            raise ConfigError("the pedestrian weight in the pressure must be >= 0")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": "phase",
+            "pedestrians": self.pedestrians,
+            "advantage_edges": list(self.advantage_edges),
+            "queue_bins": list(self.queue_bins),
+            "ped_bins": list(self.ped_bins),
+            "long_wait_s": self.long_wait_s,
+            "elapsed_bins": list(self.elapsed_bins),
+            "neighbour_downstream": self.neighbour_downstream,
+            "ped_pressure": self.ped_pressure,
+        }
+
+
+@dataclass(frozen=True)
+class PhaseChoices:
+    """One decision point: every legal candidate's key, and max-pressure's choice."""
+
+    candidates: tuple[int, ...]  # real action indices, sorted
+    keys: tuple[Key, ...]  # keys[i] describes candidates[i]
+    fallback: int  # max-pressure's choice (real index)
+
+    def key_of(self, action: int) -> Key:
+        return self.keys[self.candidates.index(action)]
+
+
+def advantages(pressures: Sequence[float]) -> tuple[float, ...]:
+    """Each candidate's pressure minus the largest of the others' (0 for a lone candidate)."""
+    result = []
+    for i, p in enumerate(pressures):
+        others = [q for j, q in enumerate(pressures) if j != i]
+        result.append(p - max(others) if others else 0.0)
+    return tuple(result)
+
+
+def served_queue(queues: dict[str, float], intersection: Intersection, green: str) -> float:
+    """The largest halting queue on a lane that ``green`` lets move."""
+    lanes = {
+        link.from_lane
+        for link in intersection.links
+        if link.turn is not None and green[link.index] in "Gg"
+    }
+    return max((q for lane, q in queues.items() if lane in lanes), default=0.0)
+
+
+def waiting_at_walk(intersection: Intersection, snapshot: IntersectionSnapshot, green: str) -> int:
+    """People waiting at the crosswalks ``green`` shows WALK on."""
+    total = 0
+    for cw in intersection.crosswalks:
+        if cw.index < len(snapshot.ped_waiting) and any(green[i] == "G" for i in cw.links):
+            total += sum(snapshot.ped_waiting[cw.index])
+    return total
+
+
+def long_wait_served(
+    intersection: Intersection,
+    snapshot: IntersectionSnapshot,
+    green: str,
+    last_green: Sequence[float],
+    threshold_s: float,
+    pedestrians: bool,
+) -> bool:
+    """Somebody waits on a link ``green`` serves that has had no green for ``threshold_s``."""
+    if threshold_s <= 0 or len(last_green) != intersection.n_links:
+        return False
+    by_link = snapshot.veh_queue_by_link
+    for link in intersection.links:
+        if green[link.index] not in "Gg" or snapshot.time - last_green[link.index] < threshold_s:
+            continue
+        if link.crosswalk is not None:
+            waiting = snapshot.ped_waiting
+            if pedestrians and link.crosswalk < len(waiting) and sum(waiting[link.crosswalk]) > 0:
+                return True
+        elif link.index < len(by_link) and by_link[link.index] > 0:
+            return True
+    return False
+
+
+def encode_choices(
+    settings: PhaseStateSettings,
+    intersection: Intersection,
+    action_set: ActionSet,
+    snapshot: IntersectionSnapshot,
+    signal: SignalStatus,
+    *,
+    messages: Iterable[NeighbourMessage] = (),
+    last_green: Sequence[float] = (),
+    mp_settings: MaxPressureSettings | None = None,
+) -> PhaseChoices:
+    """Every legal candidate's key at a decision point (module docstring), and the fallback."""
+    mp = mp_settings or MaxPressureSettings()
+    current = signal.action
+    candidates = tuple(sorted(set(signal.legal_next) or {current}))
+    pressure_snapshot = snapshot
+    if settings.neighbour_downstream:
+        messages = tuple(messages)
+        if messages:
+            downstream = downstream_from_messages(intersection, snapshot, messages)
+            pressure_snapshot = replace(snapshot, downstream_present=downstream)
+    pressures = phase_pressures(
+        intersection, action_set, pressure_snapshot, candidates, mp,
+        settings.ped_pressure if settings.pedestrians else 0.0,
+    )  # fmt: skip
+    advantage = advantages([pressures[b] for b in candidates])
+    queues = lane_upstream_queues(intersection, snapshot, "halting")
+    elapsed = (
+        (discretise(signal.green_elapsed_s, settings.elapsed_bins),)
+        if settings.elapsed_bins
+        else ()
+    )
+    keys: list[Key] = []
+    for b, adv in zip(candidates, advantage, strict=True):
+        green = action_set.actions[b].green
+        key = [
+            int(b == current),
+            signed_bin(adv, settings.advantage_edges),
+            discretise(served_queue(queues, intersection, green), settings.queue_bins),
+        ]
+        if settings.pedestrians:
+            waiting = waiting_at_walk(intersection, snapshot, green)
+            key.append(discretise(waiting, settings.ped_bins))
+        if settings.long_wait_s > 0:
+            flag = long_wait_served(
+                intersection, snapshot, green, last_green, settings.long_wait_s,
+                settings.pedestrians,
+            )  # fmt: skip
+            key.append(int(flag))
+        keys.append((*key, *elapsed))
+    fallback = max_pressure_choice(current, candidates, pressures, len(action_set))
+    return PhaseChoices(candidates, tuple(keys), fallback)
