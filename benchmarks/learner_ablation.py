@@ -118,6 +118,7 @@ def _chain(job: tuple[str, str, int, int, str, tuple[str, ...]]) -> list[dict[st
               "--duration", str(duration), *every, *extra]  # fmt: skip
     started = time.perf_counter()
     policy = root / "policy.npz"
+    root.mkdir(parents=True, exist_ok=True)
     if controller in LEARNERS and not policy.exists():
         _crosslight([*common, "--seed", str(TRAIN_SEED), "--train-days", str(train_days),
                      "--save-policy", str(policy), "--out", str(root / "train")])  # fmt: skip
