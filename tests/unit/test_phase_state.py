@@ -161,6 +161,25 @@ def test_unfamiliar_keys_act_as_max_pressure() -> None:
     assert stats["fallback"] == 10 and stats["states"] >= 1  # it learned meanwhile
 
 
+def test_situation_value_and_candidate_value_share_one_td_error() -> None:
+    controller = maql(_phase(fallback_visits=0, semi_mdp=False, gamma=0.5, alpha_floor=0.0))
+    inter = plus_intersection("A")
+    network = NetworkModel("one", {"A": inter})
+    controller.reset(network, {"A": build_action_set(inter, 4)}, 1)
+    controller._epsilon_today = 0.0
+    observe = _observe(_network(), 0.0, NS_THROUGH)
+    controller.decide(0.0, {"A": observe["A"]})
+    run = controller._agents["A"]
+    key, sigma = run.state, run.situation_key
+    assert key is not None and sigma is not None and run.situation is not None
+    controller.decide(1.0, {"A": _observe(_network(), 1.0, NS_THROUGH)["A"]})
+    # both tables started at 0 and took the same error with the same α (first visit: α0)
+    a_value = run.agent.table.value(key, 0)
+    v_value = run.situation.table.value(sigma, 0)
+    assert a_value < 0.0 and a_value == pytest.approx(v_value)
+    assert run.situation.table.visit_count(sigma, 0) == 1
+
+
 def test_the_update_moves_the_chosen_key_toward_reward_plus_best_next() -> None:
     controller = maql(_phase(fallback_visits=0, semi_mdp=False, gamma=0.5, alpha_floor=0.0))
     network = _ready(controller)
@@ -187,6 +206,10 @@ def test_frozen_phase_policy_changes_no_value(tmp_path: Path) -> None:
     network = _ready(frozen)
     table = frozen._agents["A"].agent.table
     assert len({id(run.agent.table) for run in frozen._agents.values()}) == 1
+    situations = {id(run.situation.table) for run in frozen._agents.values() if run.situation}
+    assert len(situations) == 1  # V(σ) is saved and shared again too
+    v_table = frozen._agents["A"].situation.table  # type: ignore[union-attr]
+    assert len(v_table) >= 1
     before = {s: list(table.values(s)) for s in table.states()}
     for t in range(30):
         frozen.decide(float(t), _observe(network, float(t), (t // 3) % 4))

@@ -20,13 +20,19 @@ FRAP's phase competition (Zheng et al., CIKM 2019), kept tabular:
 - ``el``: the current green's elapsed time, binned (the same for every candidate of one
   decision; with ``keep`` it lets an extension's value fall as the green ages).
 
-Q(s, b) is read from one table entry keyed by the candidate's features (a state-action
-aggregation). Every candidate of every decision at every intersection of a shared table
-lands in one small table (2 × 4 × 4 × 4 × 2 × 4 = 1,024 keys for maql), so each key is met
-hundreds of times a day, and a greedy policy can represent max-pressure exactly (a value that
-grows with ``adv``) as well as depart from it where switching costs or pedestrians say so.
-The Q-learning target is unchanged: the reward of eq. (1) over the committed interval plus the
-discounted best candidate value at the next decision.
+Q(s, b) = V(σ) + A(k_b): a value of the *situation* σ (how loaded the intersection is: its
+largest and total halting queue, and for maql the people waiting) plus a value of the
+candidate's key k_b. Both are lookup tables, learned together by the same temporal-difference
+error (linear Q-learning on one-hot features); the choice among candidates depends on A
+alone. Without V, a key's value would mostly say how congested the junctions were where it
+occurred (a candidate serving a long queue appears in bad situations), and the greedy choice
+would shy away from long queues: measured on resco:cologne8, docs/results.md. Every candidate
+of every decision at every intersection of a shared table lands in two small tables
+(2 × 4 × 4 × 4 × 2 × 4 = 1,024 keys and 80 situations for maql), so each entry is met hundreds
+of times a day, and a greedy policy can represent max-pressure exactly (an A that grows with
+``adv``) as well as depart from it where switching costs or pedestrians say so. The target is
+the reward of eq. (1) over the committed interval plus the discounted best Q at the next
+decision.
 
 Everything here is a pure function of a snapshot, a signal status and received messages.
 """
@@ -69,10 +75,12 @@ class PhaseStateSettings:
     neighbour_downstream: bool = True
     # each waiting person adds this much to the pressure of a phase showing WALK to them
     ped_pressure: float = 0.0
+    total_bins: tuple[float, ...] = (0.0, 5.0, 15.0, 30.0)  # the situation's total queue
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "queue_bins", check_bin_edges(self.queue_bins, "queue bins"))
         object.__setattr__(self, "ped_bins", check_bin_edges(self.ped_bins, "pedestrian bins"))
+        object.__setattr__(self, "total_bins", check_bin_edges(self.total_bins, "total bins"))
         if self.elapsed_bins:
             object.__setattr__(
                 self, "elapsed_bins", check_bin_edges(self.elapsed_bins, "elapsed-green bins")
@@ -97,6 +105,7 @@ class PhaseStateSettings:
             "elapsed_bins": list(self.elapsed_bins),
             "neighbour_downstream": self.neighbour_downstream,
             "ped_pressure": self.ped_pressure,
+            "total_bins": list(self.total_bins),
         }
 
 
@@ -107,6 +116,7 @@ class PhaseChoices:
     candidates: tuple[int, ...]  # real action indices, sorted
     keys: tuple[Key, ...]  # keys[i] describes candidates[i]
     fallback: int  # max-pressure's choice (real index)
+    situation: Key = ()  # σ: the key of V
 
     def key_of(self, action: int) -> Key:
         return self.keys[self.candidates.index(action)]
@@ -164,6 +174,24 @@ def long_wait_served(
     return False
 
 
+def situation_key(
+    settings: PhaseStateSettings,
+    intersection: Intersection,
+    snapshot: IntersectionSnapshot,
+    queues: dict[str, float],
+) -> Key:
+    """σ: the largest and the total halting lane queue, binned, and (maql) the people waiting."""
+    largest = max(queues.values(), default=0.0)
+    key = [
+        discretise(largest, settings.queue_bins),
+        discretise(sum(queues.values()), settings.total_bins),
+    ]
+    if settings.pedestrians:
+        waiting = sum(sum(ends) for ends in snapshot.ped_waiting)
+        key.append(discretise(waiting, settings.ped_bins))
+    return tuple(key)
+
+
 def encode_choices(
     settings: PhaseStateSettings,
     intersection: Intersection,
@@ -215,4 +243,5 @@ def encode_choices(
             key.append(int(flag))
         keys.append((*key, *elapsed))
     fallback = max_pressure_choice(current, candidates, pressures, len(action_set))
-    return PhaseChoices(candidates, tuple(keys), fallback)
+    situation = situation_key(settings, intersection, snapshot, queues)
+    return PhaseChoices(candidates, tuple(keys), fallback, situation)

@@ -144,6 +144,8 @@ class _AgentRun:
     intersection: Intersection
     coarse: QAgent | None = None
     coarse_state: tuple[int, ...] | None = None
+    situation: QAgent | None = None  # V(σ) of the phase state
+    situation_key: tuple[int, ...] | None = None
     state: tuple[int, ...] | None = None
     action: int = 0  # in the state's canonical frame for the compact state
     reward_sum: float = 0.0
@@ -186,6 +188,7 @@ class QLearningController:
         epsilon = s.epsilon_on_day(self.days_completed)
         for run in self._agents.values():
             run.state, run.reward_sum, run.reward_steps = None, 0.0, 0
+            run.situation_key = None
             run.last_decision = -1e9
             run.discounted = DiscountedSum(s.gamma)
             run.clock = GreenClock(run.intersection.n_links)
@@ -328,21 +331,27 @@ class QLearningController:
     def _decide_phase(
         self, run: _AgentRun, obs: Observation, messages: tuple[NeighbourMessage, ...]
     ) -> int:
-        """Phase-competition state (control/phase_state.py): one value per candidate's key."""
+        """Phase-competition state (control/phase_state.py): Q(s, b) = V(σ) + A(k_b)."""
         s = self.settings
         assert run.action_set is not None and run.clock is not None
+        assert run.situation is not None
         choices: PhaseChoices = encode_choices(
             s.phase, run.intersection, run.action_set, obs.snapshot, obs.signal,
             messages=messages, last_green=run.clock.last_green,
         )  # fmt: skip
-        agent, table = run.agent, run.agent.table
+        agent, table, v_table = run.agent, run.agent.table, run.situation.table
         values = np.array([table.value(k, 0) for k in choices.keys])
-        if run.state is not None and not s.greedy:
+        if run.state is not None and run.situation_key is not None and not s.greedy:
             if s.semi_mdp:
                 reward, discount = run.discounted.total, s.gamma**run.discounted.steps
             else:
                 reward, discount = run.discounted.mean(), s.gamma
-            agent.learn_toward(run.state, 0, reward + discount * float(values.max()))
+            best_next = v_table.value(choices.situation, 0) + float(values.max())
+            previous_a = table.value(run.state, 0)
+            previous_v = v_table.value(run.situation_key, 0)
+            error = reward + discount * best_next - (previous_v + previous_a)
+            agent.learn_toward(run.state, 0, previous_a + error)
+            run.situation.learn_toward(run.situation_key, 0, previous_v + error)
             values = np.array([table.value(k, 0) for k in choices.keys])
         counts = self._counts
         counts["decisions"] += 1
@@ -365,7 +374,7 @@ class QLearningController:
         if chosen is None:
             counts["fallback"] += 1
             chosen = choices.candidates.index(choices.fallback)
-        run.state, run.action = choices.keys[chosen], 0
+        run.state, run.action, run.situation_key = choices.keys[chosen], 0, choices.situation
         return choices.candidates[chosen]
 
     def end_day(self) -> None:
@@ -404,6 +413,8 @@ class QLearningController:
         for tls_id, run in self._agents.items():
             if run.coarse is not None:
                 agents[f"{tls_id}#coarse"] = run.coarse
+            if run.situation is not None:
+                agents[f"{tls_id}#situation"] = run.situation
         return agents
 
     def _policy_encoder(self) -> dict[str, object]:
@@ -456,8 +467,10 @@ class QLearningController:
         for tls_id in network.ids:
             n = len(action_sets[tls_id])
             group = share_key(network[tls_id], action_sets[tls_id]) if compact and s.share else ""
+            situation = None
             if s.state == "phase":  # one value per candidate key, whatever the junction
                 n, group = 1, "phase" if s.share else ""
+                situation = new_agent(1, coarse_rngs[tls_id], f"{group}#situation" if group else "")
             coarse = (
                 new_agent(n, coarse_rngs[tls_id]) if s.backoff_visits > 0 and not compact else None
             )
@@ -465,6 +478,7 @@ class QLearningController:
                 agent=new_agent(n, rngs[tls_id], group),
                 intersection=network[tls_id],
                 coarse=coarse,
+                situation=situation,
                 action_set=action_sets[tls_id],
                 group=group,
             )
@@ -483,6 +497,9 @@ class QLearningController:
         for run in self._agents.values():
             if run.group:
                 run.agent.table = first.setdefault(run.group, run.agent.table)
+                if run.situation is not None:
+                    key = f"{run.group}#situation"
+                    run.situation.table = first.setdefault(key, run.situation.table)
 
     def _exploration(self, epsilon: float) -> Exploration:
         s = self.settings
