@@ -41,6 +41,7 @@ from crosslight.control.compact_state import (
     share_key,
 )
 from crosslight.control.options import STATE_KINDS, ControllerOptions
+from crosslight.control.phase_state import PhaseChoices, PhaseStateSettings, encode_choices
 from crosslight.control.reward import (
     RewardWeights,
     pedestrian_aware_reward,
@@ -91,6 +92,7 @@ class QLearningSettings:
     # -- beyond the paper's literal settings (docs/results.md, "A learner that wins") -------
     state: str = "queues"  # "compact": control/compact_state.py; "queues": S_i of IV-B
     compact: CompactStateSettings = field(default_factory=CompactStateSettings)
+    phase: PhaseStateSettings = field(default_factory=PhaseStateSettings)
     share: bool = False  # one table per (shape, action set), compact state only
     semi_mdp: bool = False  # rewards summed over the committed interval, γ per second
     alpha_floor: float = 0.0
@@ -142,6 +144,8 @@ class _AgentRun:
     intersection: Intersection
     coarse: QAgent | None = None
     coarse_state: tuple[int, ...] | None = None
+    situation: QAgent | None = None  # V(σ) of the phase state
+    situation_key: tuple[int, ...] | None = None
     state: tuple[int, ...] | None = None
     action: int = 0  # in the state's canonical frame for the compact state
     reward_sum: float = 0.0
@@ -184,6 +188,7 @@ class QLearningController:
         epsilon = s.epsilon_on_day(self.days_completed)
         for run in self._agents.values():
             run.state, run.reward_sum, run.reward_steps = None, 0.0, 0
+            run.situation_key = None
             run.last_decision = -1e9
             run.discounted = DiscountedSum(s.gamma)
             run.clock = GreenClock(run.intersection.n_links)
@@ -206,7 +211,7 @@ class QLearningController:
 
     def decide(self, time: float, observations: Mapping[str, Observation]) -> Mapping[str, int]:
         bus = self._bus
-        compact = self.settings.state == "compact"
+        compact = self.settings.state != "queues"
         if bus is not None:
             for tls_id, obs in observations.items():
                 inter = self._agents[tls_id].intersection
@@ -232,7 +237,9 @@ class QLearningController:
                 run.clock.update(time, obs.snapshot.signal_state)
             if time - run.last_decision < interval or not obs.signal.may_switch:
                 continue  # Algorithm 1: decide only when the phase may end, nobody crossing
-            if compact:
+            if self.settings.state == "phase":
+                action = self._decide_phase(run, obs, messages)
+            elif compact:
                 action = self._decide_compact(run, obs, messages)
             else:
                 action = self._decide_queues(run, obs)
@@ -321,6 +328,55 @@ class QLearningController:
         run.state, run.action = decision.state, canonical
         return action
 
+    def _decide_phase(
+        self, run: _AgentRun, obs: Observation, messages: tuple[NeighbourMessage, ...]
+    ) -> int:
+        """Phase-competition state (control/phase_state.py): Q(s, b) = V(σ) + A(k_b)."""
+        s = self.settings
+        assert run.action_set is not None and run.clock is not None
+        assert run.situation is not None
+        choices: PhaseChoices = encode_choices(
+            s.phase, run.intersection, run.action_set, obs.snapshot, obs.signal,
+            messages=messages, last_green=run.clock.last_green,
+        )  # fmt: skip
+        agent, table, v_table = run.agent, run.agent.table, run.situation.table
+        values = np.array([table.value(k, 0) for k in choices.keys])
+        if run.state is not None and run.situation_key is not None and not s.greedy:
+            if s.semi_mdp:
+                reward, discount = run.discounted.total, s.gamma**run.discounted.steps
+            else:
+                reward, discount = run.discounted.mean(), s.gamma
+            best_next = v_table.value(choices.situation, 0) + float(values.max())
+            previous_a = table.value(run.state, 0)
+            previous_v = v_table.value(run.situation_key, 0)
+            error = reward + discount * best_next - (previous_v + previous_a)
+            agent.learn_toward(run.state, 0, previous_a + error)
+            run.situation.learn_toward(run.situation_key, 0, previous_v + error)
+            values = np.array([table.value(k, 0) for k in choices.keys])
+        counts = self._counts
+        counts["decisions"] += 1
+        visits = np.array([table.visit_count(k, 0) for k in choices.keys], dtype=np.int64)
+        chosen: int | None = None  # position in choices.candidates
+        positions = list(range(len(choices.candidates)))
+        if int(visits.min()) < s.fallback_visits:
+            counts["unfamiliar"] += 1
+            rng = self._explore_rng
+            if not s.greedy and rng is not None and rng.random() < self._epsilon_today:
+                counts["explored"] += 1
+                chosen = int(rng.choice(positions))
+        elif s.greedy:
+            tried = [i for i in positions if visits[i] > 0]
+            if tried:
+                chosen = max(tried, key=lambda i: (values[i], -i))
+        else:
+            chosen = agent.exploration.choose(values, visits, positions, agent.decisions, agent.rng)
+            agent.decisions += 1
+        if chosen is None:
+            counts["fallback"] += 1
+            chosen = choices.candidates.index(choices.fallback)
+        run.state, run.action, run.situation_key = choices.keys[chosen], 0, choices.situation
+        return choices.candidates[chosen]
+
     def end_day(self) -> None:
         self.days_completed += 1
 
@@ -361,9 +417,13 @@ class QLearningController:
         for tls_id, run in self._agents.items():
             if run.coarse is not None:
                 agents[f"{tls_id}#coarse"] = run.coarse
+            if run.situation is not None:
+                agents[f"{tls_id}#situation"] = run.situation
         return agents
 
     def _policy_encoder(self) -> dict[str, object]:
+        if self.settings.state == "phase":
+            return {**self.settings.phase.to_dict(), "share": self.settings.share}
         if self.settings.state == "compact":
             return {**self.settings.compact.to_dict(), "share": self.settings.share}
         return {**self.encoder.to_dict(), "backoff_visits": self.settings.backoff_visits}
@@ -407,10 +467,14 @@ class QLearningController:
                 table=table,
             )
 
-        compact = s.state == "compact"
+        compact = s.state != "queues"
         for tls_id in network.ids:
             n = len(action_sets[tls_id])
             group = share_key(network[tls_id], action_sets[tls_id]) if compact and s.share else ""
+            situation = None
+            if s.state == "phase":  # one value per candidate key, whatever the junction
+                n, group = 1, "phase" if s.share else ""
+                situation = new_agent(1, coarse_rngs[tls_id], f"{group}#situation" if group else "")
             coarse = (
                 new_agent(n, coarse_rngs[tls_id]) if s.backoff_visits > 0 and not compact else None
             )
@@ -418,6 +482,7 @@ class QLearningController:
                 agent=new_agent(n, rngs[tls_id], group),
                 intersection=network[tls_id],
                 coarse=coarse,
+                situation=situation,
                 action_set=action_sets[tls_id],
                 group=group,
             )
@@ -436,6 +501,9 @@ class QLearningController:
         for run in self._agents.values():
             if run.group:
                 run.agent.table = first.setdefault(run.group, run.agent.table)
+                if run.situation is not None:
+                    key = f"{run.group}#situation"
+                    run.situation.table = first.setdefault(key, run.situation.table)
 
     def _exploration(self, epsilon: float) -> Exploration:
         s = self.settings
@@ -494,6 +562,14 @@ def from_options(options: ControllerOptions, *, pedestrians: bool) -> QLearningS
         )
     semi_mdp = options.semi_mdp
     gamma = options.gamma if options.gamma is not None else (0.95 if semi_mdp else 0.5)
+    phase = PhaseStateSettings(
+        pedestrians=pedestrians,
+        advantage_edges=(-4.0, 0.0, 4.0),
+        long_wait_s=options.long_wait_s,
+        elapsed_bins=(0.0, 10.0, 30.0),
+        neighbour_downstream=pedestrians,
+        ped_pressure=options.ped_pressure if pedestrians else 0.0,
+    )
     compact = CompactStateSettings(
         pedestrians=pedestrians,
         pressure=options.pressure_state,
@@ -519,6 +595,7 @@ def from_options(options: ControllerOptions, *, pedestrians: bool) -> QLearningS
         gamma=gamma,
         state=options.learner_state,
         compact=compact,
+        phase=phase,
         share=options.share,
         semi_mdp=semi_mdp,
         alpha_floor=options.alpha_floor,
