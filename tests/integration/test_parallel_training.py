@@ -141,3 +141,20 @@ def test_a_bad_worker_count_is_one_error_line(tmp_path: Path) -> None:
     assert done.stderr.strip().splitlines() == [
         "error: --train-workers: must be 1 to 64 processes, not 0"
     ]
+
+
+def test_compare_trains_with_two_workers_and_states_the_throughput(tmp_path: Path) -> None:
+    args = [
+        sys.executable, "-m", "crosslight.cli", "compare", "--scenario", "grid",
+        "--controllers", "maql", "--ped-rates", "high", "--seeds", "1", "--duration", "60",
+        "--train-days", "2", "--train-runs", "1", "--train-workers", "2", "--jobs", "1",
+        "--out", str(tmp_path),
+    ]  # fmt: skip
+    done = subprocess.run(args, capture_output=True, text=True, timeout=900, check=False)
+    assert done.returncode == 0, done.stderr
+    assert "1 training run: 120 simulated s (" in done.stderr
+    assert "simulated s per wall s, 2 training workers each)" in done.stderr
+    (training,) = (tmp_path / "training").iterdir()
+    assert "_t2w2_" in training.name
+    report = (tmp_path / "report.md").read_text()
+    assert "2 training workers each" in report

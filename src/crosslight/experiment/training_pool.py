@@ -160,6 +160,11 @@ class ProcessPool:
         from crosslight.experiment.scheduler import _signals_ignored
 
         context = multiprocessing.get_context("spawn")
+        # compare's run processes are daemonic (so they end with compare) and multiprocessing
+        # refuses children to a daemonic process; such a run process already dies with its
+        # parent (PR_SET_PDEATHSIG) and this pool stops its workers itself, so the flag
+        # adds nothing here
+        multiprocessing.current_process().daemon = False
         parent_end, child_end = context.Pipe(duplex=True)
         process = context.Process(
             target=_worker_main,
