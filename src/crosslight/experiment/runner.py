@@ -827,6 +827,8 @@ def simulate_training_day(job: DayJob) -> DayOutcome:
     started, cpu_started = wallclock.perf_counter(), wallclock.process_time()
     settings = job.settings
     source = get_source(settings.scenario)
+    if settings.role == "run":  # as run() trains: on the user's demand (train() does not)
+        source = with_user_demand(source, settings.user_demand)
     network = cached_network_model(source.network(), cache_root() / MODEL_CACHE)
     controller = _learner(settings)
     with tempfile.TemporaryDirectory(prefix="crosslight-day-") as tmp:
