@@ -1,10 +1,11 @@
-"""Find a scenario family by name: built-in ``grid`` and ``sunnyvale``, OSM builds, RESCO maps."""
+"""Find a scenario family by name: built-in ``grid`` (and its sizes, ``grid:5x5``) and
+``sunnyvale``, OSM builds, RESCO maps."""
 
 from __future__ import annotations
 
 from crosslight.errors import ScenarioError
 from crosslight.scenarios.base import BUILTIN_NAMES, ScenarioSource
-from crosslight.scenarios.grid import GridSource
+from crosslight.scenarios.grid import GridSource, parse_grid_size
 from crosslight.scenarios.sunnyvale import SunnyvaleSource
 
 
@@ -48,6 +49,8 @@ def get_source(name: str) -> ScenarioSource:
     builtin = builtin_sources()
     if name in builtin:
         return builtin[name]
+    if name.startswith("grid:"):
+        return GridSource(parse_grid_size(name))
     if name.endswith((".net.xml", ".net.xml.gz")):
         from pathlib import Path
 
