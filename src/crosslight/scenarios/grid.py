@@ -2,7 +2,9 @@
 
 ``grid`` is the 3x3 grid; ``grid:ROWSxCOLS`` (e.g. ``grid:15x15``) is the same design at
 another size, its demand scaled so that each intersection sees about the 3x3 grid's
-(:func:`grid_demand_scales`). A grid of four-way signalised intersections, two through lanes plus a left-turn lane on every
+(:func:`grid_demand_scales`).
+
+A grid of four-way signalised intersections, two through lanes plus a left-turn lane on every
 approach, sidewalks and signalised crosswalks on every leg, 50 km/h. Signal timings follow
 docs/safety.md: yellow by the ITE formula at 50 km/h (1 + 13.9/6.1 = 3.3 s, rounded up to 4 s),
 all-red (W + 6.1)/v ≈ 2 s, WALK 7 s, pedestrian clearance 16 m / 1.07 m/s = 15 s.
