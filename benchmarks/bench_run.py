@@ -62,18 +62,25 @@ wall = time.perf_counter() - start
 code = os.waitstatus_to_exitcode(status)
 if code:
     sys.stderr.buffer.write(err)
-print(wall, usage.ru_maxrss / 1024, code)
+print(wall, usage.ru_maxrss / 1024, code, usage.ru_utime + usage.ru_stime)
 """
+
+
+def measured(cmd: list[str]) -> tuple[float, float, float]:
+    """Wall seconds, peak resident memory in MiB and CPU seconds (the process and the
+    children it waited for, e.g. compare's workers) of one whole process."""
+    measure = [sys.executable, "-c", _MEASURE, *cmd]
+    done = subprocess.run(measure, check=False, capture_output=True, text=True)
+    wall, peak, code, cpu = done.stdout.split()
+    if int(code) != 0:
+        raise SystemExit(f"error: {' '.join(cmd[:6])} ... failed ({code}): {done.stderr}")
+    return float(wall), float(peak), float(cpu)  # ru_maxrss is in KiB on Linux
 
 
 def timed(cmd: list[str]) -> tuple[float, float]:
     """Wall seconds and peak resident memory in MiB of one whole process."""
-    measure = [sys.executable, "-c", _MEASURE, *cmd]
-    done = subprocess.run(measure, check=False, capture_output=True, text=True)
-    wall, peak, code = done.stdout.split()
-    if int(code) != 0:
-        raise SystemExit(f"error: {' '.join(cmd[:6])} ... failed ({code}): {done.stderr}")
-    return float(wall), float(peak)  # ru_maxrss is in KiB on Linux
+    wall, peak, _cpu = measured(cmd)
+    return wall, peak
 
 
 def variants(scenario_name: str, duration: int, seed: int, traci: bool) -> dict[str, list[str]]:

@@ -92,6 +92,8 @@ def _out(p: Paths) -> list[str]:
 CASES: dict[str, tuple[Args, str]] = {
     # --- run: options ---------------------------------------------------------------------
     "run-unknown-scenario": (lambda p: ["run", "--scenario", "nowhere", *_out(p)], "nowhere"),
+    "run-bad-grid-size": (lambda p: ["run", "--scenario", "grid:5by5", *_out(p)], "grid:5by5"),
+    "run-grid-too-big": (lambda p: ["run", "--scenario", "grid:30x30", *_out(p)], "26"),
     "run-unknown-controller": (lambda p: [*RUN, "--controller", "nope", *_out(p)], "nope"),
     "run-bad-ped-rate": (lambda p: [*RUN, "--ped-rate", "extreme", *_out(p)], "extreme"),
     "run-duration-zero": (lambda p: ["run", "--duration", "0", *_out(p)], "--duration"),
@@ -255,6 +257,10 @@ CASES: dict[str, tuple[Args, str]] = {
     "compare-unknown-scenario": (
         lambda p: ["compare", "--scenario", "nowhere", *_out(p)],
         "nowhere",
+    ),
+    "compare-grid-too-small": (
+        lambda p: ["compare", "--scenario", "grid:1x4", *_out(p)],
+        "grid:1x4",
     ),
     "compare-unknown-controller": (
         lambda p: [*COMPARE, "--controllers", "nope", *_out(p)],

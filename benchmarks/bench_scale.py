@@ -1,0 +1,269 @@
+"""How crosslight scales with the number of signals: generated grids 3x3 ... 15x15.
+
+For each grid size (``grid:5x5`` ..., each with the 3x3 grid's demand per intersection), one
+simulated hour of ``crosslight run`` with ``sumo-static``, ``max-pressure`` and ``maql``
+(learning online, no training days) against plain ``sumo -c`` of the same scenario with the
+same outputs (the plain side is ``bench_run.py``'s, written by crosslight's own ``SimConfig``).
+Whole processes, variants alternating run by run, median of ``--repeat``; wall time per
+simulated hour, peak memory, and from each run's ``run.json`` (``timing_s``) SUMO's step,
+observation, control and monitor time per intersection-step. A size may be given a shorter
+duration (``15x15@1800``); wall times are then scaled to one simulated hour.
+
+``--plot`` draws wall time per simulated hour against signals (log-log, with a line
+proportional to signals through each variant's smallest grid); ``--jobs-matrix`` also times
+``crosslight compare --scenario grid --preset demo`` with ``--jobs 1`` and ``--jobs 2`` (fresh
+``--out`` every time, alternating), wall and CPU time.
+
+    .venv/bin/python benchmarks/bench_scale.py --repeat 3 --plot docs/figures/scale.png
+    .venv/bin/python benchmarks/bench_scale.py --sizes none --jobs-matrix --jobs-repeat 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import sys
+import tempfile
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+
+from bench_run import PLAIN, measured, variants
+
+from crosslight.experiment.runner import MODEL_CACHE
+from crosslight.model.build import cached_network_model
+from crosslight.scenarios.base import cache_root
+from crosslight.scenarios.registry import get_source
+from crosslight.sim.sumo_home import sumo_version
+
+DEFAULT_SIZES = "3x3,5x5,7x7,10x10,15x15"
+CONTROLLERS = ("sumo-static", "max-pressure", "maql")
+PHASES = ("sumo_step", "observe", "control", "monitor")
+
+
+@dataclass
+class Variant:
+    """Every run of one variant on one grid size."""
+
+    wall_s: list[float] = field(default_factory=list)
+    peak_mib: list[float] = field(default_factory=list)
+    timing_s: list[dict[str, float]] = field(default_factory=list)
+
+
+@dataclass
+class SizeResult:
+    name: str
+    signals: int
+    duration_s: int
+    variants: dict[str, Variant]
+
+    def per_hour(self, variant: str) -> float:
+        return statistics.median(self.variants[variant].wall_s) * 3600 / self.duration_s
+
+
+def parse_size(text: str, duration: int) -> tuple[str, int]:
+    """``10x10`` or ``15x15@1800`` → (scenario name, simulated seconds)."""
+    size, _, seconds = text.partition("@")
+    name = "grid" if size == "3x3" else f"grid:{size}"
+    return name, int(seconds) if seconds else duration
+
+
+def commands(name: str, duration: int, seed: int) -> dict[str, tuple[list[str], Path | None]]:
+    """Plain SUMO and one ``crosslight run`` per controller, each with its results folder."""
+    base = variants(name, duration, seed, traci=False)
+    run = base["crosslight run (libsumo)"]
+    at = run.index("--controller") + 1
+    out = Path(run[run.index("--out") + 1]).parent
+    found: dict[str, tuple[list[str], Path | None]] = {PLAIN: (base[PLAIN], None)}
+    for controller in CONTROLLERS:
+        folder = out / controller
+        cmd = [*run[:at], controller, *run[at + 1 : run.index("--out")], "--out", str(folder)]
+        found[controller] = (cmd, folder)
+    return found
+
+
+def run_timing(folder: Path) -> dict[str, float]:
+    (record,) = folder.glob("runs/*/run.json")
+    timing: dict[str, float] = json.loads(record.read_text())["timing_s"]
+    return timing
+
+
+def bench_size(name: str, duration: int, seed: int, repeat: int) -> SizeResult:
+    source = get_source(name)
+    signals = len(cached_network_model(source.network(), cache_root() / MODEL_CACHE))
+    cmds = commands(name, duration, seed)  # builds the demand first
+    result = SizeResult(name, signals, duration, {v: Variant() for v in cmds})
+    for _ in range(repeat):
+        for variant, (cmd, folder) in cmds.items():
+            wall, peak, _cpu = measured(cmd)
+            got = result.variants[variant]
+            got.wall_s.append(wall)
+            got.peak_mib.append(peak)
+            if folder is not None:
+                got.timing_s.append(run_timing(folder))
+            print(f"  {name} {variant}: {wall:.2f} s, {peak:.0f} MiB, load "
+                  f"{os.getloadavg()[0]:.1f}", file=sys.stderr, flush=True)  # fmt: skip
+    return result
+
+
+def per_intersection_step_us(r: SizeResult, variant: str, phase: str) -> float:
+    runs = r.variants[variant].timing_s
+    return statistics.median(t[phase] / (t["steps"] * r.signals) for t in runs) * 1e6
+
+
+def table(results: list[SizeResult]) -> list[str]:
+    rows = [
+        "| grid | signals | variant | wall per simulated hour | ratio to plain SUMO | "
+        "per signal | peak memory | SUMO step | observe | control | monitor | runs |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        base = r.per_hour(PLAIN)
+        for variant, got in r.variants.items():
+            hour = r.per_hour(variant)
+            scale = 3600 / r.duration_s
+            spread = f"{min(got.wall_s) * scale:.1f}–{max(got.wall_s) * scale:.1f} s"
+            costs = (
+                [f"{per_intersection_step_us(r, variant, p):.1f} µs" for p in PHASES]
+                if got.timing_s
+                else ["", "", "", ""]
+            )
+            label = r.name if r.duration_s == 3600 else f"{r.name} ({r.duration_s} s)"
+            rows.append(
+                f"| {label} | {r.signals} | {variant} | {hour:.1f} s | {hour / base:.2f}x | "
+                f"{hour / r.signals * 1000:.0f} ms | {statistics.median(got.peak_mib):.0f} MiB | "
+                + " | ".join(costs)
+                + f" | {spread} |"
+            )
+    return rows
+
+
+def growth(results: list[SizeResult]) -> list[str]:
+    """The log-log slope of wall time per simulated hour against signals, per variant: over
+    all sizes (least squares) and between the two biggest (1 = linear)."""
+    lines = []
+    if len(results) < 2:
+        return lines
+    for variant in results[0].variants:
+        xs = [math.log(r.signals) for r in results]
+        ys = [math.log(r.per_hour(variant)) for r in results]
+        mx, my = statistics.fmean(xs), statistics.fmean(ys)
+        slope = sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=True)) / sum(
+            (x - mx) ** 2 for x in xs
+        )
+        last = (ys[-1] - ys[-2]) / (xs[-1] - xs[-2])
+        lines.append(f"- {variant}: slope {slope:.2f} over all sizes, {last:.2f} between "
+                     f"{results[-2].signals} and {results[-1].signals} signals")  # fmt: skip
+    return lines
+
+
+def plot(results: list[SizeResult], path: Path, note: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.8))
+    signals = [r.signals for r in results]
+    for k, variant in enumerate(results[0].variants):
+        colour = f"C{k}"
+        hours = [r.per_hour(variant) for r in results]
+        ax.plot(signals, hours, "o-", color=colour, label=variant)
+        ref = [hours[0] * s / signals[0] for s in signals]
+        ax.plot(signals, ref, ":", color=colour, linewidth=1)
+    ax.plot([], [], "k:", linewidth=1, label="∝ signals (from the 3x3 point)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xticks(signals, [str(s) for s in signals])
+    ax.set_xlabel("signalised intersections (grid 3x3 … 15x15)")
+    ax.set_ylabel("wall time per simulated hour (s)")
+    ax.set_title("crosslight run against plain sumo -c, grid's demand per intersection")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.text(0.01, 0.01, note, fontsize=7)
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+
+
+def jobs_matrix(repeat: int) -> list[str]:
+    """``compare --scenario grid --preset demo`` with ``--jobs 1`` and ``--jobs 2``."""
+    crosslight = str(Path(sys.executable).with_name("crosslight"))
+    work = Path(tempfile.mkdtemp(prefix="crosslight-jobs-"))
+    times: dict[int, list[tuple[float, float]]] = {1: [], 2: []}
+    for k in range(repeat):
+        for jobs in (1, 2):
+            out = work / f"j{jobs}-{k}"
+            cmd = [crosslight, "compare", "--scenario", "grid", "--preset", "demo",
+                   "--jobs", str(jobs), "--out", str(out)]  # fmt: skip
+            load = os.getloadavg()[0]
+            wall, _peak, cpu = measured(cmd)
+            times[jobs].append((wall, cpu))
+            now = os.getloadavg()[0]
+            print(f"  demo matrix --jobs {jobs}: {wall:.1f} s wall, {cpu:.1f} s CPU, load "
+                  f"{load:.1f} → {now:.1f}", file=sys.stderr, flush=True)  # fmt: skip
+    med = {j: statistics.median(w for w, _ in t) for j, t in times.items()}
+    cpu = {j: statistics.median(c for _, c in t) for j, t in times.items()}
+    rows = ["| `--jobs` | median wall time | median CPU time | runs (wall) |", "|---|---|---|---|"]
+    for j in (1, 2):
+        spread = ", ".join(f"{w:.1f}" for w, _ in times[j])
+        rows.append(f"| {j} | {med[j]:.1f} s | {cpu[j]:.1f} s | {spread} s |")
+    rows.append(f"\nspeed-up of --jobs 2: {med[1] / med[2]:.2f}x (median wall times)")
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--sizes", default=DEFAULT_SIZES,
+                        help="comma-separated ROWSxCOLS[@SECONDS], or none")  # fmt: skip
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--duration", type=int, default=3600, help="simulated seconds")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--plot", type=Path, help="PNG of wall time per hour against signals")
+    parser.add_argument("--json", type=Path, help="write every measurement here")
+    parser.add_argument("--jobs-matrix", action="store_true",
+                        help="also time compare --preset demo with --jobs 1 and 2")  # fmt: skip
+    parser.add_argument("--jobs-repeat", type=int, default=2)
+    args = parser.parse_args()
+    if args.repeat < 1 or args.duration < 1 or args.jobs_repeat < 1:
+        parser.exit(2, "error: --repeat, --jobs-repeat and --duration must be 1 or more\n")
+    sizes = (
+        []
+        if args.sizes == "none"
+        else [parse_size(s, args.duration) for s in args.sizes.split(",")]
+    )
+    started = datetime.now(UTC)
+    load = os.getloadavg()
+    print(f"{started:%Y-%m-%d %H:%M} UTC, seed {args.seed}, SUMO {sumo_version()}, "
+          f"{os.cpu_count()} cores, load average at the start {load[0]:.1f} "
+          f"(5 min {load[1]:.1f}), median of {args.repeat}")  # fmt: skip
+    results = []
+    for name, duration in sizes:
+        results.append(bench_size(name, duration, args.seed, args.repeat))
+        print(f"  done {name}, load {os.getloadavg()[0]:.1f}", file=sys.stderr, flush=True)
+    if results:
+        print("\n".join(table(results)))
+        print("\nlog-log slope of wall time per simulated hour against signals (1 = linear):")
+        print("\n".join(growth(results)))
+    end_load = os.getloadavg()
+    print(f"load average at the end {end_load[0]:.1f} (15 min {end_load[2]:.1f})", flush=True)
+    if args.plot and results:
+        note = (f"{started:%Y-%m-%d}, SUMO {sumo_version()}, 2 shared cores (load "
+                f"{load[0]:.1f}–{end_load[0]:.1f}), median of {args.repeat}")  # fmt: skip
+        plot(results, args.plot, note)
+    if args.json and results:
+        rows = [r.__dict__ | {"variants": {k: v.__dict__ for k, v in r.variants.items()}}
+                for r in results]  # fmt: skip
+        args.json.write_text(json.dumps(rows, indent=1))
+    if args.jobs_matrix:
+        print("\n".join(jobs_matrix(args.jobs_repeat)))
+        print(f"load average at the end {os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
