@@ -49,6 +49,7 @@ class Variant:
     """Every run of one variant on one grid size."""
 
     wall_s: list[float] = field(default_factory=list)
+    cpu_s: list[float] = field(default_factory=list)
     peak_mib: list[float] = field(default_factory=list)
     timing_s: list[dict[str, float]] = field(default_factory=list)
 
@@ -60,8 +61,9 @@ class SizeResult:
     duration_s: int
     variants: dict[str, Variant]
 
-    def per_hour(self, variant: str) -> float:
-        return statistics.median(self.variants[variant].wall_s) * 3600 / self.duration_s
+    def per_hour(self, variant: str, cpu: bool = False) -> float:
+        got = self.variants[variant]
+        return statistics.median(got.cpu_s if cpu else got.wall_s) * 3600 / self.duration_s
 
 
 def parse_size(text: str, duration: int) -> tuple[str, int]:
@@ -98,13 +100,14 @@ def bench_size(name: str, duration: int, seed: int, repeat: int) -> SizeResult:
     result = SizeResult(name, signals, duration, {v: Variant() for v in cmds})
     for _ in range(repeat):
         for variant, (cmd, folder) in cmds.items():
-            wall, peak, _cpu = measured(cmd)
+            wall, peak, cpu = measured(cmd)
             got = result.variants[variant]
             got.wall_s.append(wall)
+            got.cpu_s.append(cpu)
             got.peak_mib.append(peak)
             if folder is not None:
                 got.timing_s.append(run_timing(folder))
-            print(f"  {name} {variant}: {wall:.2f} s, {peak:.0f} MiB, load "
+            print(f"  {name} {variant}: {wall:.2f} s, CPU {cpu:.2f} s, {peak:.0f} MiB, load "
                   f"{os.getloadavg()[0]:.1f}", file=sys.stderr, flush=True)  # fmt: skip
     return result
 
@@ -117,13 +120,14 @@ def per_intersection_step_us(r: SizeResult, variant: str, phase: str) -> float:
 def table(results: list[SizeResult]) -> list[str]:
     rows = [
         "| grid | signals | variant | wall per simulated hour | ratio to plain SUMO | "
-        "per signal | peak memory | SUMO step | observe | control | monitor | runs |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "per signal | CPU per simulated hour | CPU ratio | peak memory | SUMO step | observe | "
+        "control | monitor | runs (wall per hour) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
-        base = r.per_hour(PLAIN)
+        base, cpu_base = r.per_hour(PLAIN), r.per_hour(PLAIN, cpu=True)
         for variant, got in r.variants.items():
-            hour = r.per_hour(variant)
+            hour, cpu = r.per_hour(variant), r.per_hour(variant, cpu=True)
             scale = 3600 / r.duration_s
             spread = f"{min(got.wall_s) * scale:.1f}–{max(got.wall_s) * scale:.1f} s"
             costs = (
@@ -134,22 +138,23 @@ def table(results: list[SizeResult]) -> list[str]:
             label = r.name if r.duration_s == 3600 else f"{r.name} ({r.duration_s} s)"
             rows.append(
                 f"| {label} | {r.signals} | {variant} | {hour:.1f} s | {hour / base:.2f}x | "
-                f"{hour / r.signals * 1000:.0f} ms | {statistics.median(got.peak_mib):.0f} MiB | "
+                f"{hour / r.signals * 1000:.0f} ms | {cpu:.1f} s | {cpu / cpu_base:.2f}x | "
+                f"{statistics.median(got.peak_mib):.0f} MiB | "
                 + " | ".join(costs)
                 + f" | {spread} |"
             )
     return rows
 
 
-def growth(results: list[SizeResult]) -> list[str]:
-    """The log-log slope of wall time per simulated hour against signals, per variant: over
-    all sizes (least squares) and between the two biggest (1 = linear)."""
-    lines = []
+def growth(results: list[SizeResult], cpu: bool = False) -> list[str]:
+    """The log-log slope of wall (or CPU) time per simulated hour against signals, per
+    variant: over all sizes (least squares) and between the two biggest (1 = linear)."""
+    lines: list[str] = []
     if len(results) < 2:
         return lines
     for variant in results[0].variants:
         xs = [math.log(r.signals) for r in results]
-        ys = [math.log(r.per_hour(variant)) for r in results]
+        ys = [math.log(r.per_hour(variant, cpu)) for r in results]
         mx, my = statistics.fmean(xs), statistics.fmean(ys)
         slope = sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=True)) / sum(
             (x - mx) ** 2 for x in xs
@@ -166,23 +171,26 @@ def plot(results: list[SizeResult], path: Path, note: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4.8))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))
     signals = [r.signals for r in results]
-    for k, variant in enumerate(results[0].variants):
-        colour = f"C{k}"
-        hours = [r.per_hour(variant) for r in results]
-        ax.plot(signals, hours, "o-", color=colour, label=variant)
-        ref = [hours[0] * s / signals[0] for s in signals]
-        ax.plot(signals, ref, ":", color=colour, linewidth=1)
-    ax.plot([], [], "k:", linewidth=1, label="∝ signals (from the 3x3 point)")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xticks(signals, [str(s) for s in signals])
-    ax.set_xlabel("signalised intersections (grid 3x3 … 15x15)")
-    ax.set_ylabel("wall time per simulated hour (s)")
-    ax.set_title("crosslight run against plain sumo -c, grid's demand per intersection")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    for ax, cpu in zip(axes, (False, True), strict=True):
+        for k, variant in enumerate(results[0].variants):
+            colour = f"C{k}"
+            hours = [r.per_hour(variant, cpu) for r in results]
+            ax.plot(signals, hours, "o-", color=colour, label=variant)
+            ref = [hours[0] * s / signals[0] for s in signals]
+            ax.plot(signals, ref, ":", color=colour, linewidth=1)
+        ax.plot([], [], "k:", linewidth=1, label="∝ signals (through the smallest grid)")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xticks(signals, [str(s) for s in signals])
+        ax.minorticks_off()
+        ax.set_xlabel("signalised intersections (grid 3x3 … 15x15)")
+        what = "CPU" if cpu else "wall"
+        ax.set_ylabel(f"{what} time per simulated hour (s)")
+        ax.set_title(f"{what} time, the 3x3 grid's demand per intersection", fontsize=10)
+        ax.grid(True, which="major", alpha=0.3)
+        ax.legend(fontsize=8)
     fig.text(0.01, 0.01, note, fontsize=7)
     fig.tight_layout(rect=(0, 0.03, 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -248,8 +256,10 @@ def main() -> None:
         print(f"  done {name}, load {os.getloadavg()[0]:.1f}", file=sys.stderr, flush=True)
     if results:
         print("\n".join(table(results)))
-        print("\nlog-log slope of wall time per simulated hour against signals (1 = linear):")
-        print("\n".join(growth(results)))
+        for what, cpu in (("wall", False), ("CPU", True)):
+            print(f"\nlog-log slope of {what} time per simulated hour against signals "
+                  "(1 = linear):")  # fmt: skip
+            print("\n".join(growth(results, cpu)))
     end_load = os.getloadavg()
     print(f"load average at the end {end_load[0]:.1f} (15 min {end_load[2]:.1f})", flush=True)
     if args.plot and results:
