@@ -16,6 +16,9 @@ proportional to signals through each variant's smallest grid); ``--jobs-matrix``
 
     .venv/bin/python benchmarks/bench_scale.py --repeat 3 --plot docs/figures/scale.png
     .venv/bin/python benchmarks/bench_scale.py --sizes none --jobs-matrix --jobs-repeat 2
+
+``--demand-check`` first counts, per size, the vehicles passing each signal in the peak hour
+(the check of the grid's demand scaling, ``scenarios/grid.py``).
 """
 
 from __future__ import annotations
@@ -197,6 +200,38 @@ def plot(results: list[SizeResult], path: Path, note: str) -> None:
     fig.savefig(path, dpi=110)
 
 
+def demand_check(names: list[str], seed: int) -> list[str]:
+    """Vehicles passing each signal in the peak hour (07:00-08:00, pedestrians off): how well
+    the grid's demand scaling keeps the 3x3 grid's per intersection."""
+    import xml.etree.ElementTree as ET
+
+    from crosslight.scenarios.base import DemandSpec, PedRate
+    from crosslight.scenarios.grid import GridSource
+
+    rows = ["| grid | signals | vehicles | signals crossed per trip | vehicles per signal "
+            "(min–max) |", "|---|---|---|---|---|"]  # fmt: skip
+    for name in names:
+        source = get_source(name)
+        assert isinstance(source, GridSource)
+        scenario = source.materialise(DemandSpec(PedRate.NONE, seed, 3600))
+        net = ET.parse(scenario.net_file).getroot()
+        to_node = {e.get("id"): e.get("to") for e in net.iter("edge") if not e.get("function")}
+        signals = set(source.params.tls_ids)
+        passes = dict.fromkeys(signals, 0)
+        trips = crossed = 0
+        for vehicle in ET.parse(scenario.route_files[0]).getroot().iter("vehicle"):
+            route = vehicle.find("route")
+            assert route is not None
+            hit = [to_node[e] for e in route.get("edges", "").split() if to_node.get(e) in signals]
+            trips, crossed = trips + 1, crossed + len(hit)
+            for node in hit:
+                passes[node] += 1
+        per = sum(passes.values()) / len(signals)
+        rows.append(f"| {name} | {len(signals)} | {trips} | {crossed / trips:.2f} | {per:.0f} "
+                    f"({min(passes.values())}–{max(passes.values())}) |")  # fmt: skip
+    return rows
+
+
 def jobs_matrix(repeat: int) -> list[str]:
     """``compare --scenario grid --preset demo`` with ``--jobs 1`` and ``--jobs 2``."""
     crosslight = str(Path(sys.executable).with_name("crosslight"))
@@ -229,7 +264,7 @@ def main() -> None:
     )
     parser.add_argument("--sizes", default=DEFAULT_SIZES,
                         help="comma-separated ROWSxCOLS[@SECONDS], or none")  # fmt: skip
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=3, help="0: do not time the sizes")
     parser.add_argument("--duration", type=int, default=3600, help="simulated seconds")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--plot", type=Path, help="PNG of wall time per hour against signals")
@@ -237,9 +272,13 @@ def main() -> None:
     parser.add_argument("--jobs-matrix", action="store_true",
                         help="also time compare --preset demo with --jobs 1 and 2")  # fmt: skip
     parser.add_argument("--jobs-repeat", type=int, default=2)
+    parser.add_argument("--demand-check", action="store_true",
+                        help="also count the vehicles passing each signal per size")  # fmt: skip
     args = parser.parse_args()
-    if args.repeat < 1 or args.duration < 1 or args.jobs_repeat < 1:
-        parser.exit(2, "error: --repeat, --jobs-repeat and --duration must be 1 or more\n")
+    if args.repeat < 0 or args.duration < 1 or args.jobs_repeat < 1:
+        parser.exit(
+            2, "error: --jobs-repeat and --duration must be 1 or more, --repeat 0 or more\n"
+        )
     sizes = (
         []
         if args.sizes == "none"
@@ -250,8 +289,10 @@ def main() -> None:
     print(f"{started:%Y-%m-%d %H:%M} UTC, seed {args.seed}, SUMO {sumo_version()}, "
           f"{os.cpu_count()} cores, load average at the start {load[0]:.1f} "
           f"(5 min {load[1]:.1f}), median of {args.repeat}")  # fmt: skip
+    if args.demand_check:
+        print("\n".join(demand_check([name for name, _ in sizes], args.seed)) + "\n")
     results = []
-    for name, duration in sizes:
+    for name, duration in sizes if args.repeat else []:
         results.append(bench_size(name, duration, args.seed, args.repeat))
         print(f"  done {name}, load {os.getloadavg()[0]:.1f}", file=sys.stderr, flush=True)
     if results:

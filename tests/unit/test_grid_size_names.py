@@ -49,6 +49,7 @@ def test_the_3x3_grid_keeps_its_name_key_and_demand() -> None:
     # The key every `grid` run id and cache folder was made with before sizes existed.
     for name in ("grid", "grid:3x3"):
         source = get_source(name)
+        assert isinstance(source, GridSource)
         assert source.name == "grid"
         assert source.content_key() == "41b6aae86577"
         assert source.folder.name == "c3b6ed44e2bb"

@@ -68,6 +68,7 @@ def get_source(name: str) -> ScenarioSource:
         return found
     choices = ", ".join(list_sources())
     raise ScenarioError(
-        f"unknown scenario {name!r}: choose one of {choices}, give a SUMO .net.xml file, "
+        f"unknown scenario {name!r}: choose one of {choices}, a grid size such as grid:5x5, "
+        "give a SUMO .net.xml file, "
         "or build one with `crosslight scenario build --osm FILE --name NAME`"
     )
