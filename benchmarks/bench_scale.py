@@ -30,7 +30,7 @@ import os
 import statistics
 import sys
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -67,6 +67,19 @@ class SizeResult:
     def per_hour(self, variant: str, cpu: bool = False) -> float:
         got = self.variants[variant]
         return statistics.median(got.cpu_s if cpu else got.wall_s) * 3600 / self.duration_s
+
+
+def load_results(path: Path) -> list[SizeResult]:
+    """What ``--json`` wrote."""
+    return [
+        SizeResult(
+            r["name"],
+            r["signals"],
+            r["duration_s"],
+            {k: Variant(**v) for k, v in r["variants"].items()},
+        )
+        for r in json.loads(path.read_text())
+    ]
 
 
 def parse_size(text: str, duration: int) -> tuple[str, int]:
@@ -268,7 +281,10 @@ def main() -> None:
     parser.add_argument("--duration", type=int, default=3600, help="simulated seconds")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--plot", type=Path, help="PNG of wall time per hour against signals")
-    parser.add_argument("--json", type=Path, help="write every measurement here")
+    parser.add_argument("--json", type=Path, help="write every measurement here (per size)")
+    parser.add_argument("--with-json", type=Path, action="append", default=[],
+                        help="add the sizes another call wrote with --json to the table "
+                        "and the plot")  # fmt: skip
     parser.add_argument("--jobs-matrix", action="store_true",
                         help="also time compare --preset demo with --jobs 1 and 2")  # fmt: skip
     parser.add_argument("--jobs-repeat", type=int, default=2)
@@ -291,10 +307,14 @@ def main() -> None:
           f"(5 min {load[1]:.1f}), median of {args.repeat}")  # fmt: skip
     if args.demand_check:
         print("\n".join(demand_check([name for name, _ in sizes], args.seed)) + "\n")
-    results = []
+    results = [r for path in args.with_json for r in load_results(path)]
+    measured_here: list[SizeResult] = []
     for name, duration in sizes if args.repeat else []:
-        results.append(bench_size(name, duration, args.seed, args.repeat))
+        measured_here.append(bench_size(name, duration, args.seed, args.repeat))
         print(f"  done {name}, load {os.getloadavg()[0]:.1f}", file=sys.stderr, flush=True)
+        if args.json:  # after every size: a stopped call keeps what it measured
+            args.json.write_text(json.dumps([asdict(r) for r in measured_here], indent=1))
+    results = sorted([*results, *measured_here], key=lambda r: r.signals)
     if results:
         print("\n".join(table(results)))
         for what, cpu in (("wall", False), ("CPU", True)):
@@ -307,10 +327,6 @@ def main() -> None:
         note = (f"{started:%Y-%m-%d}, SUMO {sumo_version()}, 2 shared cores (load "
                 f"{load[0]:.1f}–{end_load[0]:.1f}), median of {args.repeat}")  # fmt: skip
         plot(results, args.plot, note)
-    if args.json and results:
-        rows = [r.__dict__ | {"variants": {k: v.__dict__ for k, v in r.variants.items()}}
-                for r in results]  # fmt: skip
-        args.json.write_text(json.dumps(rows, indent=1))
     if args.jobs_matrix:
         print("\n".join(jobs_matrix(args.jobs_repeat)))
         print(f"load average at the end {os.getloadavg()[0]:.1f}")
