@@ -162,22 +162,35 @@ def table(results: list[SizeResult]) -> list[str]:
     return rows
 
 
+def _slopes(signals: list[int], hours: list[float]) -> tuple[float, float]:
+    """Least-squares log-log slope over all points, and the slope between the last two."""
+    xs, ys = [math.log(s) for s in signals], [math.log(h) for h in hours]
+    mx, my = statistics.fmean(xs), statistics.fmean(ys)
+    slope = sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=True)) / sum(
+        (x - mx) ** 2 for x in xs
+    )
+    return slope, (ys[-1] - ys[-2]) / (xs[-1] - xs[-2])
+
+
 def growth(results: list[SizeResult], cpu: bool = False) -> list[str]:
     """The log-log slope of wall (or CPU) time per simulated hour against signals, per
-    variant: over all sizes (least squares) and between the two biggest (1 = linear)."""
+    variant: over all sizes (least squares) and between the two biggest (1 = linear). With
+    ``cpu``, also of crosslight's own part: a run's CPU time less plain SUMO's."""
     lines: list[str] = []
     if len(results) < 2:
         return lines
+    signals = [r.signals for r in results]
+    names = (results[-2].signals, results[-1].signals)
     for variant in results[0].variants:
-        xs = [math.log(r.signals) for r in results]
-        ys = [math.log(r.per_hour(variant, cpu)) for r in results]
-        mx, my = statistics.fmean(xs), statistics.fmean(ys)
-        slope = sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=True)) / sum(
-            (x - mx) ** 2 for x in xs
-        )
-        last = (ys[-1] - ys[-2]) / (xs[-1] - xs[-2])
+        slope, last = _slopes(signals, [r.per_hour(variant, cpu) for r in results])
         lines.append(f"- {variant}: slope {slope:.2f} over all sizes, {last:.2f} between "
-                     f"{results[-2].signals} and {results[-1].signals} signals")  # fmt: skip
+                     f"{names[0]} and {names[1]} signals")  # fmt: skip
+    for variant in results[0].variants if cpu else []:
+        own = [r.per_hour(variant, True) - r.per_hour(PLAIN, True) for r in results]
+        if variant != PLAIN and min(own) > 0:
+            slope, last = _slopes(signals, own)
+            lines.append(f"- {variant} less plain SUMO (crosslight's own CPU time): slope "
+                         f"{slope:.2f} over all sizes, {last:.2f} for the last two")  # fmt: skip
     return lines
 
 
