@@ -194,6 +194,15 @@ def growth(results: list[SizeResult], cpu: bool = False) -> list[str]:
     return lines
 
 
+def by_duration(results: list[SizeResult]) -> dict[int, list[SizeResult]]:
+    """The sizes measured with the same simulated duration, longest duration first: times
+    per simulated hour compare only within one (a short window is emptier on average)."""
+    groups: dict[int, list[SizeResult]] = {}
+    for r in sorted(results, key=lambda r: (-r.duration_s, r.signals)):
+        groups.setdefault(r.duration_s, []).append(r)
+    return groups
+
+
 def plot(results: list[SizeResult], path: Path, note: str) -> None:
     import matplotlib
 
@@ -201,25 +210,31 @@ def plot(results: list[SizeResult], path: Path, note: str) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))
-    signals = [r.signals for r in results]
+    groups = by_duration(results)
+    styles = ["o-", "s--", "^-."]
     for ax, cpu in zip(axes, (False, True), strict=True):
-        for k, variant in enumerate(results[0].variants):
-            colour = f"C{k}"
-            hours = [r.per_hour(variant, cpu) for r in results]
-            ax.plot(signals, hours, "o-", color=colour, label=variant)
-            ref = [hours[0] * s / signals[0] for s in signals]
-            ax.plot(signals, ref, ":", color=colour, linewidth=1)
+        for g, (duration, group) in enumerate(groups.items()):
+            signals = [r.signals for r in group]
+            for k, variant in enumerate(group[0].variants):
+                hours = [r.per_hour(variant, cpu) for r in group]
+                ax.plot(signals, hours, styles[g % 3], color=f"C{k}",
+                        label=variant if g == 0 else None)  # fmt: skip
+                if g == 0:
+                    ref = [hours[0] * s / signals[0] for s in signals]
+                    ax.plot(signals, ref, ":", color=f"C{k}", linewidth=1)
+            ax.plot([], [], styles[g % 3], color="grey", label=f"{duration} s simulated")
         ax.plot([], [], "k:", linewidth=1, label="∝ signals (through the smallest grid)")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xticks(signals, [str(s) for s in signals])
+        ticks = sorted({r.signals for r in results})
+        ax.set_xticks(ticks, [str(s) for s in ticks])
         ax.minorticks_off()
         ax.set_xlabel("signalised intersections (grid 3x3 … 15x15)")
         what = "CPU" if cpu else "wall"
         ax.set_ylabel(f"{what} time per simulated hour (s)")
         ax.set_title(f"{what} time, the 3x3 grid's demand per intersection", fontsize=10)
         ax.grid(True, which="major", alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7)
     fig.text(0.01, 0.01, note, fontsize=7)
     fig.tight_layout(rect=(0, 0.03, 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -301,6 +316,7 @@ def main() -> None:
     parser.add_argument("--jobs-matrix", action="store_true",
                         help="also time compare --preset demo with --jobs 1 and 2")  # fmt: skip
     parser.add_argument("--jobs-repeat", type=int, default=2)
+    parser.add_argument("--note", help="the plot's footnote (default: date, SUMO, load, runs)")
     parser.add_argument("--demand-check", action="store_true",
                         help="also count the vehicles passing each signal per size")  # fmt: skip
     args = parser.parse_args()
@@ -327,17 +343,18 @@ def main() -> None:
         print(f"  done {name}, load {os.getloadavg()[0]:.1f}", file=sys.stderr, flush=True)
         if args.json:  # after every size: a stopped call keeps what it measured
             args.json.write_text(json.dumps([asdict(r) for r in measured_here], indent=1))
-    results = sorted([*results, *measured_here], key=lambda r: r.signals)
+    results = sorted([*results, *measured_here], key=lambda r: (r.signals, -r.duration_s))
     if results:
         print("\n".join(table(results)))
-        for what, cpu in (("wall", False), ("CPU", True)):
-            print(f"\nlog-log slope of {what} time per simulated hour against signals "
-                  "(1 = linear):")  # fmt: skip
-            print("\n".join(growth(results, cpu)))
+        for duration, group in by_duration(results).items():
+            for what, cpu in (("wall", False), ("CPU", True)):
+                print(f"\nlog-log slope of {what} time per simulated hour against signals "
+                      f"(1 = linear), {duration} s simulated:")  # fmt: skip
+                print("\n".join(growth(group, cpu)))
     end_load = os.getloadavg()
     print(f"load average at the end {end_load[0]:.1f} (15 min {end_load[2]:.1f})", flush=True)
     if args.plot and results:
-        note = (f"{started:%Y-%m-%d}, SUMO {sumo_version()}, 2 shared cores (load "
+        note = args.note or (f"{started:%Y-%m-%d}, SUMO {sumo_version()}, 2 shared cores (load "
                 f"{load[0]:.1f}–{end_load[0]:.1f}), median of {args.repeat}")  # fmt: skip
         plot(results, args.plot, note)
     if args.jobs_matrix:
