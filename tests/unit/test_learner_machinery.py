@@ -53,17 +53,19 @@ def _observe(network: NetworkModel, t: float, action: int) -> dict[str, Observat
 
 
 def test_one_shared_table_for_intersections_of_one_kind() -> None:
-    controller = maql(ControllerOptions(decision_interval_s=1))
+    controller = maql(ControllerOptions(decision_interval_s=1, learner_state="compact"))
     _ready(controller)
     tables = {id(run.agent.table) for run in controller._agents.values()}
     assert len(tables) == 1
-    unshared = maql(ControllerOptions(decision_interval_s=1, share=False))
+    unshared = maql(ControllerOptions(decision_interval_s=1, learner_state="compact", share=False))
     _ready(unshared)
     assert len({id(run.agent.table) for run in unshared._agents.values()}) == 2
 
 
 def test_unfamiliar_states_act_as_max_pressure_and_are_counted() -> None:
-    controller = maql(ControllerOptions(decision_interval_s=1, fallback_visits=1000))
+    controller = maql(
+        ControllerOptions(decision_interval_s=1, learner_state="compact", fallback_visits=1000)
+    )
     network = _ready(controller)
     controller._epsilon_today = 0.0  # no exploration: every unfamiliar decision falls back
     for t in range(5):
@@ -77,12 +79,14 @@ def test_unfamiliar_states_act_as_max_pressure_and_are_counted() -> None:
 
 
 def test_frozen_evaluation_changes_no_q_value(tmp_path: Path) -> None:
-    trainer = maql(ControllerOptions(decision_interval_s=1, fallback_visits=0))
+    trainer = maql(
+        ControllerOptions(decision_interval_s=1, learner_state="compact", fallback_visits=0)
+    )
     network = _ready(trainer)
     for t in range(30):
         trainer.decide(float(t), _observe(network, float(t), (t // 3) % 4))
     trainer.save_policy(tmp_path / "p.npz")
-    frozen = maql(ControllerOptions(decision_interval_s=1, greedy=True))
+    frozen = maql(ControllerOptions(decision_interval_s=1, learner_state="compact", greedy=True))
     frozen.load_policy(tmp_path / "p.npz")
     network = _ready(frozen)
     # loading re-shares the table that the file stores once per intersection
@@ -97,8 +101,9 @@ def test_frozen_evaluation_changes_no_q_value(tmp_path: Path) -> None:
 def test_marl_uses_the_same_machinery_without_pedestrians() -> None:
     options = ControllerOptions()
     m, v = from_options(options, pedestrians=True), from_options(options, pedestrians=False)
-    assert m.state == v.state == "compact" and m.share and v.share
+    assert m.state == v.state == "phase" and m.share and v.share
     assert m.semi_mdp and v.semi_mdp and m.fallback_visits == v.fallback_visits > 0
+    assert m.phase.pedestrians and not v.phase.pedestrians
     assert m.compact.pedestrians and not v.compact.pedestrians
     assert not v.neighbours and not v.per_person
     assert marl(options).name == "marl"

@@ -215,7 +215,7 @@ def test_frozen_phase_policy_changes_no_value(tmp_path: Path) -> None:
         frozen.decide(float(t), _observe(network, float(t), (t // 3) % 4))
     assert {s: list(table.values(s)) for s in table.states()} == before
     # a compact-state run refuses the phase policy
-    compact = maql(ControllerOptions(decision_interval_s=1, greedy=True))
+    compact = maql(ControllerOptions(decision_interval_s=1, greedy=True, learner_state="compact"))
     compact.load_policy(tmp_path / "p.npz")
     with pytest.raises(ConfigError):
         _ready(compact)

@@ -32,7 +32,7 @@ from crosslight.control.reward import RewardWeights
 from crosslight.control.state import parse_bin_edges
 from crosslight.errors import ConfigError, CrosslightError
 
-STATE_KINDS: Final = ("compact", "queues", "phase")
+STATE_KINDS: Final = ("phase", "compact", "queues")
 EXPLORATIONS: Final = ("eps", "boltzmann", "ucb", "greedy")
 
 
@@ -122,7 +122,7 @@ class LearnerOptions:
         False, "Learners: the paper's own settings (sec. V).", switch_only=True
     )
     learner_state: str = _option(
-        "compact", "Learners' state: compact, phase (per candidate) or queues (S_i)."
+        "phase", "Learners' state: phase (per candidate), compact or queues (S_i)."
     )
     # measured on validation seeds: the pressure and elapsed-green features hurt, so off
     pressure_state: bool = _option(False, "Compact state: the binned pressure difference.")
