@@ -95,6 +95,7 @@ CONFIGS: dict[str, tuple[str, tuple[str, ...]]] = {
     "maql-phase-no-fallback": ("maql", ("--learner-state", "phase", "--fallback-visits", "0")),
     "maql-phase-no-long-wait": ("maql", ("--learner-state", "phase", "--long-wait", "0")),
     "maql-phase-per-person": ("maql", ("--learner-state", "phase", "--per-person")),
+    "maql-phase-no-semi-mdp": ("maql", ("--learner-state", "phase", "--no-semi-mdp")),
     "maql-pressure-queues-state": (
         "maql",
         ("--elapsed-state", "--pressure-state", "--learner-state", "queues"),
