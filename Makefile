@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 	@echo "matplotlib, ...; about 2 minutes the first time, pip is quiet meanwhile)"
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[dev,resco,rl]"
+	$(BIN)/python -m pip install --quiet -e ".[dev,resco,rl,ray]"
 	touch $(STAMP)
 	@echo "$(VENV) ready: $(BIN)/crosslight"
 
