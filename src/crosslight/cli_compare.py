@@ -29,6 +29,7 @@ from rich.table import Table
 from crosslight.cli_options import given_options, with_controller_options
 from crosslight.errors import ConfigError, CrosslightError, Stopped
 from crosslight.experiment import store
+from crosslight.experiment.backends import BackendChoice
 from crosslight.experiment.checks import check_cache_writable
 from crosslight.experiment.metrics import RunMetrics
 from crosslight.experiment.plan import (
@@ -41,7 +42,13 @@ from crosslight.experiment.plan import (
     parse_list,
 )
 from crosslight.experiment.runner import RunSettings, StepProgress
-from crosslight.experiment.scheduler import CompareOutcome, Redo, execute
+from crosslight.experiment.scheduler import (
+    CompareOutcome,
+    LocalProcesses,
+    OpenBackend,
+    Redo,
+    execute,
+)
 from crosslight.experiment.summary import (
     RunFailure,
     Summary,
@@ -98,7 +105,28 @@ def compare_command(
         ),
     ] = None,
     jobs: Annotated[
-        int | None, typer.Option(help="Runs at once, one process each. Default: cores.")
+        int | None,
+        typer.Option(
+            help="Runs at once, one process each (with --backend ray and no --address: the "
+            "local Ray's CPUs; with --address: at most this many tasks). Default: cores "
+            "(with --address: the cluster's CPUs)."
+        ),
+    ] = None,
+    backend: Annotated[
+        str,
+        typer.Option(
+            help="Where the runs execute: processes (spawned on this machine) or ray (Ray "
+            "tasks: a local Ray started for the call, or the cluster at --address; needs "
+            "the ray extra)."
+        ),
+    ] = "processes",
+    address: Annotated[
+        str | None,
+        typer.Option(
+            help="With --backend ray: the Ray cluster to use (ray://HOST:10001, HOST:6379 or "
+            "auto); --out must then be on a filesystem every node shares. Default: a local "
+            "Ray for this call."
+        ),
     ] = None,
     out: Annotated[
         Path, typer.Option(help="Results folder (resumable: finished runs are kept).")
@@ -163,6 +191,7 @@ def compare_command(
         request = apply_study(request, read_study(config), given_options(ctx))
     if not request.scenario:
         raise ConfigError("--scenario is missing (give it, or scenario = ... in --config)")
+    where = open_backend(BackendChoice.parse(backend), address, jobs)
     resolved = make_plan(request)
     plan = resolved.plan
     if resolved.unavailable:
@@ -173,30 +202,52 @@ def compare_command(
     store.check_writable_folder(plan.out)
     check_cache_writable()
     with store.locked(plan.out):
-        code = run_compare(plan)
+        code = run_compare(plan, where)
     sys.exit(code)
 
 
+def open_backend(
+    choice: BackendChoice, address: str | None, jobs: int | None
+) -> OpenBackend | None:
+    """The backend ``--backend``/``--address`` ask for (``None``: local processes); checked
+    before any work, so a missing Ray is one error line."""
+    if choice is not BackendChoice.RAY:
+        if address is not None:
+            raise ConfigError(
+                "--address applies to --backend ray only: add --backend ray, or leave --address out"
+            )
+        return None
+    from crosslight.experiment.backends_ray import RayCluster, require_ray
+
+    require_ray()
+    return RayCluster(address, max_running=jobs if address is not None else None)
+
+
 def execute_with_progress(
-    plan: ComparePlan, runs: Sequence[RunSettings], header: str
+    plan: ComparePlan,
+    runs: Sequence[RunSettings],
+    header: str,
+    backend: OpenBackend | None = None,
 ) -> tuple[CompareOutcome, float] | int:
-    """Print ``header``, execute ``plan`` under the progress display: the outcome and its
-    wall seconds, or the exit code of a stop while starting (nothing to keep then)."""
+    """Print ``header``, execute ``plan`` under the progress display (on ``backend``, local
+    processes by default): the outcome and its wall seconds, or the exit code of a stop
+    while starting (nothing to keep then)."""
     err_console.print(header, markup=False, highlight=False, soft_wrap=True)
     started = time.perf_counter()
     display = RichDisplay(runs)
     try:
         with display:
-            outcome = execute(plan, display)
+            outcome = execute(plan, display, backend)
     except KeyboardInterrupt as exc:
         err_console.print("interrupted", markup=False)
         return exc.exit_code if isinstance(exc, Stopped) else 130
     return outcome, time.perf_counter() - started
 
 
-def run_compare(plan: ComparePlan) -> int:
-    """Execute ``plan`` with a progress display, summarise and report; return the exit code.
-    The caller holds the results folder's lock."""
+def run_compare(plan: ComparePlan, backend: OpenBackend | None = None) -> int:
+    """Execute ``plan`` (on ``backend``, local processes by default) with a progress display,
+    summarise and report; return the exit code. The caller holds the results folder's
+    lock."""
     runs = [settings for settings, _needs in plan.work()]
     total = len(runs)
     trainings = [s for s in runs if s.role == "train"]
@@ -209,13 +260,14 @@ def run_compare(plan: ComparePlan) -> int:
             f" ({_n(len(trainings), 'training run')}, each policy then evaluated frozen "
             "on every seed)"
         )
+    where = (backend or LocalProcesses()).describe(plan, total)
     header = (
         f"{_n(total, 'run')}: {_n(len(plan.controllers), 'controller')} × "
         f"{_n(len(plan.ped_rates), 'pedestrian rate')} × {_n(len(plan.seeds), 'seed')} on "
-        f"{plan.scenario}, {plan.duration_s} s{training}; {min(plan.jobs, total)} at once "
+        f"{plan.scenario}, {plan.duration_s} s{training}; {where} "
         f"→ {plan.out}"
     )
-    executed = execute_with_progress(plan, runs, header)
+    executed = execute_with_progress(plan, runs, header, backend)
     if isinstance(executed, int):
         return executed
     outcome, elapsed = executed

@@ -29,6 +29,7 @@ import signal
 import traceback
 from collections import deque
 from collections.abc import Iterable, Iterator, Sequence
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from multiprocessing import connection
 from multiprocessing.process import BaseProcess
@@ -38,6 +39,7 @@ from typing import Any, Protocol
 from crosslight.control.registry import ControllerEntry, registered_entries, restore_registered
 from crosslight.errors import Stopped, error_line
 from crosslight.experiment import store
+from crosslight.experiment.backends import BackendEvent, Ended, Progressed, RunBackend
 from crosslight.experiment.plan import ComparePlan
 from crosslight.experiment.runner import RunSettings, StepProgress, job_damage, job_finished
 from crosslight.experiment.summary import RunFailure
@@ -194,10 +196,27 @@ def _child_main(
     events.send(("done", None))
 
 
-def execute(plan: ComparePlan, observer: CompareObserver | None = None) -> CompareOutcome:
+class OpenBackend(Protocol):
+    """A backend as :func:`execute` takes it: opened only when there is something to run (a
+    resumed study that is complete starts no processes and no Ray), closed when it returns."""
+
+    def __call__(self, plan: ComparePlan) -> AbstractContextManager[RunBackend]: ...
+
+    def describe(self, plan: ComparePlan, runs: int) -> str:
+        """How the runs will execute, for the header line (e.g. ``2 at once``)."""
+        ...
+
+
+def execute(
+    plan: ComparePlan,
+    observer: CompareObserver | None = None,
+    backend: OpenBackend | None = None,
+) -> CompareOutcome:
     """Run every unfinished run of ``plan``; a stop signal ends cleanly (``outcome.interrupted``).
 
-    Children are started with ``spawn``, so a script calling this must guard its entry
+    ``backend``: where the runs execute, :class:`LocalProcesses` (spawned processes on this
+    machine) unless given, e.g. :class:`crosslight.experiment.backends_ray.RayCluster`.
+    Processes are started with ``spawn``, so a script calling this must guard its entry
     point with ``if __name__ == "__main__":`` (the ``crosslight`` command does).
     """
     from crosslight.model.build import build_network_model
@@ -230,18 +249,21 @@ def execute(plan: ComparePlan, observer: CompareObserver | None = None) -> Compa
     todo.sort(key=lambda job: -job[0].days_simulated)
     store.runs_dir(plan.out).mkdir(parents=True, exist_ok=True)
 
-    import multiprocessing
-
-    context = multiprocessing.get_context("spawn")
-    scheduler = _Scheduler(plan, todo, context, watch, outcome)
+    scheduler: _Scheduler | None = None
     try:
-        with stop_on_signals():
-            scheduler.loop()
+        with stop_on_signals(), (backend or LocalProcesses())(plan) as opened:
+            scheduler = _Scheduler(plan, todo, opened, watch, outcome)
+            try:
+                scheduler.loop()
+            except KeyboardInterrupt:
+                with _signals_ignored():
+                    scheduler.stop()  # while the backend is still open
+                raise
     except KeyboardInterrupt as exc:
         outcome.interrupted = True
         outcome.stop_signal = exc.signum if isinstance(exc, Stopped) else signal.SIGINT
-        with _signals_ignored():
-            scheduler.stop()
+        if scheduler is None:  # stopped while the backend was opening: nothing ran
+            outcome.cancelled.extend(settings for settings, _needs in todo)
     return outcome
 
 
@@ -255,29 +277,24 @@ def _signals_ignored() -> Iterator[None]:
         yield
 
 
-@dataclass
-class _Child:
-    process: BaseProcess
-    settings: RunSettings
-    events: connection.Connection
-    error: str = ""
-
-
 class _Scheduler:
+    """The part of a study that does not depend on the backend: what may start, in which
+    order, and what each ending means for the outcome and the observer."""
+
     def __init__(
         self,
         plan: ComparePlan,
         todo: Iterable[tuple[RunSettings, str]],
-        context: Any,
+        backend: RunBackend,
         observer: CompareObserver,
         outcome: CompareOutcome,
     ) -> None:
         self.plan = plan
         self.pending = deque(todo)
-        self.context = context
+        self.backend = backend
         self.observer = observer
         self.outcome = outcome
-        self.running: dict[str, _Child] = {}
+        self.running: dict[str, RunSettings] = {}
         self.failed_ids: set[str] = set()
 
     def _next(self) -> RunSettings | None:
@@ -300,23 +317,92 @@ class _Scheduler:
 
     def loop(self) -> None:
         while self.pending or self.running:
-            while self.pending and len(self.running) < self.plan.jobs:
+            while self.pending and len(self.running) < self.backend.slots:
                 job = self._next()
                 if job is None:
                     break
-                self._start(job)
-            self._drain(timeout_s=0.2)
-            for run_id, child in list(self.running.items()):
-                if not child.process.is_alive():
-                    child.process.join()
-                    self._drain(timeout_s=0.0)  # its last message was sent before it exited
-                    self._settle(run_id)
+                self.backend.start(job)
+                self.running[job.run_id] = job
+                self.observer.started(job)
+            if not self.running:
+                continue  # _next failed every job left (their training runs failed)
+            for event in self.backend.wait(timeout_s=0.2):
+                if isinstance(event, Progressed):
+                    if event.settings.run_id in self.running:
+                        self.observer.progressed(event.settings, event.progress)
+                else:
+                    self._settle(event)
 
-    def _start(self, settings: RunSettings) -> None:
+    def _settle(self, ended: Ended) -> None:
+        settings = self.running.pop(ended.settings.run_id)
+        if not ended.error and job_finished(self.plan.out, settings):
+            self.outcome.ran.append(settings)
+            self.observer.finished(settings)
+            return
+        failure = RunFailure(settings.run_id, ended.error or "its run folder is incomplete")
+        self.failed_ids.add(settings.run_id)
+        self.outcome.failed.append(failure)
+        self.observer.failed(settings, failure)
+
+    def stop(self) -> None:
+        """A stop signal: cancel what has not started, end what runs, keep what finished."""
+        self.backend.stop()
+        for settings in self.running.values():
+            # A run that completed just before the signal is kept like any other.
+            if job_finished(self.plan.out, settings):
+                self.outcome.ran.append(settings)
+            else:
+                self.outcome.cancelled.append(settings)
+        self.running.clear()
+        self.outcome.cancelled.extend(settings for settings, _needs in self.pending)
+        self.pending.clear()
+
+
+class LocalProcesses:
+    """The default backend: spawned processes on this machine, ``plan.jobs`` at a time."""
+
+    @contextlib.contextmanager
+    def __call__(self, plan: ComparePlan) -> Iterator[ProcessBackend]:
+        """Any child still running when the block ends is terminated."""
+        import multiprocessing
+
+        backend = ProcessBackend(plan.out, plan.jobs, multiprocessing.get_context("spawn"))
+        try:
+            yield backend
+        finally:
+            backend.stop()
+
+    def describe(self, plan: ComparePlan, runs: int) -> str:
+        return f"{min(plan.jobs, runs)} at once"
+
+
+@dataclass
+class _Child:
+    process: BaseProcess
+    settings: RunSettings
+    events: connection.Connection
+    error: str = ""
+
+
+class ProcessBackend:
+    """One freshly spawned process per run (see the module's docstring), reporting over its
+    own pipe."""
+
+    def __init__(self, out: Path, jobs: int, context: Any) -> None:
+        self.out = out
+        self.jobs = jobs
+        self.context = context
+        self.running: dict[str, _Child] = {}
+
+    @property
+    def slots(self) -> int:
+        return self.jobs
+
+    def start(self, settings: RunSettings) -> None:
         reader, writer = self.context.Pipe(duplex=False)
         process = self.context.Process(
             target=_child_main,
-            args=(settings, self.plan.out, writer, os.getpid(), registered_entries()),
+            args=(settings, self.out, writer, os.getpid(), registered_entries()),
             name=f"crosslight-run-{settings.run_id}",
             daemon=True,  # terminated when the parent exits normally
         )
@@ -324,9 +410,22 @@ class _Scheduler:
             process.start()
         writer.close()  # the child holds its end: EOF here once it exits
         self.running[settings.run_id] = _Child(process, settings, reader)
-        self.observer.started(settings)
 
-    def _drain(self, timeout_s: float) -> None:
+    def wait(self, timeout_s: float) -> list[BackendEvent]:
+        events: list[BackendEvent] = []
+        self._drain(events, timeout_s)
+        for run_id, child in list(self.running.items()):
+            if not child.process.is_alive():
+                child.process.join()
+                self._drain(events, timeout_s=0.0)  # its last message was sent before it exited
+                del self.running[run_id]
+                child.events.close()
+                code = child.process.exitcode
+                error = "" if code == 0 else child.error or f"run process died (exit code {code})"
+                events.append(Ended(child.settings, error))
+        return events
+
+    def _drain(self, events: list[BackendEvent], timeout_s: float) -> None:
         readers = {child.events: child for child in self.running.values()}
         if not readers:
             return
@@ -340,40 +439,19 @@ class _Scheduler:
                 except (EOFError, OSError, ValueError):  # exited, or killed mid-message
                     break
                 if kind == "step":
-                    self.observer.progressed(child.settings, payload)
+                    events.append(Progressed(child.settings, payload))
                 elif kind == "failed":
                     child.error = str(payload)
 
-    def _settle(self, run_id: str) -> None:
-        child = self.running.pop(run_id)
-        child.events.close()
-        process, settings = child.process, child.settings
-        if process.exitcode == 0 and job_finished(self.plan.out, settings):
-            self.outcome.ran.append(settings)
-            self.observer.finished(settings)
-            return
-        error = child.error or f"run process died (exit code {process.exitcode})"
-        failure = RunFailure(run_id, error)
-        self.failed_ids.add(run_id)
-        self.outcome.failed.append(failure)
-        self.observer.failed(settings, failure)
-
-    def stop(self) -> None:
-        """A stop signal: cancel what has not started, terminate what runs, keep what
-        finished."""
+    def stop(self) -> list[RunSettings]:
+        stopped = [child.settings for child in self.running.values()]
         for child in self.running.values():
             child.process.terminate()
-        for run_id, child in list(self.running.items()):
+        for child in self.running.values():
             child.process.join(timeout=10)
             if child.process.is_alive():
                 child.process.kill()
                 child.process.join()
             child.events.close()
-            # A run that completed just before the signal is kept like any other.
-            if job_finished(self.plan.out, child.settings):
-                self.outcome.ran.append(child.settings)
-            else:
-                self.outcome.cancelled.append(child.settings)
-            del self.running[run_id]
-        self.outcome.cancelled.extend(settings for settings, _needs in self.pending)
-        self.pending.clear()
+        self.running.clear()
+        return stopped
