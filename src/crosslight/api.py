@@ -23,6 +23,7 @@ from crosslight.control.options import ControllerOptions, parse_actions
 from crosslight.control.registry import resolve_factory
 from crosslight.control.timing import parse_timing
 from crosslight.experiment import store
+from crosslight.experiment.backends import open_backend
 from crosslight.experiment.checks import (
     check_cache_writable,
     check_run_inputs,
@@ -239,6 +240,8 @@ def compare(
     train_runs: int | None = None,
     report: bool = True,
     options: Mapping[str, Any] | None = None,
+    backend: str = "processes",
+    address: str | None = None,
 ) -> Comparison:
     """Run an experiment as ``crosslight compare`` does (parallel, resumable) and write
     ``summary.csv`` and, if ``report``, ``report.md``/``report.html``.
@@ -249,8 +252,11 @@ def compare(
     paper's protocol) or ``"frozen,online"``. Runs execute in spawned processes: a script
     calling this needs an ``if __name__ == "__main__":`` guard. ``options``: any other
     controller option by name, as ``crosslight run`` takes them (e.g. ``{"epsilon": 0.1}``;
-    :class:`~crosslight.control.options.ControllerOptions`).
+    :class:`~crosslight.control.options.ControllerOptions`). ``backend="ray"``: the runs as
+    Ray tasks (the ``ray`` extra), on a local Ray or the cluster at ``address``, as
+    ``compare --backend ray --address`` does.
     """
+    where = open_backend(backend, address, jobs)
     resolved = make_plan(
         PlanRequest(
             scenario=scenario,
@@ -274,7 +280,7 @@ def compare(
     store.check_writable_folder(plan.out)
     check_cache_writable()
     with store.locked(plan.out):
-        outcome = execute(plan)
+        outcome = execute(plan, backend=where)
         finished = outcome.finished_runs()
         summary = summarise_runs(plan.out, [s.run_id for s in finished])
         result = Comparison(plan, outcome, summary.path)

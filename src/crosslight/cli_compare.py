@@ -29,7 +29,7 @@ from rich.table import Table
 from crosslight.cli_options import given_options, with_controller_options
 from crosslight.errors import ConfigError, CrosslightError, Stopped
 from crosslight.experiment import store
-from crosslight.experiment.backends import BackendChoice
+from crosslight.experiment.backends import OpenBackend, open_backend
 from crosslight.experiment.checks import check_cache_writable
 from crosslight.experiment.metrics import RunMetrics
 from crosslight.experiment.plan import (
@@ -45,7 +45,6 @@ from crosslight.experiment.runner import RunSettings, StepProgress
 from crosslight.experiment.scheduler import (
     CompareOutcome,
     LocalProcesses,
-    OpenBackend,
     Redo,
     execute,
 )
@@ -191,7 +190,7 @@ def compare_command(
         request = apply_study(request, read_study(config), given_options(ctx))
     if not request.scenario:
         raise ConfigError("--scenario is missing (give it, or scenario = ... in --config)")
-    where = open_backend(BackendChoice.parse(backend), address, jobs)
+    where = open_backend(backend, address, jobs)
     resolved = make_plan(request)
     plan = resolved.plan
     if resolved.unavailable:
@@ -204,23 +203,6 @@ def compare_command(
     with store.locked(plan.out):
         code = run_compare(plan, where)
     sys.exit(code)
-
-
-def open_backend(
-    choice: BackendChoice, address: str | None, jobs: int | None
-) -> OpenBackend | None:
-    """The backend ``--backend``/``--address`` ask for (``None``: local processes); checked
-    before any work, so a missing Ray is one error line."""
-    if choice is not BackendChoice.RAY:
-        if address is not None:
-            raise ConfigError(
-                "--address applies to --backend ray only: add --backend ray, or leave --address out"
-            )
-        return None
-    from crosslight.experiment.backends_ray import RayCluster, require_ray
-
-    require_ray()
-    return RayCluster(address, max_running=jobs if address is not None else None)
 
 
 def execute_with_progress(

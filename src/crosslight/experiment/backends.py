@@ -19,11 +19,13 @@ backend cannot make a damaged or missing run count as done.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import Protocol
 
 from crosslight.errors import ConfigError
+from crosslight.experiment.plan import ComparePlan
 from crosslight.experiment.runner import RunSettings, StepProgress
 
 
@@ -85,3 +87,34 @@ class RunBackend(Protocol):
         """A stop signal: end every started run that has not ended, and return them (the
         scheduler keeps those that completed just before, from their folders)."""
         ...
+
+
+class OpenBackend(Protocol):
+    """A backend as :func:`execute` takes it: opened only when there is something to run (a
+    resumed study that is complete starts no processes and no Ray), closed when it returns."""
+
+    def __call__(self, plan: ComparePlan) -> AbstractContextManager[RunBackend]: ...
+
+    def describe(self, plan: ComparePlan, runs: int) -> str:
+        """How the runs will execute, for the header line (e.g. ``2 at once``)."""
+        ...
+
+
+def open_backend(
+    choice: BackendChoice | str, address: str | None = None, jobs: int | None = None
+) -> OpenBackend | None:
+    """The backend ``--backend``/``--address`` ask for (``None``: local processes, the
+    scheduler's default), checked before any work: a missing Ray is one :class:`ConfigError`
+    saying how to install it. ``jobs`` caps the tasks at once on a cluster."""
+    if not isinstance(choice, BackendChoice):
+        choice = BackendChoice.parse(choice)
+    if choice is not BackendChoice.RAY:
+        if address is not None:
+            raise ConfigError(
+                "--address applies to --backend ray only: add --backend ray, or leave --address out"
+            )
+        return None
+    from crosslight.experiment.backends_ray import RayCluster, require_ray
+
+    require_ray()
+    return RayCluster(address, max_running=jobs if address is not None else None)

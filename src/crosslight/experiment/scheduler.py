@@ -29,7 +29,6 @@ import signal
 import traceback
 from collections import deque
 from collections.abc import Iterable, Iterator, Sequence
-from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from multiprocessing import connection
 from multiprocessing.process import BaseProcess
@@ -39,7 +38,13 @@ from typing import Any, Protocol
 from crosslight.control.registry import ControllerEntry, registered_entries, restore_registered
 from crosslight.errors import Stopped, error_line
 from crosslight.experiment import store
-from crosslight.experiment.backends import BackendEvent, Ended, Progressed, RunBackend
+from crosslight.experiment.backends import (
+    BackendEvent,
+    Ended,
+    OpenBackend,
+    Progressed,
+    RunBackend,
+)
 from crosslight.experiment.plan import ComparePlan
 from crosslight.experiment.runner import RunSettings, StepProgress, job_damage, job_finished
 from crosslight.experiment.summary import RunFailure
@@ -194,17 +199,6 @@ def _child_main(
             events.send(("failed", error_line(exc)))
         raise SystemExit(1) from None
     events.send(("done", None))
-
-
-class OpenBackend(Protocol):
-    """A backend as :func:`execute` takes it: opened only when there is something to run (a
-    resumed study that is complete starts no processes and no Ray), closed when it returns."""
-
-    def __call__(self, plan: ComparePlan) -> AbstractContextManager[RunBackend]: ...
-
-    def describe(self, plan: ComparePlan, runs: int) -> str:
-        """How the runs will execute, for the header line (e.g. ``2 at once``)."""
-        ...
 
 
 def execute(
