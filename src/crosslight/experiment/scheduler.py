@@ -1,6 +1,9 @@
 """Run a :class:`~crosslight.experiment.plan.ComparePlan`'s jobs in parallel processes.
 
-:func:`execute` runs them, ``jobs`` at a time, each in its own freshly *spawned* process:
+:func:`execute` is the scheduler every backend shares (resume, dependencies, the observer,
+the outcome, stops; the contract is :mod:`crosslight.experiment.backends`). Its default
+backend, :class:`ProcessBackend`, runs them ``jobs`` at a time, each in its own freshly
+*spawned* process:
 libsumo holds one simulation per process, and a fresh process per run means a SUMO crash
 (even a segfault) fails only its own run. We manage the processes ourselves rather than through
 ``concurrent.futures.ProcessPoolExecutor`` because the pool can neither terminate a running
