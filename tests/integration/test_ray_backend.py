@@ -108,6 +108,7 @@ def test_ctrl_c_cancels_the_ray_tasks_and_a_rerun_resumes(tmp_path: Path) -> Non
     _stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr and "cancelled (interrupted)" in stderr
+    assert "Ray tasks on a local Ray, 1 at once" in stderr
     done = sorted(p.name for p in runs.glob("*") if is_done(p))
     assert 1 <= len(done) < 3
     assert sorted(read_summary(tmp_path / "summary.csv")["run_id"]) == done

@@ -160,7 +160,9 @@ class RayBackend:
         try:
             host, error = self.ray.get(ref)
         except self.ray.exceptions.RayError as exc:  # the worker died, or was cancelled
-            return Ended(settings, f"Ray task failed: {error_line(exc).splitlines()[0]}")
+            lines = str(exc).strip().splitlines()  # Ray's messages run over many lines
+            first = " ".join(lines[0].split()) if lines else ""
+            return Ended(settings, f"Ray task failed: {type(exc).__name__}: {first}")
         if error or job_finished(self.out, settings):
             return Ended(settings, error)
         return Ended(
