@@ -6,6 +6,7 @@ A local Ray costs several seconds to start, so each test starts it once or twice
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -92,6 +93,37 @@ def test_ray_reproduces_the_summary_of_local_processes_and_resumes(
 
     again = study(tmp_path / "ray", "ray")  # resume: everything is there, Ray not started
     assert len(again.outcome.resumed) == 3 and not again.outcome.ran
+
+
+def make_crash(options: ControllerOptions) -> Controller:
+    """A controller whose worker dies as a segfaulting SUMO would take it down (only in a Ray
+    task: in the test's own process it raises)."""
+    del options
+    import ray
+
+    if ray.get_runtime_context().get_task_id() is None:
+        raise RuntimeError("make_crash called outside a Ray task")
+    with Path(os.environ["CROSSLIGHT_TEST_CRASHES"]).open("a") as log:
+        log.write(f"{os.getpid()}\n")
+    os._exit(3)
+
+
+def test_a_dying_worker_fails_only_its_run_and_is_not_retried(
+    fixed_copy: str, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    register("crash", make_crash)
+    crashes = tmp_path / "crashes.txt"
+    monkeypatch.setenv("CROSSLIGHT_TEST_CRASHES", str(crashes))  # a local Ray inherits it
+    result = crosslight.compare(
+        "grid", ["crash", fixed_copy], ped_rates=["low"], seeds=1, duration_s=120, jobs=2,
+        out=tmp_path / "study", preset="demo", report=False, backend="ray",
+    )  # fmt: skip
+    assert [s.controller for s in result.outcome.ran] == [fixed_copy]
+    (failure,) = result.outcome.failed
+    assert failure.error.startswith("Ray task failed: ") and "\n" not in failure.error
+    assert result.outcome.exit_code == 1
+    assert len(crashes.read_text().splitlines()) == 1  # not retried
+    assert list(pd.read_csv(tmp_path / "study" / "summary.csv")["controller"]) == [fixed_copy]
 
 
 def test_ctrl_c_cancels_the_ray_tasks_and_a_rerun_resumes(tmp_path: Path) -> None:
