@@ -32,10 +32,25 @@ def crosslight_cli(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([*CLI, *args], capture_output=True, text=True, check=False, timeout=300)
 
 
-def popen(*args: str) -> subprocess.Popen[str]:
+def popen_in_own_group(*args: str) -> subprocess.Popen[str]:
+    """The CLI as a terminal runs it: the leader of its own process group (a terminal's
+    Ctrl-C goes to the whole group, a local Ray's processes included)."""
     return subprocess.Popen(
-        [*CLI, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+        [*CLI, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
+    )  # fmt: skip
+
+
+def processes_in_group(group: int) -> list[int]:
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if os.getpgid(int(entry.name)) == group:
+                    found.append(int(entry.name))
+            except OSError:  # gone meanwhile
+                continue
+    return found
 
 
 def is_done(folder: Path) -> bool:
@@ -130,13 +145,13 @@ def test_ctrl_c_cancels_the_ray_tasks_and_a_rerun_resumes(tmp_path: Path) -> Non
     args = ("compare", "--scenario", "grid", "--controllers", "sumo-static",
             "--ped-rates", "high", "--seeds", "3", "--duration", "250", "--jobs", "1",
             "--out", str(tmp_path), "--backend", "ray")  # fmt: skip
-    proc = popen(*args)
+    proc = popen_in_own_group(*args)
     runs = tmp_path / "runs"
     deadline = time.monotonic() + 120
     while not any(is_done(p) for p in runs.glob("*")) and time.monotonic() < deadline:
         time.sleep(0.2)
     time.sleep(0.5)  # the second task is under way (its fresh worker alone takes longer)
-    proc.send_signal(signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C on a terminal
     _stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr and "cancelled (interrupted)" in stderr
@@ -146,6 +161,7 @@ def test_ctrl_c_cancels_the_ray_tasks_and_a_rerun_resumes(tmp_path: Path) -> Non
     assert sorted(read_summary(tmp_path / "summary.csv")["run_id"]) == done
     time.sleep(1.0)  # a task left running would finish its run now
     assert sorted(p.name for p in runs.glob("*") if is_done(p)) == done
+    assert processes_in_group(proc.pid) == []  # no Ray process (worker, raylet) left
 
     # the stop left a folder local processes resume (the store is the same)
     resumed = crosslight_cli(*args[:-2])

@@ -6,17 +6,24 @@ only counts as finished if its folder is on disk (here: never).
 
 from __future__ import annotations
 
+import os
+import signal
 from collections.abc import Sequence
 from pathlib import Path
 
 import pytest
 
-from crosslight.errors import ConfigError
+from crosslight.errors import ConfigError, Stopped
 from crosslight.experiment.backends import BackendChoice, BackendEvent, Ended, open_backend
 from crosslight.experiment.backends_ray import run_task
 from crosslight.experiment.plan import ComparePlan
 from crosslight.experiment.runner import RunSettings
-from crosslight.experiment.scheduler import CompareOutcome, SilentObserver, _Scheduler
+from crosslight.experiment.scheduler import (
+    CompareOutcome,
+    SilentObserver,
+    _Scheduler,
+    stop_on_signals,
+)
 from crosslight.scenarios.base import PedRate
 
 
@@ -120,3 +127,15 @@ def test_the_backend_choice_is_checked() -> None:
         open_backend("dask")
     with pytest.raises(ConfigError, match="--address applies to --backend ray only"):
         open_backend("processes", address="auto")
+
+
+def test_the_stop_signal_is_kept_where_a_library_cannot_lose_it() -> None:
+    # Ray's ray.wait turns the handler's Stopped into a plain KeyboardInterrupt: the signal
+    # must still be known, for the exit code (143 for SIGTERM, not 130)
+    with pytest.raises(KeyboardInterrupt) as caught, stop_on_signals() as received:
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+        except Stopped:
+            raise KeyboardInterrupt from None
+    assert type(caught.value) is KeyboardInterrupt
+    assert received.signum == signal.SIGTERM

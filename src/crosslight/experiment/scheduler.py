@@ -56,22 +56,30 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
+@dataclass
+class StopSignal:
+    """The stop signal :func:`stop_on_signals` received, 0 before one arrives. Kept here as
+    well as in the exception: a library that blocks in C code may turn the handler's
+    :class:`Stopped` into a plain ``KeyboardInterrupt`` (Ray's ``ray.wait`` does)."""
+
+    signum: int = 0
+
+
 @contextlib.contextmanager
-def stop_on_signals() -> Iterator[None]:
+def stop_on_signals() -> Iterator[StopSignal]:
     """Turn SIGTERM and SIGHUP (and SIGINT) into :class:`Stopped` in the ``with`` block, once:
     a second signal while stopping is ignored, so the clean-up finishes. Outside the main
     thread signals are not ours to change and nothing is installed."""
-    raised = False
+    received = StopSignal()
 
     def handler(signum: int, frame: object) -> None:
-        nonlocal raised
         del frame
-        if not raised:
-            raised = True
+        if not received.signum:
+            received.signum = signum
             raise Stopped(signum)
 
     with _stop_signals_to(handler):
-        yield
+        yield received
 
 
 @contextlib.contextmanager
@@ -247,8 +255,9 @@ def execute(
     store.runs_dir(plan.out).mkdir(parents=True, exist_ok=True)
 
     scheduler: _Scheduler | None = None
+    received = StopSignal()
     try:
-        with stop_on_signals(), (backend or LocalProcesses())(plan) as opened:
+        with stop_on_signals() as received, (backend or LocalProcesses())(plan) as opened:
             scheduler = _Scheduler(plan, todo, opened, watch, outcome)
             try:
                 scheduler.loop()
@@ -258,7 +267,9 @@ def execute(
                 raise
     except KeyboardInterrupt as exc:
         outcome.interrupted = True
-        outcome.stop_signal = exc.signum if isinstance(exc, Stopped) else signal.SIGINT
+        outcome.stop_signal = (
+            exc.signum if isinstance(exc, Stopped) else received.signum or signal.SIGINT
+        )
         if scheduler is None:  # stopped while the backend was opening: nothing ran
             outcome.cancelled.extend(settings for settings, _needs in todo)
     return outcome
