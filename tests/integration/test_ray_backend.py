@@ -183,6 +183,9 @@ def test_backend_mistakes_are_one_error_line(tmp_path: Path) -> None:
     study = ("compare", "--scenario", "grid", "--controllers", "sumo-static", *out)
     _one_error_line(crosslight_cli(*study, "--backend", "dask"), "dask", "processes", "ray")
     _one_error_line(crosslight_cli(*study, "--address", "auto"), "--address", "--backend ray")
+    ray = (*study, "--backend", "ray", "--address")
+    _one_error_line(crosslight_cli(*ray, "127.0.0.1:1"), "cannot reach", "127.0.0.1:1", "ray start")
+    _one_error_line(crosslight_cli(*ray, "headnode"), "not a Ray address", "HOST:6379")
     # without Ray installed (a None in sys.modules makes `import ray` fail)
     no_ray = subprocess.run(
         [sys.executable, "-c", "import sys; sys.modules['ray'] = None; "

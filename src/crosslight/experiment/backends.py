@@ -114,7 +114,9 @@ def open_backend(
                 "--address applies to --backend ray only: add --backend ray, or leave --address out"
             )
         return None
-    from crosslight.experiment.backends_ray import RayCluster, require_ray
+    from crosslight.experiment.backends_ray import RayCluster, check_reachable, require_ray
 
     require_ray()
+    if address is not None:
+        check_reachable(address)
     return RayCluster(address, max_running=jobs if address is not None else None)

@@ -55,7 +55,9 @@ from crosslight.experiment.plan import ComparePlan
 from crosslight.experiment.runner import RunSettings, job_finished
 from crosslight.experiment.scheduler import STOP_SIGNALS
 
-INSTALL_HINT = "pip install 'crosslight[ray]' (or pip install 'ray>=2.40,<3')"
+INSTALL_HINT = "pip install 'crosslight[ray]' (or pip install 'ray[client]>=2.40,<3')"
+ADDRESS_FORMS = "ray://HOST:10001, HOST:6379 or auto"
+REACH_TIMEOUT_S = 5.0
 # Ray's own memory for task arguments and results: ours are small (settings in, a line out).
 LOCAL_OBJECT_STORE_BYTES = 80 * 1024 * 1024
 
@@ -68,6 +70,25 @@ def require_ray() -> Any:
         message = f"--backend ray needs Ray, which is not installed: {INSTALL_HINT}"
         raise ConfigError(message) from None
     return ray
+
+
+def check_reachable(address: str) -> None:
+    """One :class:`ConfigError` unless something listens at ``address``'s host and port:
+    ``ray.init`` would otherwise retry an unreachable cluster for minutes. ``auto`` (the
+    cluster this machine's ``ray start`` joined) is left to Ray."""
+    if address == "auto":
+        return
+    where = address.removeprefix("ray://")
+    host, _, port = where.rpartition(":")
+    if not host or not port.isdigit():
+        raise ConfigError(f"--address {address!r} is not a Ray address: use {ADDRESS_FORMS}")
+    try:
+        socket.create_connection((host, int(port)), timeout=REACH_TIMEOUT_S).close()
+    except OSError as exc:
+        raise ConfigError(
+            f"cannot reach the Ray cluster at {address} ({exc.strerror or exc}): check "
+            f"--address ({ADDRESS_FORMS}) and that the cluster is up (ray start --head)"
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -96,7 +117,14 @@ class RayCluster:
                 )
                 slots = plan.jobs
             else:
-                ray.init(address=self.address, log_to_driver=False, logging_level=logging.WARNING)
+                try:
+                    ray.init(
+                        address=self.address, log_to_driver=False, logging_level=logging.WARNING
+                    )
+                except (ConnectionError, ValueError, RuntimeError) as exc:
+                    raise ConfigError(
+                        f"cannot use the Ray cluster at {self.address}: {error_line(exc)}"
+                    ) from None
                 cpus = int(ray.cluster_resources().get("CPU", 1))
                 slots = max(1, min(cpus, self.max_running or cpus))
             for s, handler in kept.items():
