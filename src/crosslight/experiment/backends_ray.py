@@ -16,7 +16,7 @@ observer's events and the summary do not depend on the backend.
   (never retried: ``max_retries=0``).
 - **The driver's process context**, as a spawned child gets it: the task changes to the
   driver's working directory (relative paths of the plan: ``--out``, policies, route files)
-  and puts the driver's ``sys.path`` before its own; then it unpickles the registered
+  and adds the driver's ``sys.path`` entries it lacks to its own; then it unpickles the registered
   controllers (:func:`~crosslight.control.registry.register`), so a factory importable in the
   driver (a test module, a script's folder) is importable on a local worker. On a cluster
   crosslight and any plugin's module must be installed on the nodes, and the working
@@ -226,7 +226,8 @@ def run_task(
     cwd, path = driver
     with contextlib.suppress(OSError):
         os.chdir(cwd)
-    sys.path[:0] = [p for p in path if p not in sys.path and os.path.isdir(p)]
+    # appended, not put first: on a cluster the node's own packages win
+    sys.path.extend(p for p in path if p not in sys.path and os.path.isdir(p))
     if not store.runs_dir(out).is_dir():
         return host, (
             f"results folder {Path(out).resolve()} not found on Ray node {host}: on a Ray "
