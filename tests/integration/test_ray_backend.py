@@ -106,7 +106,7 @@ def test_ray_reproduces_the_summary_of_local_processes_and_resumes(
     )
     assert len(list((tmp_path / "ray" / "training").iterdir())) == 1
 
-    again = study(tmp_path / "ray", "ray")  # resume: everything is there, Ray not started
+    again = study(tmp_path / "ray", "ray")  # resume: all three read back, none run again
     assert len(again.outcome.resumed) == 3 and not again.outcome.ran
 
 
