@@ -1,0 +1,162 @@
+"""One training hour of ``maql`` against one episode of sumo-rl's tabular Q-learning, map by map.
+
+For each RESCO map (default: ``resco:cologne8``, ``resco:ingolstadt7``, ``resco:grid4x4``), in
+one invocation, whole processes alternating run by run:
+
+- **crosslight maql, one training day**: ``crosslight.experiment.runner.train`` with one
+  training day of 3,600 s (``role="train"``, ``--train-days 1``): the path ``compare`` trains
+  on. The day writes no SUMO outputs (no tripinfo, no detectors, no time series); it does
+  write the training run's checkpoint, policy and ``training.csv``. SUMO runs with
+  crosslight's own settings (emissions device on every vehicle, junction collision checks,
+  teleport after 300 s).
+- **sumo-rl QL, one episode**: the loop of sumo-rl's own tabular Q-learning example
+  (``SumoEnvironment`` through libsumo, ``LIBSUMO_AS_TRACI=1``; one ``QLAgent`` per traffic
+  light with ``EpsilonGreedy``; ``delta_time`` 5, ``min_green`` 5, its default reward and
+  observation), one episode of the same 3,600 s window of the same net and route files
+  (read from the map's ``.sumocfg``, as crosslight's ``resco:`` scenarios are), SUMO seed 1.
+
+Whole-process wall time (Python start-up, imports, the scenario from crosslight's cache,
+simulation), one warm-up round not counted, the median of ``--repeat`` runs each; the ratio
+is crosslight's median over sumo-rl's, both measured in the same invocation.
+
+    .venv/bin/python benchmarks/bench_learner.py --repeat 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+from crosslight.scenarios.resco import resco_files
+from crosslight.sim.sumo_home import sumo_home, sumo_version
+
+DEFAULT_SCENARIOS = "resco:cologne8,resco:ingolstadt7,resco:grid4x4"
+CROSSLIGHT = "crosslight maql, 1 training day"
+SUMO_RL = "sumo-rl QL, 1 episode (libsumo)"
+
+# One training day of maql, in a fresh process (the path compare trains on).
+_CROSSLIGHT_CHILD = """
+import sys, tempfile, time
+start = time.perf_counter()
+from pathlib import Path
+from crosslight.experiment.runner import RunSettings, train
+from crosslight.scenarios.base import PedRate
+scenario, duration, seed, out = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+settings = RunSettings(scenario=scenario, controller="maql", ped_rate=PedRate.NONE, seed=seed,
+                       duration_s=duration, train_days=1, role="train")
+train(settings, Path(tempfile.mkdtemp(dir=out)))  # fresh: no resume
+print(time.perf_counter() - start)
+"""
+
+# sumo-rl's tabular Q-learning example loop, one episode, libsumo.
+_SUMO_RL_CHILD = """
+import os, sys, time
+start = time.perf_counter()
+os.environ["LIBSUMO_AS_TRACI"] = "1"
+from sumo_rl import SumoEnvironment
+from sumo_rl.agents import QLAgent
+from sumo_rl.exploration import EpsilonGreedy
+net, routes = sys.argv[1], sys.argv[2]
+begin, duration, seed = (int(a) for a in sys.argv[3:6])
+env = SumoEnvironment(net_file=net, route_file=routes, use_gui=False, begin_time=begin,
+                      num_seconds=duration, min_green=5, delta_time=5, sumo_seed=seed,
+                      sumo_warnings=False)
+states = env.reset()
+agents = {
+    ts: QLAgent(starting_state=env.encode(states[ts], ts),
+                state_space=env.observation_spaces(ts), action_space=env.action_spaces(ts),
+                alpha=0.1, gamma=0.99,
+                exploration_strategy=EpsilonGreedy(initial_epsilon=0.05, min_epsilon=0.005,
+                                                   decay=1.0))
+    for ts in env.ts_ids
+}
+done = {"__all__": False}
+while not done["__all__"]:
+    actions = {ts: agent.act() for ts, agent in agents.items()}
+    s, r, done, _ = env.step(action=actions)
+    for ts in s:
+        agents[ts].learn(next_state=env.encode(s[ts], ts), reward=r[ts])
+env.close()
+print(time.perf_counter() - start)
+"""
+
+
+def timed(name: str, cmd: list[str]) -> float:
+    """Wall seconds of one whole process (measured around it, start-up included)."""
+    start = time.perf_counter()
+    done = subprocess.run(cmd, check=False, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    if done.returncode != 0:
+        raise SystemExit(f"error: {name} failed: {done.stderr[-2000:]}")
+    return wall
+
+
+def commands(scenario: str, duration: int, seed: int, work: Path) -> dict[str, list[str]]:
+    files = resco_files(scenario.removeprefix("resco:"))
+    routes = ",".join(str(p) for p in files.route_files)
+    return {
+        CROSSLIGHT: [sys.executable, "-c", _CROSSLIGHT_CHILD, scenario, str(duration), str(seed),
+                     str(work / "crosslight")],
+        SUMO_RL: [sys.executable, "-c", _SUMO_RL_CHILD, str(files.net_file), routes,
+                  str(files.begin_s), str(duration), str(seed)],
+    }  # fmt: skip
+
+
+def bench(cmds: dict[str, list[str]], repeat: int) -> dict[str, list[float]]:
+    """Every command ``repeat`` times, alternating (one warm-up round not counted)."""
+    for name, cmd in cmds.items():
+        timed(name, cmd)
+    times: dict[str, list[float]] = {name: [] for name in cmds}
+    for _ in range(repeat):
+        for name, cmd in cmds.items():
+            times[name].append(timed(name, cmd))
+    return times
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--scenarios", default=DEFAULT_SCENARIOS, help="comma-separated")
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--duration", type=int, default=3600, help="simulated seconds")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--json", type=Path, help="also write the raw times here")
+    args = parser.parse_args()
+    if args.repeat < 1 or args.duration < 1:
+        parser.exit(2, "error: --repeat and --duration must be 1 or more\n")
+    os.environ["SUMO_HOME"] = str(sumo_home())  # sumo-rl needs it; crosslight finds it itself
+    scenarios = [s for s in args.scenarios.split(",") if s]
+    bad = [s for s in scenarios if not s.startswith("resco:")]
+    if bad:
+        parser.exit(2, f"error: {', '.join(bad)}: sumo-rl runs RESCO maps only (resco:NAME)\n")
+    print(f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, SUMO {sumo_version()}, "
+          f"load average {os.getloadavg()[0]:.1f} at the start")  # fmt: skip
+    print("| map | variant | median wall time | ratio to sumo-rl | runs |")
+    print("|---|---|---|---|---|")
+    raw: dict[str, dict[str, list[float]]] = {}
+    for scenario in scenarios:
+        with tempfile.TemporaryDirectory(prefix="crosslight-bench-learner-") as tmp:
+            (Path(tmp) / "crosslight").mkdir()
+            times = bench(commands(scenario, args.duration, args.seed, Path(tmp)), args.repeat)
+        raw[scenario] = times
+        base = statistics.median(times[SUMO_RL])
+        for name, t in times.items():
+            med = statistics.median(t)
+            print(f"| {scenario} | {name} | {med:.2f} s | {med / base:.2f}x | "
+                  f"{min(t):.2f}–{max(t):.2f} s |", flush=True)  # fmt: skip
+    print(f"load average {os.getloadavg()[0]:.1f} at the end")
+    if args.json is not None:
+        args.json.write_text(json.dumps(raw, indent=1))
+
+
+if __name__ == "__main__":
+    main()
