@@ -67,9 +67,7 @@ class SimConfig:
             "--seed", str(self.seed),
             "--step-length", str(self.step_length_s),
             "--time-to-teleport", str(self.time_to_teleport_s),
-            "--collision.check-junctions", "true",
             "--collision.action", "warn",
-            "--device.emissions.probability", "1",
             "--no-step-log", "true",
             "--duration-log.disable", "true",
             "--no-warnings", "true",
@@ -79,8 +77,14 @@ class SimConfig:
         if self.additional_files:
             cmd += ["--additional-files", ",".join(str(p) for p in self.additional_files)]
         if self.out_dir is not None:
+            # Only a day whose outputs are kept pays for what they report: the emissions
+            # device feeds tripinfo, the junction checks feed collisions.xml (a training
+            # day writes neither; with ``--collision.action warn`` neither changes how
+            # vehicles move, and the device is drawn from SUMO's own equipment RNG).
             out = self.out_dir
             cmd += [
+                "--collision.check-junctions", "true",
+                "--device.emissions.probability", "1",
                 "--tripinfo-output", str(out / TRIPINFO_XML),
                 "--tripinfo-output.write-unfinished", "true",
                 "--statistic-output", str(out / STATISTICS_XML),
