@@ -10,8 +10,8 @@ controllers survive a lost neighbour link by falling back to local information).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -27,6 +27,9 @@ def mean_incoming_queue(snapshot: IntersectionSnapshot, degree: int) -> float:
     return snapshot.total_veh_queue / degree
 
 
+LaneLoads = tuple[tuple[str, float], ...]  # (incoming lane, vehicles), sorted by lane
+
+
 @dataclass(frozen=True, slots=True)
 class NeighbourMessage:
     """Intersection ``sender``'s status at simulation time ``sent_at`` (Algorithm 1)."""
@@ -37,7 +40,19 @@ class NeighbourMessage:
     action: int  # a_j, the sender's current action index
     # Beyond Algorithm 1 (optional): vehicles per lane on the sender's incoming lanes, so a
     # neighbour upstream can take the downstream part of its pressure from the message.
-    lane_loads: tuple[tuple[str, float], ...] = ()
+    # Computed from the sender's (immutable) snapshot when first read, which gives the same
+    # values as computing them when sent: a receiver reads them only at its decision
+    # points, so most messages are replaced unread (a networked bus would read them when
+    # it serialises the message).
+    loads: LaneLoads | Callable[[], LaneLoads] = field(default=(), compare=False, repr=False)
+
+    @property
+    def lane_loads(self) -> LaneLoads:
+        loads = self.loads
+        if callable(loads):
+            loads = loads()
+            object.__setattr__(self, "loads", loads)  # a memo: the values do not change
+        return loads
 
     @classmethod
     def from_snapshot(
@@ -45,7 +60,7 @@ class NeighbourMessage:
         snapshot: IntersectionSnapshot,
         degree: int,
         action: int,
-        lane_loads: tuple[tuple[str, float], ...] = (),
+        lane_loads: LaneLoads | Callable[[], LaneLoads] = (),
     ) -> NeighbourMessage:
         return cls(
             snapshot.tls_id,

@@ -58,13 +58,12 @@ def lane_upstream_queues(
     n = inter.n_links
     feeding = snapshot.veh_upstream_by_link
     if upstream == "lanes" and count == "present" and len(feeding) == n:
-        by_lane: dict[str, float] = {}
-        for link in inter.links:
-            if link.turn is not None and link.index < len(snapshot.veh_present_by_link):
-                by_lane[link.from_lane] = float(
-                    snapshot.veh_present_by_link[link.index] + feeding[link.index]
-                )
-        return by_lane
+        present = snapshot.veh_present_by_link
+        return {
+            lane: float(present[k] + feeding[k])
+            for lane, k in inter.vehicle_links
+            if k < len(present)
+        }
     if count == "present":
         by_link, queues = snapshot.veh_present_by_link, snapshot.veh_approaching
     else:
@@ -72,16 +71,11 @@ def lane_upstream_queues(
     if len(by_link) != n:
         by_link = (0,) * n
     result: dict[str, float] = {}
-    for ap in inter.approaches:
-        lanes: dict[str, float] = {}
-        for link in inter.links:
-            if link.approach == ap.index and link.turn is not None:
-                lanes[link.from_lane] = float(by_link[link.index])
-        if not lanes:
-            continue
-        total = float(queues[ap.index]) if ap.index < len(queues) else 0.0
-        share = max(0.0, total - sum(lanes.values())) / len(lanes) if upstream != "none" else 0.0
-        for lane, q in lanes.items():
+    for ap_index, lanes in inter.stop_lanes:  # precomputed: this runs every step
+        values = [float(by_link[k]) for _, k in lanes]
+        total = float(queues[ap_index]) if ap_index < len(queues) else 0.0
+        share = max(0.0, total - sum(values)) / len(lanes) if upstream != "none" else 0.0
+        for (lane, _), q in zip(lanes, values, strict=True):
             result[lane] = q + share
     return result
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -210,7 +211,7 @@ class QLearningController:
         if bus is not None:
             for tls_id, obs in observations.items():
                 inter = self._agents[tls_id].intersection
-                loads = lane_loads(inter, obs.snapshot) if compact else ()
+                loads = partial(lane_loads, inter, obs.snapshot) if compact else ()
                 message = NeighbourMessage.from_snapshot(
                     obs.snapshot, inter.degree, obs.signal.action, loads
                 )

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from enum import StrEnum
 from typing import Final
 
@@ -153,11 +154,32 @@ class Intersection:
     def n_links(self) -> int:
         return len(self.links)
 
-    @property
+    # cached_property (the instance is frozen, not slotted): these are read every step
+    @cached_property
     def degree(self) -> int:
         """``|N_i|`` of equation (1): the number of legs (4 for +, 3 for T)."""
         legs = {"+": 4, "T": 3}.get(self.shape.value)
         return legs if legs is not None else max(1, len(self.approaches))
+
+    @cached_property
+    def vehicle_links(self) -> tuple[tuple[str, int], ...]:
+        """(from-lane, link index) of every vehicle link, in link order."""
+        return tuple((ln.from_lane, ln.index) for ln in self.links if ln.turn is not None)
+
+    @cached_property
+    def stop_lanes(self) -> tuple[tuple[int, tuple[tuple[str, int], ...]], ...]:
+        """Per approach with vehicle links (approach order): its index and its stop-line
+        lanes in link order, each with one vehicle link leaving it (the link's per-lane
+        counts are the lane's)."""
+        result = []
+        for ap in self.approaches:
+            lanes: dict[str, int] = {}
+            for link in self.links:
+                if link.approach == ap.index and link.turn is not None:
+                    lanes[link.from_lane] = link.index
+            if lanes:
+                result.append((ap.index, tuple(lanes.items())))
+        return tuple(result)
 
     def conflicts(self, i: int, j: int) -> bool:
         return self.foes[i][j]
