@@ -118,6 +118,29 @@ class Observer:
             for p in plans
         )
         self._has_crosswalks = any(self._crosswalks)
+        # Every intersection's per-link and per-outgoing-lane index arrays joined into one,
+        # so a step gathers each quantity with one numpy call, not one per intersection;
+        # each snapshot takes its slice of the lists.
+        n_lanes = len(lanes)
+        link_starts = np.cumsum([0, *(len(p.link_lanes) for p in plans)])
+        out_starts = np.cumsum([0, *(len(p.outgoing) for p in plans)])
+        self._link_slices = tuple(
+            slice(int(a), int(b)) for a, b in zip(link_starts[:-1], link_starts[1:], strict=True)
+        )
+        self._out_slices = tuple(
+            slice(int(a), int(b)) for a, b in zip(out_starts[:-1], out_starts[1:], strict=True)
+        )
+        self._n_links = int(link_starts[-1])
+        empty = np.zeros(0, dtype=np.int64)
+        # -1 (a crossing link) reads the padding element appended after the last lane
+        self._all_link_lanes = np.concatenate(
+            [empty, *(np.where(p.link_lanes < 0, n_lanes, p.link_lanes) for p in plans)]
+        )
+        self._all_outgoing = np.concatenate([empty, *(p.outgoing for p in plans)])
+        self._all_feeder_links = np.concatenate(
+            [empty, *(p.feeder_links + int(start) for p, start in zip(plans, link_starts))]
+        )
+        self._all_feeder_lanes = np.concatenate([empty, *(p.feeder_lanes for p in plans)])
         # For the totals: which intersections a person standing on a walking area and bound
         # for a crossing waits at (once per crosswalk end it is), and whose crossing is which.
         self._end_owners: dict[tuple[str, str], list[int]] = {}
@@ -179,13 +202,27 @@ class Observer:
         present = np.bincount(
             self._groups, weights=vehicles[self._group_lanes], minlength=self._n_groups
         ).astype(np.int64)
-        padded = np.append(halting, 0)  # index -1 (crossing links) reads the trailing 0
-        padded_present = np.append(vehicles, 0)
+        links = self._all_link_lanes
+        queue_by_link = np.append(halting, 0)[links].tolist()
+        present_by_link = np.append(vehicles, 0)[links].tolist()
+        upstream_by_link = (
+            np.bincount(
+                self._all_feeder_links,
+                weights=vehicles[self._all_feeder_lanes],
+                minlength=self._n_links,
+            )
+            .astype(np.int64)
+            .tolist()
+        )
+        downstream_queue = halting[self._all_outgoing].tolist()
+        downstream_present = vehicles[self._all_outgoing].tolist()
         persons = sim.edge_persons()
         waiting_for = self._waiting_for(persons)
         queue_list, present_list = queue.tolist(), present.tolist()
         result: dict[str, IntersectionSnapshot] = {}
-        for plan in self._plans:
+        for plan, at_links, at_out in zip(
+            self._plans, self._link_slices, self._out_slices, strict=True
+        ):
             ped_waiting = tuple(
                 (
                     waiting_for.get(left, {}).get(crossing, 0),
@@ -198,21 +235,13 @@ class Observer:
                 tls_id=plan.inter.id,
                 veh_queue=tuple(queue_list[plan.approaches]),
                 veh_approaching=tuple(present_list[plan.approaches]),
-                veh_queue_by_link=tuple(padded[plan.link_lanes].tolist()),
+                veh_queue_by_link=tuple(queue_by_link[at_links]),
                 ped_waiting=ped_waiting,
                 ped_crossing=tuple(len(persons.get(c, ())) for c in plan.crossings),
                 signal_state=sim.signal_state(plan.inter.id),
-                downstream_queue=tuple(halting[plan.outgoing].tolist()),
-                veh_present_by_link=tuple(padded_present[plan.link_lanes].tolist()),
-                veh_upstream_by_link=tuple(
-                    np.bincount(
-                        plan.feeder_links,
-                        weights=vehicles[plan.feeder_lanes],
-                        minlength=len(plan.link_lanes),
-                    )
-                    .astype(np.int64)
-                    .tolist()
-                ),
-                downstream_present=tuple(vehicles[plan.outgoing].tolist()),
+                downstream_queue=tuple(downstream_queue[at_out]),
+                veh_present_by_link=tuple(present_by_link[at_links]),
+                veh_upstream_by_link=tuple(upstream_by_link[at_links]),
+                downstream_present=tuple(downstream_present[at_out]),
             )
         return result
