@@ -7,6 +7,7 @@ standing on a walking area (to see which crossing it waits for).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -124,12 +125,8 @@ class Observer:
         n_lanes = len(lanes)
         link_starts = np.cumsum([0, *(len(p.link_lanes) for p in plans)])
         out_starts = np.cumsum([0, *(len(p.outgoing) for p in plans)])
-        self._link_slices = tuple(
-            slice(int(a), int(b)) for a, b in zip(link_starts[:-1], link_starts[1:], strict=True)
-        )
-        self._out_slices = tuple(
-            slice(int(a), int(b)) for a, b in zip(out_starts[:-1], out_starts[1:], strict=True)
-        )
+        self._link_slices = tuple(slice(int(a), int(b)) for a, b in itertools.pairwise(link_starts))
+        self._out_slices = tuple(slice(int(a), int(b)) for a, b in itertools.pairwise(out_starts))
         self._n_links = int(link_starts[-1])
         empty = np.zeros(0, dtype=np.int64)
         # -1 (a crossing link) reads the padding element appended after the last lane
@@ -137,8 +134,9 @@ class Observer:
             [empty, *(np.where(p.link_lanes < 0, n_lanes, p.link_lanes) for p in plans)]
         )
         self._all_outgoing = np.concatenate([empty, *(p.outgoing for p in plans)])
+        starts = link_starts[:-1]
         self._all_feeder_links = np.concatenate(
-            [empty, *(p.feeder_links + int(start) for p, start in zip(plans, link_starts))]
+            [empty, *(p.feeder_links + int(a) for p, a in zip(plans, starts, strict=True))]
         )
         self._all_feeder_lanes = np.concatenate([empty, *(p.feeder_lanes for p in plans)])
         # For the totals: which intersections a person standing on a walking area and bound

@@ -317,7 +317,44 @@ class LibsumoSimulation(Simulation):
         super().start()
         self._lane_halting = self._getter("lane", "getLastStepHaltingNumber")
         self._lane_vehicles = self._getter("lane", "getLastStepVehicleNumber")
+        self._next_switch = self._getter("trafficlight", "getNextSwitch")
+        self._get_time = self._getter("simulation", "getTime")
+        # tls id -> (state shown, when SUMO next runs its switch): see signal_state
+        self._shown: dict[str, tuple[str, float]] = {}
+        self._now = float(self._get_time())
         return self
+
+    def step(self) -> None:
+        self.conn.simulationStep()
+        self._now = float(self._get_time())
+
+    @property
+    def time(self) -> float:
+        if self._conn is None:
+            return super().time  # not running: the base class's error
+        return self._now  # SUMO's clock moves only in step()
+
+    def signal_state(self, tls_id: str) -> str:
+        """The state SUMO shows, read back from SUMO when it can have changed since the last
+        read: SUMO changes a signal's state only when its program's switch falls due
+        (``getNextSwitch``: static, actuated and delay-based programs alike) or when a
+        client sets a state or program, which here goes through this adapter and forgets
+        the state read. Otherwise the read would repeat the last one (one getter per signal
+        per step for the observer and again for the signal monitor)."""
+        shown = self._shown.get(tls_id)
+        if shown is not None and self._now < shown[1] - 1e-3:
+            return shown[0]
+        state = str(self._tls_state(tls_id))
+        self._shown[tls_id] = (state, float(self._next_switch(tls_id)))
+        return state
+
+    def set_signal_state(self, tls_id: str, state: str) -> None:
+        self._shown.pop(tls_id, None)
+        super().set_signal_state(tls_id, state)
+
+    def set_program(self, tls_id: str, program_id: str) -> None:
+        self._shown.pop(tls_id, None)
+        super().set_program(tls_id, program_id)
 
     def lane_counts(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
         """(halting, vehicles) on every watched lane, in :meth:`watch` order, as arrays.
