@@ -17,7 +17,8 @@ one invocation, whole processes alternating run by run:
 
 Whole-process wall time (Python start-up, imports, the scenario from crosslight's cache,
 simulation), one warm-up round not counted, the median of ``--repeat`` runs each; the ratio
-is crosslight's median over sumo-rl's, both measured in the same invocation.
+is crosslight's median over sumo-rl's, both measured in the same invocation. The same for
+each process's CPU time (user + system), which moves less when other jobs share the cores.
 
     .venv/bin/python benchmarks/bench_learner.py --repeat 5
 """
@@ -27,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -89,14 +91,20 @@ print(time.perf_counter() - start)
 """
 
 
-def timed(name: str, cmd: list[str]) -> float:
-    """Wall seconds of one whole process (measured around it, start-up included)."""
-    start = time.perf_counter()
+def _cpu_of_children() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def timed(name: str, cmd: list[str]) -> tuple[float, float]:
+    """Wall and CPU seconds (user + system) of one whole process, start-up included. CPU
+    time moves less than wall time when other jobs share the cores."""
+    cpu, start = _cpu_of_children(), time.perf_counter()
     done = subprocess.run(cmd, check=False, capture_output=True, text=True)
     wall = time.perf_counter() - start
     if done.returncode != 0:
         raise SystemExit(f"error: {name} failed: {done.stderr[-2000:]}")
-    return wall
+    return wall, _cpu_of_children() - cpu
 
 
 def commands(scenario: str, duration: int, seed: int, work: Path) -> dict[str, list[str]]:
@@ -110,11 +118,12 @@ def commands(scenario: str, duration: int, seed: int, work: Path) -> dict[str, l
     }  # fmt: skip
 
 
-def bench(cmds: dict[str, list[str]], repeat: int) -> dict[str, list[float]]:
-    """Every command ``repeat`` times, alternating (one warm-up round not counted)."""
+def bench(cmds: dict[str, list[str]], repeat: int) -> dict[str, list[tuple[float, float]]]:
+    """Every command ``repeat`` times, alternating (one warm-up round not counted): (wall,
+    CPU) seconds of each run."""
     for name, cmd in cmds.items():
         timed(name, cmd)
-    times: dict[str, list[float]] = {name: [] for name in cmds}
+    times: dict[str, list[tuple[float, float]]] = {name: [] for name in cmds}
     for _ in range(repeat):
         for name, cmd in cmds.items():
             times[name].append(timed(name, cmd))
@@ -140,19 +149,25 @@ def main() -> None:
         parser.exit(2, f"error: {', '.join(bad)}: sumo-rl runs RESCO maps only (resco:NAME)\n")
     print(f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, SUMO {sumo_version()}, "
           f"load average {os.getloadavg()[0]:.1f} at the start")  # fmt: skip
-    print("| map | variant | median wall time | ratio to sumo-rl | runs |")
-    print("|---|---|---|---|---|")
-    raw: dict[str, dict[str, list[float]]] = {}
+    print(
+        "| map | variant | median wall time | ratio to sumo-rl | runs | median CPU time | "
+        "CPU ratio |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    raw: dict[str, dict[str, list[tuple[float, float]]]] = {}
     for scenario in scenarios:
         with tempfile.TemporaryDirectory(prefix="crosslight-bench-learner-") as tmp:
             (Path(tmp) / "crosslight").mkdir()
             times = bench(commands(scenario, args.duration, args.seed, Path(tmp)), args.repeat)
         raw[scenario] = times
-        base = statistics.median(times[SUMO_RL])
-        for name, t in times.items():
-            med = statistics.median(t)
+        base = statistics.median(w for w, _ in times[SUMO_RL])
+        base_cpu = statistics.median(c for _, c in times[SUMO_RL])
+        for name, runs in times.items():
+            wall = [w for w, _ in runs]
+            med, cpu = statistics.median(wall), statistics.median(c for _, c in runs)
             print(f"| {scenario} | {name} | {med:.2f} s | {med / base:.2f}x | "
-                  f"{min(t):.2f}–{max(t):.2f} s |", flush=True)  # fmt: skip
+                  f"{min(wall):.2f}–{max(wall):.2f} s | {cpu:.2f} s | {cpu / base_cpu:.2f}x |",
+                  flush=True)  # fmt: skip
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
     if args.json is not None:
         args.json.write_text(json.dumps(raw, indent=1))
