@@ -161,6 +161,7 @@ def phase_pressures(
     """Max-pressure's pressure of each action; with ``ped_weight`` > 0, max-pressure-ped's
     (each person waiting at a crosswalk the action shows WALK on adds ``ped_weight``)."""
     result = {}
+    upstream = lane_upstream_queues(intersection, snapshot, settings.count, settings.upstream)
     for b in actions:
         action = action_set.actions[b]
         p = pressure(
@@ -170,6 +171,7 @@ def phase_pressures(
             settings.count,
             settings.permissive_weight,
             settings.upstream,
+            upstream=upstream,  # the same for every action: computed once
         )
         if ped_weight > 0.0:
             p += ped_weight * pedestrian_pressure(intersection, snapshot, action)
@@ -252,16 +254,34 @@ class GreenClock:
     """When each signal link was last green (or WALK), from the states shown; for ``long``."""
 
     def __init__(self, n_links: int) -> None:
-        self.last_green = [0.0] * n_links
+        self._last_green = [0.0] * n_links
         self._started = False
+        # The state shown since the last change and the last update's time: its greens are
+        # written into _last_green when it changes or is read (it is read only at decisions,
+        # while every step updates it).
+        self._state: str | None = None
+        self._time = 0.0
 
     def update(self, time: float, signal_state: str) -> None:
         if not self._started:  # a day starts with every link "just served"
-            self.last_green = [time] * len(self.last_green)
+            self._last_green = [time] * len(self._last_green)
             self._started = True
-        for i, c in enumerate(signal_state[: len(self.last_green)]):
+        elif signal_state != self._state:
+            self._flush()
+        self._state, self._time = signal_state, time
+
+    @property
+    def last_green(self) -> list[float]:
+        self._flush()
+        return self._last_green
+
+    def _flush(self) -> None:
+        if self._state is None:
+            return
+        last, time = self._last_green, self._time
+        for i, c in enumerate(self._state[: len(last)]):
             if c in "Gg":
-                self.last_green[i] = time
+                last[i] = time
 
 
 def long_wait(

@@ -88,14 +88,18 @@ def pressure(
     permissive_weight: float = PERMISSIVE_WEIGHT,
     upstream_share: Upstream = "share",
     per_movement: bool = False,
+    *,
+    upstream: Mapping[str, float] | None = None,
 ) -> float:
     """Pressure of ``action`` on this snapshot (module docstring). ``per_movement``: sum over
     green movements (Varaiya's (l, m) pairs, a lane counted once per green movement)
-    instead of once per lane."""
+    instead of once per lane. ``upstream``: :func:`lane_upstream_queues` of this snapshot
+    with ``count`` and ``upstream_share``, when the caller ranks several actions on it."""
     inter = intersection
     green = action.green
-    upstream = lane_upstream_queues(inter, snapshot, count, upstream_share)
-    down_index = {lane: k for k, lane in enumerate(inter.outgoing_lanes)}
+    if upstream is None:
+        upstream = lane_upstream_queues(inter, snapshot, count, upstream_share)
+    down_index = inter.outgoing_index
     downstream = snapshot.downstream_present if count == "present" else snapshot.downstream_queue
     lanes: dict[str, list[int]] = {}
     for link in inter.links:

@@ -162,6 +162,11 @@ class Intersection:
         return legs if legs is not None else max(1, len(self.approaches))
 
     @cached_property
+    def outgoing_index(self) -> dict[str, int]:
+        """Position of each outgoing lane in ``outgoing_lanes`` (do not modify)."""
+        return {lane: k for k, lane in enumerate(self.outgoing_lanes)}
+
+    @cached_property
     def vehicle_links(self) -> tuple[tuple[str, int], ...]:
         """(from-lane, link index) of every vehicle link, in link order."""
         return tuple((ln.from_lane, ln.index) for ln in self.links if ln.turn is not None)
