@@ -13,7 +13,8 @@ detectors and the Parquet time series.
 Whole processes (Python start-up, imports, scenario from the cache, simulation, outputs),
 variants alternating run by run so a drift in machine speed hits both; the median of
 ``--repeat`` runs each, the ratio of the medians against plain SUMO measured in the same
-invocation, and each variant's median peak memory (resident set, from ``wait4``).
+invocation, and each variant's median peak memory (resident set, from ``wait4``) and CPU
+time (user + system, which moves less than wall time when other jobs share the cores).
 
     .venv/bin/python benchmarks/bench_run.py --repeat 5
     .venv/bin/python benchmarks/bench_run.py --scenarios grid --duration 5400 --traci
@@ -47,6 +48,7 @@ class Timings:
 
     wall_s: list[float] = field(default_factory=list)
     peak_mib: list[float] = field(default_factory=list)
+    cpu_s: list[float] = field(default_factory=list)  # user + system
 
 
 # Runs one command from a small, fresh Python and reports its wall time and peak memory: a
@@ -62,18 +64,18 @@ wall = time.perf_counter() - start
 code = os.waitstatus_to_exitcode(status)
 if code:
     sys.stderr.buffer.write(err)
-print(wall, usage.ru_maxrss / 1024, code)
+print(wall, usage.ru_maxrss / 1024, code, usage.ru_utime + usage.ru_stime)
 """
 
 
-def timed(cmd: list[str]) -> tuple[float, float]:
-    """Wall seconds and peak resident memory in MiB of one whole process."""
+def timed(cmd: list[str]) -> tuple[float, float, float]:
+    """Wall seconds, peak resident memory in MiB and CPU seconds of one whole process."""
     measure = [sys.executable, "-c", _MEASURE, *cmd]
     done = subprocess.run(measure, check=False, capture_output=True, text=True)
-    wall, peak, code = done.stdout.split()
+    wall, peak, code, cpu = done.stdout.split()
     if int(code) != 0:
         raise SystemExit(f"error: {' '.join(cmd[:6])} ... failed ({code}): {done.stderr}")
-    return float(wall), float(peak)  # ru_maxrss is in KiB on Linux
+    return float(wall), float(peak), float(cpu)  # ru_maxrss is in KiB on Linux
 
 
 def variants(scenario_name: str, duration: int, seed: int, traci: bool) -> dict[str, list[str]]:
@@ -118,20 +120,23 @@ def bench(commands: dict[str, list[str]], repeat: int) -> dict[str, Timings]:
     times = {name: Timings() for name in commands}
     for _ in range(repeat):
         for name, cmd in commands.items():
-            wall, peak = timed(cmd)
+            wall, peak, cpu = timed(cmd)
             times[name].wall_s.append(wall)
             times[name].peak_mib.append(peak)
+            times[name].cpu_s.append(cpu)
     return times
 
 
 def table_rows(scenario: str, times: dict[str, Timings]) -> list[str]:
     base = statistics.median(times[PLAIN].wall_s)
+    base_cpu = statistics.median(times[PLAIN].cpu_s)
     rows = []
     for name, t in times.items():
-        med = statistics.median(t.wall_s)
+        med, cpu = statistics.median(t.wall_s), statistics.median(t.cpu_s)
         spread = f"{min(t.wall_s):.2f}–{max(t.wall_s):.2f}"
         rows.append(f"| {scenario} | {name} | {med:.2f} s | {med / base:.2f}x | "
-                    f"{statistics.median(t.peak_mib):.0f} MiB | {spread} s |")  # fmt: skip
+                    f"{statistics.median(t.peak_mib):.0f} MiB | {spread} s | {cpu:.2f} s | "
+                    f"{cpu / base_cpu:.2f}x |")  # fmt: skip
     return rows
 
 
@@ -151,8 +156,11 @@ def main() -> None:
     print(f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, {args.duration} s simulated, seed "
           f"{args.seed}, SUMO {sumo_version()}, {os.cpu_count()} cores, load average at the "
           f"start {load:.1f}, median of {args.repeat}")  # fmt: skip
-    print("| scenario | variant | median wall time | ratio to plain SUMO | peak memory | runs |")
-    print("|---|---|---|---|---|---|")
+    print(
+        "| scenario | variant | median wall time | ratio to plain SUMO | peak memory | runs | "
+        "median CPU time | CPU ratio |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     for scenario in args.scenarios.split(","):
         times = bench(variants(scenario, args.duration, args.seed, args.traci), args.repeat)
         print("\n".join(table_rows(scenario, times)), flush=True)
