@@ -69,16 +69,24 @@ print(wall, usage.ru_maxrss / 1024, code, usage.ru_utime + usage.ru_stime)
 
 
 def timed(cmd: list[str]) -> tuple[float, float, float]:
-    """Wall seconds, peak resident memory in MiB and CPU seconds of one whole process."""
+    """Wall seconds, peak resident memory in MiB and CPU seconds of one whole process.
+
+    A command starting with ``PYTHONPATH=DIR`` runs with that crosslight source tree."""
+    env = None
+    if cmd[0].startswith("PYTHONPATH="):
+        env = {**os.environ, "PYTHONPATH": cmd[0].removeprefix("PYTHONPATH=")}
+        cmd = cmd[1:]
     measure = [sys.executable, "-c", _MEASURE, *cmd]
-    done = subprocess.run(measure, check=False, capture_output=True, text=True)
+    done = subprocess.run(measure, check=False, capture_output=True, text=True, env=env)
     wall, peak, code, cpu = done.stdout.split()
     if int(code) != 0:
         raise SystemExit(f"error: {' '.join(cmd[:6])} ... failed ({code}): {done.stderr}")
     return float(wall), float(peak), float(cpu)  # ru_maxrss is in KiB on Linux
 
 
-def variants(scenario_name: str, duration: int, seed: int, traci: bool) -> dict[str, list[str]]:
+def variants(
+    scenario_name: str, duration: int, seed: int, traci: bool, other_src: Path | None = None
+) -> dict[str, list[str]]:
     """The commands to time on one scenario: plain SUMO first."""
     source = get_source(scenario_name)
     scenario = source.materialise(DemandSpec(PedRate.HIGH, seed, duration))
@@ -107,6 +115,9 @@ def variants(scenario_name: str, duration: int, seed: int, traci: bool) -> dict[
         PLAIN: [str(sumo_binary("sumo")), "-c", str(sumocfg)],
         "crosslight run (libsumo)": [*crosslight, "--out", str(work / "libsumo")],
     }
+    if other_src is not None:  # e.g. the code before a change, alternating with this one
+        commands[f"crosslight run (libsumo), {other_src}"] = [
+            f"PYTHONPATH={other_src}", *crosslight, "--out", str(work / "other")]  # fmt: skip
     if traci:
         commands["crosslight run (traci)"] = [*crosslight, "--backend", "traci", "--out",
                                               str(work / "traci")]  # fmt: skip
@@ -149,6 +160,8 @@ def main() -> None:
     parser.add_argument("--duration", type=int, default=3600, help="simulated seconds")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--traci", action="store_true", help="also time the traci backend")
+    parser.add_argument("--other-src", type=Path, help="also time crosslight from this src/ "
+                        "folder (e.g. a worktree of the code before a change)")  # fmt: skip
     args = parser.parse_args()
     if args.repeat < 1 or args.duration < 1:
         parser.exit(2, "error: --repeat and --duration must be 1 or more\n")
@@ -162,7 +175,8 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|---|")
     for scenario in args.scenarios.split(","):
-        times = bench(variants(scenario, args.duration, args.seed, args.traci), args.repeat)
+        commands = variants(scenario, args.duration, args.seed, args.traci, args.other_src)
+        times = bench(commands, args.repeat)
         print("\n".join(table_rows(scenario, times)), flush=True)
     print(f"load average at the end {os.getloadavg()[0]:.1f}")
 
