@@ -55,12 +55,13 @@ try:
 except SystemExit as exit:
     assert not exit.code, exit.code
 print(sorted(m for m in ("pandas", "matplotlib", "crosslight.experiment.compare",
-                         "crosslight.report.build") if m in sys.modules))
+                         "crosslight.report.build", "pyarrow.compute") if m in sys.modules))
 """
 
 
 def test_a_run_loads_neither_pandas_nor_compare_nor_the_report(tmp_path: Path) -> None:
-    """Start-up time and memory of a run (docs/benchmarks.md): pandas alone is ~0.4 s."""
+    """Start-up time and memory of a run (docs/benchmarks.md): pandas alone is ~0.4 s,
+    pyarrow.compute ~0.05 s."""
     proc = subprocess.run(
         [sys.executable, "-c", _IMPORTS_OF_A_RUN, "run", "--scenario", "grid", "--controller",
          "sumo-static", "--duration", "30", "--out", str(tmp_path)],

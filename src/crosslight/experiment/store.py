@@ -322,15 +322,30 @@ def _unreadable_parquet(path: Path, columns: list[str], exc: Exception) -> Cross
 def sum_parquet_columns(path: Path, columns: list[str]) -> list[int]:
     """The sum of each integer column of a stored Parquet file, with pyarrow alone (the calls
     used here do not import pandas; ``pa.array``, ``read_table`` and ``to_numpy`` do), so
-    ``crosslight run`` never loads pandas; the error line of :func:`read_parquet` otherwise."""
-    import pyarrow.compute as pc
+    ``crosslight run`` never loads pandas; the error line of :func:`read_parquet` otherwise.
+    The sums are taken by numpy on the columns' buffers: ``pyarrow.compute`` alone costs
+    ``run`` ~0.05 s to import."""
+    import numpy as np
     import pyarrow.parquet as pq
+
+    def column_sum(name: str) -> int:
+        total = 0
+        for chunk in table.column(name).chunks:
+            if chunk.null_count:
+                raise ValueError(f"column {name} has missing values")
+            kind = _INT_TYPES[str(chunk.type)]  # KeyError: not an integer column
+            values = np.frombuffer(chunk.buffers()[1], dtype=kind)
+            total += int(values[chunk.offset : chunk.offset + len(chunk)].sum(dtype=np.int64))
+        return total
 
     try:
         table = pq.ParquetFile(path).read(columns, use_pandas_metadata=False)
-        return [int(pc.sum(table.column(name)).as_py() or 0) for name in columns]
+        return [column_sum(name) for name in columns]
     except Exception as exc:  # pyarrow raises several unrelated types for a damaged file
         raise _unreadable_parquet(path, columns, exc) from None
+
+
+_INT_TYPES = {"int8": "i1", "int16": "i2", "int32": "i4", "int64": "i8"}
 
 
 # --- checks before work starts --------------------------------------------------------------
