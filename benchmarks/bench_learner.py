@@ -98,24 +98,35 @@ def _cpu_of_children() -> float:
 
 def timed(name: str, cmd: list[str]) -> tuple[float, float]:
     """Wall and CPU seconds (user + system) of one whole process, start-up included. CPU
-    time moves less than wall time when other jobs share the cores."""
+    time moves less than wall time when other jobs share the cores. A command starting
+    with ``PYTHONPATH=DIR`` runs with that crosslight source tree."""
+    env = None
+    if cmd[0].startswith("PYTHONPATH="):
+        env = {**os.environ, "PYTHONPATH": cmd[0].removeprefix("PYTHONPATH=")}
+        cmd = cmd[1:]
     cpu, start = _cpu_of_children(), time.perf_counter()
-    done = subprocess.run(cmd, check=False, capture_output=True, text=True)
+    done = subprocess.run(cmd, check=False, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - start
     if done.returncode != 0:
         raise SystemExit(f"error: {name} failed: {done.stderr[-2000:]}")
     return wall, _cpu_of_children() - cpu
 
 
-def commands(scenario: str, duration: int, seed: int, work: Path) -> dict[str, list[str]]:
+def commands(
+    scenario: str, duration: int, seed: int, work: Path, other_src: Path | None = None
+) -> dict[str, list[str]]:
     files = resco_files(scenario.removeprefix("resco:"))
     routes = ",".join(str(p) for p in files.route_files)
-    return {
-        CROSSLIGHT: [sys.executable, "-c", _CROSSLIGHT_CHILD, scenario, str(duration), str(seed),
-                     str(work / "crosslight")],
+    crosslight = [sys.executable, "-c", _CROSSLIGHT_CHILD, scenario, str(duration), str(seed),
+                  str(work / "crosslight")]  # fmt: skip
+    cmds = {
+        CROSSLIGHT: crosslight,
         SUMO_RL: [sys.executable, "-c", _SUMO_RL_CHILD, str(files.net_file), routes,
                   str(files.begin_s), str(duration), str(seed)],
     }  # fmt: skip
+    if other_src is not None:  # e.g. the code before a change, alternating with this one
+        cmds[f"{CROSSLIGHT}, {other_src}"] = [f"PYTHONPATH={other_src}", *crosslight]
+    return cmds
 
 
 def bench(cmds: dict[str, list[str]], repeat: int) -> dict[str, list[tuple[float, float]]]:
@@ -139,6 +150,8 @@ def main() -> None:
     parser.add_argument("--duration", type=int, default=3600, help="simulated seconds")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--json", type=Path, help="also write the raw times here")
+    parser.add_argument("--other-src", type=Path, help="also time crosslight from this src/ "
+                        "folder (e.g. a worktree of the code before a change)")  # fmt: skip
     args = parser.parse_args()
     if args.repeat < 1 or args.duration < 1:
         parser.exit(2, "error: --repeat and --duration must be 1 or more\n")
@@ -158,7 +171,8 @@ def main() -> None:
     for scenario in scenarios:
         with tempfile.TemporaryDirectory(prefix="crosslight-bench-learner-") as tmp:
             (Path(tmp) / "crosslight").mkdir()
-            times = bench(commands(scenario, args.duration, args.seed, Path(tmp)), args.repeat)
+            cmds = commands(scenario, args.duration, args.seed, Path(tmp), args.other_src)
+            times = bench(cmds, args.repeat)
         raw[scenario] = times
         base = statistics.median(w for w, _ in times[SUMO_RL])
         base_cpu = statistics.median(c for _, c in times[SUMO_RL])
