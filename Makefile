@@ -37,9 +37,10 @@ unit: $(STAMP)
 integration: $(STAMP)
 	$(BIN)/python -m pytest tests/integration -q
 
-## make benchmark: wall time and memory against plain sumo on ingolstadt21, cologne8 and the grid (docs/benchmarks.md)
+## make benchmark: wall time and memory against plain sumo on ingolstadt21, cologne8 and the grid, and maql's training day against sumo-rl's QL loop (docs/benchmarks.md)
 benchmark: $(STAMP)
 	$(BIN)/python benchmarks/bench_run.py
+	$(BIN)/python benchmarks/bench_learner.py
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache $(DEMO_OUT)
