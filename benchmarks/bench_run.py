@@ -68,8 +68,9 @@ print(wall, usage.ru_maxrss / 1024, code, usage.ru_utime + usage.ru_stime)
 """
 
 
-def timed(cmd: list[str]) -> tuple[float, float, float]:
-    """Wall seconds, peak resident memory in MiB and CPU seconds of one whole process.
+def measured(cmd: list[str]) -> tuple[float, float, float]:
+    """Wall seconds, peak resident memory in MiB and CPU seconds (the process and the
+    children it waited for, e.g. compare's workers) of one whole process.
 
     A command starting with ``PYTHONPATH=DIR`` runs with that crosslight source tree."""
     env = None
@@ -82,6 +83,12 @@ def timed(cmd: list[str]) -> tuple[float, float, float]:
     if int(code) != 0:
         raise SystemExit(f"error: {' '.join(cmd[:6])} ... failed ({code}): {done.stderr}")
     return float(wall), float(peak), float(cpu)  # ru_maxrss is in KiB on Linux
+
+
+def timed(cmd: list[str]) -> tuple[float, float]:
+    """Wall seconds and peak resident memory in MiB of one whole process."""
+    wall, peak, _cpu = measured(cmd)
+    return wall, peak
 
 
 def variants(
@@ -127,11 +134,11 @@ def variants(
 def bench(commands: dict[str, list[str]], repeat: int) -> dict[str, Timings]:
     """Run every command ``repeat`` times, alternating (one warm-up round not counted)."""
     for cmd in commands.values():
-        timed(cmd)  # warm-up: the scenario's cache, the page cache
+        measured(cmd)  # warm-up: the scenario's cache, the page cache
     times = {name: Timings() for name in commands}
     for _ in range(repeat):
         for name, cmd in commands.items():
-            wall, peak, cpu = timed(cmd)
+            wall, peak, cpu = measured(cmd)
             times[name].wall_s.append(wall)
             times[name].peak_mib.append(peak)
             times[name].cpu_s.append(cpu)
