@@ -13,7 +13,8 @@ detectors and the Parquet time series.
 Whole processes (Python start-up, imports, scenario from the cache, simulation, outputs),
 variants alternating run by run so a drift in machine speed hits both; the median of
 ``--repeat`` runs each, the ratio of the medians against plain SUMO measured in the same
-invocation, and each variant's median peak memory (resident set, from ``wait4``).
+invocation, and each variant's median peak memory (resident set, from ``wait4``) and CPU
+time (user + system, which moves less than wall time when other jobs share the cores).
 
     .venv/bin/python benchmarks/bench_run.py --repeat 5
     .venv/bin/python benchmarks/bench_run.py --scenarios grid --duration 5400 --traci
@@ -47,6 +48,7 @@ class Timings:
 
     wall_s: list[float] = field(default_factory=list)
     peak_mib: list[float] = field(default_factory=list)
+    cpu_s: list[float] = field(default_factory=list)  # user + system
 
 
 # Runs one command from a small, fresh Python and reports its wall time and peak memory: a
@@ -68,9 +70,15 @@ print(wall, usage.ru_maxrss / 1024, code, usage.ru_utime + usage.ru_stime)
 
 def measured(cmd: list[str]) -> tuple[float, float, float]:
     """Wall seconds, peak resident memory in MiB and CPU seconds (the process and the
-    children it waited for, e.g. compare's workers) of one whole process."""
+    children it waited for, e.g. compare's workers) of one whole process.
+
+    A command starting with ``PYTHONPATH=DIR`` runs with that crosslight source tree."""
+    env = None
+    if cmd[0].startswith("PYTHONPATH="):
+        env = {**os.environ, "PYTHONPATH": cmd[0].removeprefix("PYTHONPATH=")}
+        cmd = cmd[1:]
     measure = [sys.executable, "-c", _MEASURE, *cmd]
-    done = subprocess.run(measure, check=False, capture_output=True, text=True)
+    done = subprocess.run(measure, check=False, capture_output=True, text=True, env=env)
     wall, peak, code, cpu = done.stdout.split()
     if int(code) != 0:
         raise SystemExit(f"error: {' '.join(cmd[:6])} ... failed ({code}): {done.stderr}")
@@ -83,7 +91,9 @@ def timed(cmd: list[str]) -> tuple[float, float]:
     return wall, peak
 
 
-def variants(scenario_name: str, duration: int, seed: int, traci: bool) -> dict[str, list[str]]:
+def variants(
+    scenario_name: str, duration: int, seed: int, traci: bool, other_src: Path | None = None
+) -> dict[str, list[str]]:
     """The commands to time on one scenario: plain SUMO first."""
     source = get_source(scenario_name)
     scenario = source.materialise(DemandSpec(PedRate.HIGH, seed, duration))
@@ -112,6 +122,9 @@ def variants(scenario_name: str, duration: int, seed: int, traci: bool) -> dict[
         PLAIN: [str(sumo_binary("sumo")), "-c", str(sumocfg)],
         "crosslight run (libsumo)": [*crosslight, "--out", str(work / "libsumo")],
     }
+    if other_src is not None:  # e.g. the code before a change, alternating with this one
+        commands[f"crosslight run (libsumo), {other_src}"] = [
+            f"PYTHONPATH={other_src}", *crosslight, "--out", str(work / "other")]  # fmt: skip
     if traci:
         commands["crosslight run (traci)"] = [*crosslight, "--backend", "traci", "--out",
                                               str(work / "traci")]  # fmt: skip
@@ -121,24 +134,27 @@ def variants(scenario_name: str, duration: int, seed: int, traci: bool) -> dict[
 def bench(commands: dict[str, list[str]], repeat: int) -> dict[str, Timings]:
     """Run every command ``repeat`` times, alternating (one warm-up round not counted)."""
     for cmd in commands.values():
-        timed(cmd)  # warm-up: the scenario's cache, the page cache
+        measured(cmd)  # warm-up: the scenario's cache, the page cache
     times = {name: Timings() for name in commands}
     for _ in range(repeat):
         for name, cmd in commands.items():
-            wall, peak = timed(cmd)
+            wall, peak, cpu = measured(cmd)
             times[name].wall_s.append(wall)
             times[name].peak_mib.append(peak)
+            times[name].cpu_s.append(cpu)
     return times
 
 
 def table_rows(scenario: str, times: dict[str, Timings]) -> list[str]:
     base = statistics.median(times[PLAIN].wall_s)
+    base_cpu = statistics.median(times[PLAIN].cpu_s)
     rows = []
     for name, t in times.items():
-        med = statistics.median(t.wall_s)
+        med, cpu = statistics.median(t.wall_s), statistics.median(t.cpu_s)
         spread = f"{min(t.wall_s):.2f}–{max(t.wall_s):.2f}"
         rows.append(f"| {scenario} | {name} | {med:.2f} s | {med / base:.2f}x | "
-                    f"{statistics.median(t.peak_mib):.0f} MiB | {spread} s |")  # fmt: skip
+                    f"{statistics.median(t.peak_mib):.0f} MiB | {spread} s | {cpu:.2f} s | "
+                    f"{cpu / base_cpu:.2f}x |")  # fmt: skip
     return rows
 
 
@@ -151,6 +167,8 @@ def main() -> None:
     parser.add_argument("--duration", type=int, default=3600, help="simulated seconds")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--traci", action="store_true", help="also time the traci backend")
+    parser.add_argument("--other-src", type=Path, help="also time crosslight from this src/ "
+                        "folder (e.g. a worktree of the code before a change)")  # fmt: skip
     args = parser.parse_args()
     if args.repeat < 1 or args.duration < 1:
         parser.exit(2, "error: --repeat and --duration must be 1 or more\n")
@@ -158,10 +176,14 @@ def main() -> None:
     print(f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, {args.duration} s simulated, seed "
           f"{args.seed}, SUMO {sumo_version()}, {os.cpu_count()} cores, load average at the "
           f"start {load:.1f}, median of {args.repeat}")  # fmt: skip
-    print("| scenario | variant | median wall time | ratio to plain SUMO | peak memory | runs |")
-    print("|---|---|---|---|---|---|")
+    print(
+        "| scenario | variant | median wall time | ratio to plain SUMO | peak memory | runs | "
+        "median CPU time | CPU ratio |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     for scenario in args.scenarios.split(","):
-        times = bench(variants(scenario, args.duration, args.seed, args.traci), args.repeat)
+        commands = variants(scenario, args.duration, args.seed, args.traci, args.other_src)
+        times = bench(commands, args.repeat)
         print("\n".join(table_rows(scenario, times)), flush=True)
     print(f"load average at the end {os.getloadavg()[0]:.1f}")
 
