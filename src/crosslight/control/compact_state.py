@@ -201,6 +201,31 @@ def signed_bin(value: float, edges: Sequence[float]) -> int:
 
 
 # -- the state --------------------------------------------------------------------------------
+def check_pressure_edges(edges: Sequence[float]) -> tuple[float, ...]:
+    """Bin edges of a pressure difference as floats; they must be finite and increase."""
+    result = tuple(float(e) for e in edges)
+    if list(result) != sorted(set(result)) or not all(math.isfinite(e) for e in result):
+        raise ConfigError(f"pressure edges {tuple(edges)} must increase strictly")
+    return result
+
+
+def check_wait_and_weight(long_wait_s: float, ped_pressure: float) -> None:
+    """The long-wait threshold and the pedestrian weight in the pressure must be >= 0."""
+    if long_wait_s < 0:
+        raise ConfigError("the long-wait threshold must be >= 0 s")
+    if not ped_pressure >= 0.0:
+        raise ConfigError("the pedestrian weight in the pressure must be >= 0")
+
+
+def served_lanes(intersection: Intersection, green: str) -> set[str]:
+    """The incoming lanes ``green`` lets move (a green or permissive-green vehicle link)."""
+    return {
+        link.from_lane
+        for link in intersection.links
+        if link.turn is not None and green[link.index] in "Gg"
+    }
+
+
 @dataclass(frozen=True)
 class CompactStateSettings:
     """Which features the compact state has, and their bins (module docstring)."""
@@ -225,14 +250,8 @@ class CompactStateSettings:
             object.__setattr__(
                 self, "elapsed_bins", check_bin_edges(self.elapsed_bins, "elapsed-green bins")
             )
-        edges = tuple(float(e) for e in self.pressure_edges)
-        if list(edges) != sorted(set(edges)) or not all(math.isfinite(e) for e in edges):
-            raise ConfigError(f"pressure edges {self.pressure_edges} must increase strictly")
-        object.__setattr__(self, "pressure_edges", edges)
-        if self.long_wait_s < 0:
-            raise ConfigError("the long-wait threshold must be >= 0 s")
-        if not self.ped_pressure >= 0.0:
-            raise ConfigError("the pedestrian weight in the pressure must be >= 0")
+        object.__setattr__(self, "pressure_edges", check_pressure_edges(self.pressure_edges))
+        check_wait_and_weight(self.long_wait_s, self.ped_pressure)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -291,12 +310,16 @@ def long_wait(
     last_green: Sequence[float],
     threshold_s: float,
     pedestrians: bool,
+    serving: str | None = None,
 ) -> bool:
-    """Somebody waits on a link that has not been green for ``threshold_s`` seconds."""
+    """Somebody waits on a link that has not been green for ``threshold_s`` seconds; with
+    ``serving`` (a signal state), only on the links that state gives green or WALK."""
     if threshold_s <= 0 or len(last_green) != intersection.n_links:
         return False
     by_link = snapshot.veh_queue_by_link
     for link in intersection.links:
+        if serving is not None and serving[link.index] not in "Gg":
+            continue
         if time - last_green[link.index] < threshold_s:
             continue
         if link.crosswalk is not None:
@@ -325,13 +348,9 @@ def lane_queue_extremes(
 ) -> tuple[float, float]:
     """(largest halting queue on a lane the green serves, largest on a lane it does not)."""
     queues = lane_upstream_queues(intersection, snapshot, "halting")
-    served_lanes = {
-        link.from_lane
-        for link in intersection.links
-        if link.turn is not None and green[link.index] in "Gg"
-    }
-    served = [q for lane, q in queues.items() if lane in served_lanes]
-    red = [q for lane, q in queues.items() if lane not in served_lanes]
+    lanes = served_lanes(intersection, green)
+    served = [q for lane, q in queues.items() if lane in lanes]
+    red = [q for lane, q in queues.items() if lane not in lanes]
     return (max(served, default=0.0), max(red, default=0.0))
 
 

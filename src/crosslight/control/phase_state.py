@@ -39,7 +39,6 @@ Everything here is a pure function of a snapshot, a signal status and received m
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -48,14 +47,17 @@ from crosslight.comm.bus import NeighbourMessage
 from crosslight.control.actions import ActionSet
 from crosslight.control.base import SignalStatus
 from crosslight.control.compact_state import (
+    check_pressure_edges,
+    check_wait_and_weight,
     downstream_from_messages,
+    long_wait,
     max_pressure_choice,
     phase_pressures,
+    served_lanes,
     signed_bin,
 )
 from crosslight.control.maxpressure import MaxPressureSettings, lane_upstream_queues
 from crosslight.control.state import check_bin_edges, discretise
-from crosslight.errors import ConfigError
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import Intersection
 
@@ -85,14 +87,9 @@ class PhaseStateSettings:
             object.__setattr__(
                 self, "elapsed_bins", check_bin_edges(self.elapsed_bins, "elapsed-green bins")
             )
-        edges = tuple(float(e) for e in self.advantage_edges)
-        if list(edges) != sorted(set(edges)) or not all(math.isfinite(e) for e in edges):
-            raise ConfigError(f"pressure edges {self.advantage_edges} must increase strictly")
+        edges = check_pressure_edges(self.advantage_edges)
         object.__setattr__(self, "advantage_edges", edges)
-        if self.long_wait_s < 0:
-            raise ConfigError("the long-wait threshold must be >= 0 s")
-        if not self.ped_pressure >= 0.0:
-            raise ConfigError("the pedestrian weight in the pressure must be >= 0")
+        check_wait_and_weight(self.long_wait_s, self.ped_pressure)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -133,11 +130,7 @@ def advantages(pressures: Sequence[float]) -> tuple[float, ...]:
 
 def served_queue(queues: dict[str, float], intersection: Intersection, green: str) -> float:
     """The largest halting queue on a lane that ``green`` lets move."""
-    lanes = {
-        link.from_lane
-        for link in intersection.links
-        if link.turn is not None and green[link.index] in "Gg"
-    }
+    lanes = served_lanes(intersection, green)
     return max((q for lane, q in queues.items() if lane in lanes), default=0.0)
 
 
@@ -148,30 +141,6 @@ def waiting_at_walk(intersection: Intersection, snapshot: IntersectionSnapshot, 
         if cw.index < len(snapshot.ped_waiting) and any(green[i] == "G" for i in cw.links):
             total += sum(snapshot.ped_waiting[cw.index])
     return total
-
-
-def long_wait_served(
-    intersection: Intersection,
-    snapshot: IntersectionSnapshot,
-    green: str,
-    last_green: Sequence[float],
-    threshold_s: float,
-    pedestrians: bool,
-) -> bool:
-    """Somebody waits on a link ``green`` serves that has had no green for ``threshold_s``."""
-    if threshold_s <= 0 or len(last_green) != intersection.n_links:
-        return False
-    by_link = snapshot.veh_queue_by_link
-    for link in intersection.links:
-        if green[link.index] not in "Gg" or snapshot.time - last_green[link.index] < threshold_s:
-            continue
-        if link.crosswalk is not None:
-            waiting = snapshot.ped_waiting
-            if pedestrians and link.crosswalk < len(waiting) and sum(waiting[link.crosswalk]) > 0:
-                return True
-        elif link.index < len(by_link) and by_link[link.index] > 0:
-            return True
-    return False
 
 
 def situation_key(
@@ -236,9 +205,9 @@ def encode_choices(
             waiting = waiting_at_walk(intersection, snapshot, green)
             key.append(discretise(waiting, settings.ped_bins))
         if settings.long_wait_s > 0:
-            flag = long_wait_served(
-                intersection, snapshot, green, last_green, settings.long_wait_s,
-                settings.pedestrians,
+            flag = long_wait(
+                intersection, snapshot, snapshot.time, last_green, settings.long_wait_s,
+                settings.pedestrians, serving=green,
             )  # fmt: skip
             key.append(int(flag))
         keys.append((*key, *elapsed))
