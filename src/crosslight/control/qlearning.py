@@ -22,7 +22,7 @@ Two forms, chosen by ``QLearningSettings.state``:
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
@@ -297,10 +297,7 @@ class QLearningController:
         )  # fmt: skip
         agent = run.agent
         if run.state is not None and not s.greedy:
-            if s.semi_mdp:
-                reward, discount = run.discounted.total, s.gamma**run.discounted.steps
-            else:
-                reward, discount = run.discounted.mean(), s.gamma
+            reward, discount = self._interval_return(run)
             agent.learn(run.state, run.action, reward, decision.state, decision.legal,
                         discount=discount)  # fmt: skip
         counts = self._counts
@@ -309,11 +306,7 @@ class QLearningController:
         real_of = invert(decision.frame)
         canonical: int | None = None
         if int(visits.sum()) < s.fallback_visits:
-            counts["unfamiliar"] += 1
-            rng = self._explore_rng
-            if not s.greedy and rng is not None and rng.random() < self._epsilon_today:
-                counts["explored"] += 1
-                canonical = int(rng.choice(decision.legal))
+            canonical = self._explore_unfamiliar(decision.legal)
         elif s.greedy:
             tried = [b for b in decision.legal if visits[b] > 0]
             if tried:  # never pick an action this state has not tried: its Q is a guess
@@ -343,10 +336,7 @@ class QLearningController:
         agent, table, v_table = run.agent, run.agent.table, run.situation.table
         values = np.array([table.value(k, 0) for k in choices.keys])
         if run.state is not None and run.situation_key is not None and not s.greedy:
-            if s.semi_mdp:
-                reward, discount = run.discounted.total, s.gamma**run.discounted.steps
-            else:
-                reward, discount = run.discounted.mean(), s.gamma
+            reward, discount = self._interval_return(run)
             best_next = v_table.value(choices.situation, 0) + float(values.max())
             previous_a = table.value(run.state, 0)
             previous_v = v_table.value(run.situation_key, 0)
@@ -360,11 +350,7 @@ class QLearningController:
         chosen: int | None = None  # position in choices.candidates
         positions = list(range(len(choices.candidates)))
         if int(visits.min()) < s.fallback_visits:
-            counts["unfamiliar"] += 1
-            rng = self._explore_rng
-            if not s.greedy and rng is not None and rng.random() < self._epsilon_today:
-                counts["explored"] += 1
-                chosen = int(rng.choice(positions))
+            chosen = self._explore_unfamiliar(positions)
         elif s.greedy:
             tried = [i for i in positions if visits[i] > 0]
             if tried:
@@ -377,6 +363,24 @@ class QLearningController:
             chosen = choices.candidates.index(choices.fallback)
         run.state, run.action, run.situation_key = choices.keys[chosen], 0, choices.situation
         return choices.candidates[chosen]
+
+    def _interval_return(self, run: _AgentRun) -> tuple[float, float]:
+        """(reward, discount of the next value) for the interval since the last decision:
+        the semi-MDP's discounted sum and γ^τ, or the mean reward and γ per decision."""
+        s = self.settings
+        if s.semi_mdp:
+            return run.discounted.total, s.gamma**run.discounted.steps
+        return run.discounted.mean(), s.gamma
+
+    def _explore_unfamiliar(self, options: Sequence[int]) -> int | None:
+        """At an unfamiliar decision (counted): while training, with probability ε one of
+        ``options`` at random (counted); otherwise None, i.e. the max-pressure fallback."""
+        self._counts["unfamiliar"] += 1
+        rng = self._explore_rng
+        if not self.settings.greedy and rng is not None and rng.random() < self._epsilon_today:
+            self._counts["explored"] += 1
+            return int(rng.choice(options))
+        return None
 
     def end_day(self) -> None:
         self.days_completed += 1
