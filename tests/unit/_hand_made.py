@@ -16,7 +16,10 @@ chords cross or they end on the same leg (a merge), never when they start on the
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 
+from crosslight.control.actions import build_action_set
+from crosslight.control.base import Controller, SignalStatus, Stage
 from crosslight.model.right_of_way import JunctionRequest, LinkRow, SignalRightOfWay
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import (
@@ -261,3 +264,33 @@ def right_of_way_of(network: NetworkModel) -> dict[str, SignalRightOfWay]:
             tuple(frozenset({link.to_lane.rsplit("_", 1)[0]}) for link in inter.links),
         )
     return out
+
+
+def as_present(intersection: Intersection, snapshot: IntersectionSnapshot) -> IntersectionSnapshot:
+    """``snapshot`` with the vehicles present = the halting ones and no downstream load (what
+    the pressure-based features read; :func:`snapshot_for` fills only the queues)."""
+    return replace(
+        snapshot,
+        veh_present_by_link=snapshot.veh_queue_by_link,
+        downstream_present=(0,) * len(intersection.outgoing_lanes),
+    )
+
+
+def green_status(action: int, legal: tuple[int, ...], elapsed: float = 12.0) -> SignalStatus:
+    """A green that may end now, ``elapsed`` s old, with the given legal successors."""
+    return SignalStatus(action, Stage.GREEN, elapsed, True, legal)
+
+
+def plus_pair() -> NetworkModel:
+    """Two "+" intersections A and B, each the other's neighbour."""
+    a = plus_intersection("A", neighbours=("B",))
+    b = plus_intersection("B", neighbours=("A",))
+    return NetworkModel("hand-made", {"A": a, "B": b})
+
+
+def reset_on_plus_pair(controller: Controller, seed: int = 1) -> NetworkModel:
+    """Reset ``controller`` on :func:`plus_pair` with NEMA-4 action sets; return the network."""
+    network = plus_pair()
+    sets = {tls: build_action_set(network[tls], 4) for tls in network.ids}
+    controller.reset(network, sets, seed)
+    return network

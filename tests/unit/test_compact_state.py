@@ -5,11 +5,11 @@ from __future__ import annotations
 from dataclasses import replace
 
 import pytest
-from _hand_made import plus_intersection, snapshot_for
+from _hand_made import as_present, green_status, plus_intersection, snapshot_for
 
 from crosslight.comm.bus import NeighbourMessage
 from crosslight.control.actions import build_action_set
-from crosslight.control.base import Observation, SignalStatus, Stage
+from crosslight.control.base import Observation
 from crosslight.control.compact_state import (
     CompactStateSettings,
     GreenClock,
@@ -28,23 +28,9 @@ from crosslight.control.compact_state import (
 )
 from crosslight.control.maxpressure import MaxPressure, MaxPressureSettings
 from crosslight.errors import ConfigError
-from crosslight.model.snapshot import IntersectionSnapshot
-from crosslight.model.topology import Intersection, NetworkModel
+from crosslight.model.topology import NetworkModel
 
 NS_LEFTS, NS_THROUGH, EW_LEFTS, EW_THROUGH = range(4)
-
-
-def _present(inter: Intersection, snap: IntersectionSnapshot) -> IntersectionSnapshot:
-    """Vehicles present = halting ones, no downstream load (the hand-made snapshot has none)."""
-    return replace(
-        snap,
-        veh_present_by_link=snap.veh_queue_by_link,
-        downstream_present=(0,) * len(inter.outgoing_lanes),
-    )
-
-
-def _status(action: int, legal: tuple[int, ...], elapsed: float = 12.0) -> SignalStatus:
-    return SignalStatus(action, Stage.GREEN, elapsed, True, legal)
 
 
 def test_nema4_symmetry_is_the_90_degree_rotation() -> None:
@@ -72,10 +58,10 @@ def test_rotated_situations_share_one_state() -> None:
     aset = build_action_set(inter, 4)
     settings = CompactStateSettings()
     # NS through green with 5 waiting on E; and the mirror: EW through green, 5 waiting on N
-    ns = _present(inter, snapshot_for(inter, lane_queues={"N2C_0": 2, "E2C_0": 5}))
-    ew = _present(inter, snapshot_for(inter, lane_queues={"E2C_0": 2, "N2C_0": 5}))
-    d_ns = encode_compact(settings, inter, aset, ns, _status(NS_THROUGH, (1, 2, 3)))
-    d_ew = encode_compact(settings, inter, aset, ew, _status(EW_THROUGH, (3, 0, 1)))
+    ns = as_present(inter, snapshot_for(inter, lane_queues={"N2C_0": 2, "E2C_0": 5}))
+    ew = as_present(inter, snapshot_for(inter, lane_queues={"E2C_0": 2, "N2C_0": 5}))
+    d_ns = encode_compact(settings, inter, aset, ns, green_status(NS_THROUGH, (1, 2, 3)))
+    d_ew = encode_compact(settings, inter, aset, ew, green_status(EW_THROUGH, (3, 0, 1)))
     assert d_ns.state == d_ew.state
     assert d_ns.legal == d_ew.legal == (1, 2, 3)
     # each fallback is the real action max-pressure picks: the other through
@@ -91,7 +77,9 @@ def test_state_features_and_bins() -> None:
         lane_queues={"N2C_0": 9, "E2C_0": 4},
         ped_waiting=((2, 1), (0, 0), (0, 0), (0, 0)),  # over the N leg: WALK with EW through
     )
-    d = encode_compact(settings, inter, aset, _present(inter, snap), _status(NS_THROUGH, (1, 2, 3)))
+    d = encode_compact(
+        settings, inter, aset, as_present(inter, snap), green_status(NS_THROUGH, (1, 2, 3))
+    )
     c, served, red, ped, dp, el = d.state
     assert c == NS_THROUGH
     assert served == 2  # 9 halting on the served N lane: bin 8+
@@ -104,10 +92,10 @@ def test_state_features_and_bins() -> None:
 def test_marl_state_has_no_pedestrian_feature() -> None:
     inter = plus_intersection()
     aset = build_action_set(inter, 4)
-    snap = _present(inter, snapshot_for(inter))
-    full = encode_compact(CompactStateSettings(), inter, aset, snap, _status(1, (1, 2, 3)))
+    snap = as_present(inter, snapshot_for(inter))
+    full = encode_compact(CompactStateSettings(), inter, aset, snap, green_status(1, (1, 2, 3)))
     vehicles = CompactStateSettings(pedestrians=False)
-    assert len(encode_compact(vehicles, inter, aset, snap, _status(1, (1, 2, 3))).state) == (
+    assert len(encode_compact(vehicles, inter, aset, snap, green_status(1, (1, 2, 3))).state) == (
         len(full.state) - 1
     )
 
@@ -124,8 +112,8 @@ def test_signed_bins_put_zero_with_the_nonpositive_side() -> None:
 def test_fallback_is_max_pressures_choice() -> None:
     inter = plus_intersection()
     aset = build_action_set(inter, 4)
-    snap = _present(inter, snapshot_for(inter, lane_queues={"E2C_0": 9, "W2C_0": 5, "N2C_0": 1}))
-    status = _status(NS_THROUGH, aset.successors(NS_THROUGH))
+    snap = as_present(inter, snapshot_for(inter, lane_queues={"E2C_0": 9, "W2C_0": 5, "N2C_0": 1}))
+    status = green_status(NS_THROUGH, aset.successors(NS_THROUGH))
     mp = MaxPressure()
     mp.reset(NetworkModel("hand", {inter.id: inter}), {inter.id: aset}, seed=0)
     expected = mp.decide(12.0, {inter.id: Observation(snap, status)})[inter.id]
@@ -147,7 +135,9 @@ def test_downstream_comes_from_the_neighbours_messages() -> None:
     down = downstream_from_messages(inter, snap, [message, stranger])
     assert down[0] == 2  # from the neighbour's message
     assert down[1:] == (7,) * (len(down) - 1)  # no message for these: the local detector
-    loads = dict(lane_loads(inter, _present(inter, snapshot_for(inter, lane_queues={"N2C_0": 3}))))
+    loads = dict(
+        lane_loads(inter, as_present(inter, snapshot_for(inter, lane_queues={"N2C_0": 3})))
+    )
     assert loads["N2C_0"] == pytest.approx(3.0)
 
 

@@ -3,17 +3,16 @@ evaluation, the paper-literal preset, and max-pressure-ped."""
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
-from _hand_made import plus_intersection, snapshot_for
+from _hand_made import as_present, plus_intersection, reset_on_plus_pair, snapshot_for
 
 from crosslight.control.actions import build_action_set
 from crosslight.control.base import Observation, SignalStatus, Stage
 from crosslight.control.maxpressure import MaxPressure
 from crosslight.control.maxpressure_ped import MaxPressurePed, pedestrian_pressure
 from crosslight.control.options import ControllerOptions
-from crosslight.control.qlearning import QLearningController, from_options, maql, marl
+from crosslight.control.qlearning import from_options, maql, marl
 from crosslight.control.registry import make_controller
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import Intersection, NetworkModel
@@ -21,26 +20,8 @@ from crosslight.model.topology import Intersection, NetworkModel
 NS_LEFTS, NS_THROUGH, EW_LEFTS, EW_THROUGH = range(4)
 
 
-def _network() -> NetworkModel:
-    a = plus_intersection("A", neighbours=("B",))
-    b = plus_intersection("B", neighbours=("A",))
-    return NetworkModel("hand-made", {"A": a, "B": b})
-
-
-def _ready(controller: QLearningController, seed: int = 1) -> NetworkModel:
-    network = _network()
-    sets = {tls: build_action_set(network[tls], 4) for tls in network.ids}
-    controller.reset(network, sets, seed)
-    return network
-
-
 def _snap(inter: Intersection, t: float, lanes: dict[str, int]) -> IntersectionSnapshot:
-    snap = snapshot_for(inter, lane_queues=lanes, time=t)
-    return replace(
-        snap,
-        veh_present_by_link=snap.veh_queue_by_link,
-        downstream_present=(0,) * len(inter.outgoing_lanes),
-    )
+    return as_present(inter, snapshot_for(inter, lane_queues=lanes, time=t))
 
 
 def _observe(network: NetworkModel, t: float, action: int) -> dict[str, Observation]:
@@ -54,11 +35,11 @@ def _observe(network: NetworkModel, t: float, action: int) -> dict[str, Observat
 
 def test_one_shared_table_for_intersections_of_one_kind() -> None:
     controller = maql(ControllerOptions(decision_interval_s=1, learner_state="compact"))
-    _ready(controller)
+    reset_on_plus_pair(controller)
     tables = {id(run.agent.table) for run in controller._agents.values()}
     assert len(tables) == 1
     unshared = maql(ControllerOptions(decision_interval_s=1, learner_state="compact", share=False))
-    _ready(unshared)
+    reset_on_plus_pair(unshared)
     assert len({id(run.agent.table) for run in unshared._agents.values()}) == 2
 
 
@@ -66,7 +47,7 @@ def test_unfamiliar_states_act_as_max_pressure_and_are_counted() -> None:
     controller = maql(
         ControllerOptions(decision_interval_s=1, learner_state="compact", fallback_visits=1000)
     )
-    network = _ready(controller)
+    network = reset_on_plus_pair(controller)
     controller._epsilon_today = 0.0  # no exploration: every unfamiliar decision falls back
     for t in range(5):
         proposals = controller.decide(float(t), _observe(network, float(t), NS_THROUGH))
@@ -82,13 +63,13 @@ def test_frozen_evaluation_changes_no_q_value(tmp_path: Path) -> None:
     trainer = maql(
         ControllerOptions(decision_interval_s=1, learner_state="compact", fallback_visits=0)
     )
-    network = _ready(trainer)
+    network = reset_on_plus_pair(trainer)
     for t in range(30):
         trainer.decide(float(t), _observe(network, float(t), (t // 3) % 4))
     trainer.save_policy(tmp_path / "p.npz")
     frozen = maql(ControllerOptions(decision_interval_s=1, learner_state="compact", greedy=True))
     frozen.load_policy(tmp_path / "p.npz")
-    network = _ready(frozen)
+    network = reset_on_plus_pair(frozen)
     # loading re-shares the table that the file stores once per intersection
     assert len({id(run.agent.table) for run in frozen._agents.values()}) == 1
     table = frozen._agents["A"].agent.table

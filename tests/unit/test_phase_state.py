@@ -3,11 +3,17 @@ controller that learns one value per key (control/phase_state.py)."""
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
-from _hand_made import plus_intersection, snapshot_for
+from _hand_made import (
+    as_present,
+    green_status,
+    plus_intersection,
+    plus_pair,
+    reset_on_plus_pair,
+    snapshot_for,
+)
 
 from crosslight.control.actions import build_action_set
 from crosslight.control.base import Observation, SignalStatus, Stage
@@ -20,24 +26,11 @@ from crosslight.control.phase_state import (
     encode_choices,
     waiting_at_walk,
 )
-from crosslight.control.qlearning import QLearningController, from_options, maql, marl
+from crosslight.control.qlearning import from_options, maql, marl
 from crosslight.errors import ConfigError
-from crosslight.model.snapshot import IntersectionSnapshot
-from crosslight.model.topology import Intersection, NetworkModel
+from crosslight.model.topology import NetworkModel
 
 NS_LEFTS, NS_THROUGH, EW_LEFTS, EW_THROUGH = range(4)
-
-
-def _present(inter: Intersection, snap: IntersectionSnapshot) -> IntersectionSnapshot:
-    return replace(
-        snap,
-        veh_present_by_link=snap.veh_queue_by_link,
-        downstream_present=(0,) * len(inter.outgoing_lanes),
-    )
-
-
-def _status(action: int, legal: tuple[int, ...], elapsed: float = 12.0) -> SignalStatus:
-    return SignalStatus(action, Stage.GREEN, elapsed, True, legal)
 
 
 def test_advantage_is_pressure_over_the_best_other_candidate() -> None:
@@ -57,7 +50,7 @@ def test_one_key_per_candidate_with_its_own_features() -> None:
         ped_waiting=((2, 1), (0, 0), (0, 0), (0, 0)),  # over the N leg: WALK with EW through
     )
     legal = (NS_THROUGH, EW_LEFTS, EW_THROUGH)
-    choices = encode_choices(settings, inter, aset, _present(inter, snap), _status(1, legal))
+    choices = encode_choices(settings, inter, aset, as_present(inter, snap), green_status(1, legal))
     assert choices.candidates == legal
     keep, adv, served, ped, el = choices.key_of(NS_THROUGH)
     assert (keep, served, ped, el) == (1, 2, 0, 1)  # 9 halting served: bin 8+; 12 s green
@@ -72,10 +65,10 @@ def test_one_key_per_candidate_with_its_own_features() -> None:
 def test_marl_keys_have_no_pedestrian_feature() -> None:
     inter = plus_intersection()
     aset = build_action_set(inter, 4)
-    snap = _present(inter, snapshot_for(inter))
-    full = encode_choices(PhaseStateSettings(), inter, aset, snap, _status(1, (1, 2, 3)))
+    snap = as_present(inter, snapshot_for(inter))
+    full = encode_choices(PhaseStateSettings(), inter, aset, snap, green_status(1, (1, 2, 3)))
     vehicles = PhaseStateSettings(pedestrians=False)
-    short = encode_choices(vehicles, inter, aset, snap, _status(1, (1, 2, 3)))
+    short = encode_choices(vehicles, inter, aset, snap, green_status(1, (1, 2, 3)))
     assert {len(k) for k in short.keys} == {len(full.keys[0]) - 1}
 
 
@@ -91,8 +84,8 @@ def test_walk_counts_the_people_at_crosswalks_the_phase_serves() -> None:
 def test_fallback_is_max_pressures_choice() -> None:
     inter = plus_intersection()
     aset = build_action_set(inter, 4)
-    snap = _present(inter, snapshot_for(inter, lane_queues={"E2C_0": 9, "W2C_0": 5, "N2C_0": 1}))
-    status = _status(NS_THROUGH, aset.successors(NS_THROUGH))
+    snap = as_present(inter, snapshot_for(inter, lane_queues={"E2C_0": 9, "W2C_0": 5, "N2C_0": 1}))
+    status = green_status(NS_THROUGH, aset.successors(NS_THROUGH))
     mp = MaxPressure()
     mp.reset(NetworkModel("hand", {inter.id: inter}), {inter.id: aset}, seed=0)
     expected = mp.decide(12.0, {inter.id: Observation(snap, status)})[inter.id]
@@ -108,25 +101,12 @@ def test_bad_edges_are_refused() -> None:
 
 
 # -- the controller -------------------------------------------------------------------------
-def _network() -> NetworkModel:
-    a = plus_intersection("A", neighbours=("B",))
-    b = plus_intersection("B", neighbours=("A",))
-    return NetworkModel("hand-made", {"A": a, "B": b})
-
-
-def _ready(controller: QLearningController, seed: int = 1) -> NetworkModel:
-    network = _network()
-    sets = {tls: build_action_set(network[tls], 4) for tls in network.ids}
-    controller.reset(network, sets, seed)
-    return network
-
-
 def _observe(network: NetworkModel, t: float, action: int) -> dict[str, Observation]:
     aset = build_action_set(network["A"], 4)
     status = SignalStatus(action, Stage.GREEN, 12.0, True, aset.successors(action))
     return {
         tls: Observation(
-            _present(
+            as_present(
                 network[tls], snapshot_for(network[tls], lane_queues={f"E2{tls}_0": 9}, time=t)
             ),
             status,
@@ -141,7 +121,7 @@ def _phase(**kw: object) -> ControllerOptions:
 
 def test_phase_learners_share_one_single_value_table() -> None:
     controller = maql(_phase())
-    _ready(controller)
+    reset_on_plus_pair(controller)
     tables = {id(run.agent.table) for run in controller._agents.values()}
     assert len(tables) == 1
     assert controller._agents["A"].agent.table.n_actions == 1
@@ -151,7 +131,7 @@ def test_phase_learners_share_one_single_value_table() -> None:
 
 def test_unfamiliar_keys_act_as_max_pressure() -> None:
     controller = maql(_phase(fallback_visits=1000))
-    network = _ready(controller)
+    network = reset_on_plus_pair(controller)
     controller._epsilon_today = 0.0
     for t in range(5):
         proposals = controller.decide(float(t), _observe(network, float(t), NS_THROUGH))
@@ -167,12 +147,12 @@ def test_situation_value_and_candidate_value_share_one_td_error() -> None:
     network = NetworkModel("one", {"A": inter})
     controller.reset(network, {"A": build_action_set(inter, 4)}, 1)
     controller._epsilon_today = 0.0
-    observe = _observe(_network(), 0.0, NS_THROUGH)
+    observe = _observe(plus_pair(), 0.0, NS_THROUGH)
     controller.decide(0.0, {"A": observe["A"]})
     run = controller._agents["A"]
     key, sigma = run.state, run.situation_key
     assert key is not None and sigma is not None and run.situation is not None
-    controller.decide(1.0, {"A": _observe(_network(), 1.0, NS_THROUGH)["A"]})
+    controller.decide(1.0, {"A": _observe(plus_pair(), 1.0, NS_THROUGH)["A"]})
     # both tables started at 0 and took the same error with the same α (first visit: α0)
     a_value = run.agent.table.value(key, 0)
     v_value = run.situation.table.value(sigma, 0)
@@ -182,7 +162,7 @@ def test_situation_value_and_candidate_value_share_one_td_error() -> None:
 
 def test_the_update_moves_the_chosen_key_toward_reward_plus_best_next() -> None:
     controller = maql(_phase(fallback_visits=0, semi_mdp=False, gamma=0.5, alpha_floor=0.0))
-    network = _ready(controller)
+    network = reset_on_plus_pair(controller)
     controller._epsilon_today = 0.0
     controller.decide(0.0, _observe(network, 0.0, NS_THROUGH))
     first = controller._agents["A"].state
@@ -197,13 +177,13 @@ def test_the_update_moves_the_chosen_key_toward_reward_plus_best_next() -> None:
 
 def test_frozen_phase_policy_changes_no_value(tmp_path: Path) -> None:
     trainer = maql(_phase(fallback_visits=0))
-    network = _ready(trainer)
+    network = reset_on_plus_pair(trainer)
     for t in range(30):
         trainer.decide(float(t), _observe(network, float(t), (t // 3) % 4))
     trainer.save_policy(tmp_path / "p.npz")
     frozen = maql(_phase(greedy=True))
     frozen.load_policy(tmp_path / "p.npz")
-    network = _ready(frozen)
+    network = reset_on_plus_pair(frozen)
     table = frozen._agents["A"].agent.table
     assert len({id(run.agent.table) for run in frozen._agents.values()}) == 1
     situations = {id(run.situation.table) for run in frozen._agents.values() if run.situation}
@@ -218,4 +198,4 @@ def test_frozen_phase_policy_changes_no_value(tmp_path: Path) -> None:
     compact = maql(ControllerOptions(decision_interval_s=1, greedy=True, learner_state="compact"))
     compact.load_policy(tmp_path / "p.npz")
     with pytest.raises(ConfigError):
-        _ready(compact)
+        reset_on_plus_pair(compact)
