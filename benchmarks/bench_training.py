@@ -30,6 +30,8 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
+from bench_run import measured
+
 from crosslight.control.options import ControllerOptions
 from crosslight.experiment.runner import RunSettings, _training_seed, train
 from crosslight.scenarios.base import DemandSpec, PedRate
@@ -38,21 +40,6 @@ from crosslight.sim.simulation import SimConfig
 from crosslight.sim.sumo_home import sumo_binary, sumo_version
 
 PLAIN = "plain `sumo -c`, the days one after another"
-
-# One command from a small, fresh Python: its wall time and the CPU time of it and of every
-# descendant it waited for (wait4's rusage; the training pool joins its workers).
-_MEASURE = """
-import os, subprocess, sys, time
-start = time.perf_counter()
-proc = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-err = proc.stderr.read()
-_, status, usage = os.wait4(proc.pid, 0)
-wall = time.perf_counter() - start
-code = os.waitstatus_to_exitcode(status)
-if code:
-    sys.stderr.buffer.write(err)
-print(wall, usage.ru_utime + usage.ru_stime, code)
-"""
 
 
 @dataclass
@@ -68,13 +55,10 @@ class Timings:
 
 
 def timed(cmd: list[str]) -> tuple[float, float]:
-    """Wall and CPU seconds of one whole process (and its waited-for descendants)."""
-    done = subprocess.run([sys.executable, "-c", _MEASURE, *cmd], check=False,
-                          capture_output=True, text=True)  # fmt: skip
-    wall, cpu, code = done.stdout.split()
-    if int(code) != 0:
-        raise SystemExit(f"error: {' '.join(cmd[:6])} ... failed ({code}): {done.stderr}")
-    return float(wall), float(cpu)
+    """Wall and CPU seconds of one whole process (and its waited-for descendants: the
+    training pool joins its workers), measured by ``bench_run.measured``."""
+    wall, _peak, cpu = measured(cmd)
+    return wall, cpu
 
 
 def settings(days: int, duration: int, seed: int, workers: int) -> RunSettings:
