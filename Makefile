@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.crosslight-installed
 DEMO_OUT ?= demo-results
 
-.PHONY: demo test lint typecheck unit integration benchmark clean
+.PHONY: demo test lint typecheck unit integration benchmark bytecode clean
 
 $(STAMP): pyproject.toml
 	@echo "Setting up $(VENV): crosslight and its dependencies from PyPI (SUMO, numpy, pandas,"
@@ -13,6 +13,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[dev,resco,rl,ray]"
+	$(MAKE) --no-print-directory bytecode
 	touch $(STAMP)
 	@echo "$(VENV) ready: $(BIN)/crosslight"
 
@@ -37,8 +38,13 @@ unit: $(STAMP)
 integration: $(STAMP)
 	$(BIN)/python -m pytest tests/integration -q
 
+## make bytecode: compile src/ once, as pip does for a wheel (an editable install is not
+## compiled, and with PYTHONDONTWRITEBYTECODE set every start compiles it again: ~0.15 s)
+bytecode:
+	$(BIN)/python -m compileall -q src
+
 ## make benchmark: wall time and memory against plain sumo on ingolstadt21, cologne8 and the grid, and maql's training day against sumo-rl's QL loop (docs/benchmarks.md)
-benchmark: $(STAMP)
+benchmark: $(STAMP) bytecode
 	$(BIN)/python benchmarks/bench_run.py
 	$(BIN)/python benchmarks/bench_learner.py
 

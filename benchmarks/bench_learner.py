@@ -37,6 +37,8 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
+from bench_run import compile_sources
+
 from crosslight.scenarios.resco import resco_files
 from crosslight.sim.sumo_home import sumo_home, sumo_version
 
@@ -160,6 +162,7 @@ def main() -> None:
     bad = [s for s in scenarios if not s.startswith("resco:")]
     if bad:
         parser.exit(2, f"error: {', '.join(bad)}: sumo-rl runs RESCO maps only (resco:NAME)\n")
+    compile_sources(*([args.other_src] if args.other_src else []))
     print(f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, SUMO {sumo_version()}, "
           f"load average {os.getloadavg()[0]:.1f} at the start")  # fmt: skip
     print(

@@ -51,6 +51,19 @@ class Timings:
     cpu_s: list[float] = field(default_factory=list)  # user + system
 
 
+def compile_sources(*folders: Path) -> None:
+    """Compile crosslight's sources (and any ``--other-src``) to bytecode before timing, as
+    pip does when it installs a wheel. An editable install is not compiled, and where
+    PYTHONDONTWRITEBYTECODE is set (it is on the machines these numbers come from) every
+    process would otherwise compile ~60 modules again at start-up (~0.15 s)."""
+    import compileall
+
+    import crosslight
+
+    for folder in (Path(crosslight.__file__).parent, *folders):
+        compileall.compile_dir(str(folder), quiet=1)
+
+
 # Runs one command from a small, fresh Python and reports its wall time and peak memory: a
 # child forked from this process would count this process's pages in its peak (Linux keeps
 # the high-water mark across exec).
@@ -172,6 +185,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.repeat < 1 or args.duration < 1:
         parser.exit(2, "error: --repeat and --duration must be 1 or more\n")
+    compile_sources(*([args.other_src] if args.other_src else []))
     load = os.getloadavg()[0]
     print(f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, {args.duration} s simulated, seed "
           f"{args.seed}, SUMO {sumo_version()}, {os.cpu_count()} cores, load average at the "

@@ -96,6 +96,9 @@ CONFIGS: dict[str, tuple[str, tuple[str, ...]]] = {
     "maql-phase-no-long-wait": ("maql", ("--learner-state", "phase", "--long-wait", "0")),
     "maql-phase-per-person": ("maql", ("--learner-state", "phase", "--per-person")),
     "maql-phase-no-semi-mdp": ("maql", ("--learner-state", "phase", "--no-semi-mdp")),
+    # eq. (1) without the neighbours' term: on a vehicle-only map the one reward difference
+    # between maql and marl (the downstream load from the messages stays)
+    "maql-phase-own-reward": ("maql", ("--learner-state", "phase", "--weights", "1,0,0")),
     "maql-pressure-queues-state": (
         "maql",
         ("--elapsed-state", "--pressure-state", "--learner-state", "queues"),
@@ -109,8 +112,10 @@ def _crosslight(args: list[str]) -> None:
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
-def _chain(job: tuple[str, str, int, int, str, tuple[str, ...]]) -> list[dict[str, object]]:
-    name, scenario, duration, train_days, out, every = job
+def _chain(
+    job: tuple[str, str, int, int, str, tuple[str, ...], int],
+) -> list[dict[str, object]]:
+    name, scenario, duration, train_days, out, every, train_seed = job
     from crosslight.experiment.metrics import compute_run_metrics
 
     controller, extra = CONFIGS[name]
@@ -121,7 +126,7 @@ def _chain(job: tuple[str, str, int, int, str, tuple[str, ...]]) -> list[dict[st
     policy = root / "policy.npz"
     root.mkdir(parents=True, exist_ok=True)
     if controller in LEARNERS and not policy.exists():
-        _crosslight([*common, "--seed", str(TRAIN_SEED), "--train-days", str(train_days),
+        _crosslight([*common, "--seed", str(train_seed), "--train-days", str(train_days),
                      "--save-policy", str(policy), "--out", str(root / "train")])  # fmt: skip
     rows: list[dict[str, object]] = []
     for seed in VALIDATION_SEEDS:
@@ -199,6 +204,12 @@ def main() -> int:
     parser.add_argument("--configs", default=",".join(CONFIGS))
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument(
+        "--train-seed",
+        type=int,
+        default=TRAIN_SEED,
+        help="seed of the training run (its days use demand seeds 1000*(SEED+1)+day)",
+    )
+    parser.add_argument(
         "--extra",
         default="",
         help="options added to every run, e.g. '--ped-rate none --timing program'",
@@ -209,7 +220,10 @@ def main() -> int:
     if unknown:
         parser.error(f"unknown configs {unknown}; choose from {', '.join(CONFIGS)}")
     every = tuple(args.extra.split())
-    jobs = [(n, args.scenario, args.duration, args.train_days, str(args.out), every) for n in names]
+    jobs = [
+        (n, args.scenario, args.duration, args.train_days, str(args.out), every, args.train_seed)
+        for n in names
+    ]
     # An executor, not a Pool: a worker that dies raises BrokenProcessPool instead of hanging.
     with ProcessPoolExecutor(max(1, args.jobs), mp_context=mp.get_context("spawn")) as pool:
         results = list(pool.map(_chain, jobs))

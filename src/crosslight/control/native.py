@@ -17,11 +17,11 @@ of its phase (pedestrian recall), never on request.
 
 from __future__ import annotations
 
+import html
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
-from xml.sax import saxutils
 
 from crosslight.control.base import Observation, SumoProgram
 from crosslight.errors import ConfigError
@@ -111,6 +111,11 @@ def _phase_bounds(
     return low, max(low, s.max_dur_s)
 
 
+def _quoteattr(text: str) -> str:
+    """An XML attribute value in double quotes (html.escape: no urllib/ssl import on start)."""
+    return '"' + html.escape(text, quote=True) + '"'
+
+
 def tl_logic_xml(
     intersection: Intersection, kind: Kind, program_id: str, settings: SumoAdaptiveSettings
 ) -> str:
@@ -127,7 +132,7 @@ def tl_logic_xml(
         }
     else:
         params = {"detectorRange": s.detector_range_m, "minTimeloss": s.min_time_loss_s}
-    q = saxutils.quoteattr
+    q = _quoteattr
     lines = [
         f'    <tlLogic id={q(intersection.id)} type={q(kind)} programID={q(program_id)} offset="0">'
     ]
