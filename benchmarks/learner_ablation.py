@@ -96,6 +96,12 @@ CONFIGS: dict[str, tuple[str, tuple[str, ...]]] = {
     "maql-phase-no-long-wait": ("maql", ("--learner-state", "phase", "--long-wait", "0")),
     "maql-phase-per-person": ("maql", ("--learner-state", "phase", "--per-person")),
     "maql-phase-no-semi-mdp": ("maql", ("--learner-state", "phase", "--no-semi-mdp")),
+    "maql-phase-no-schedules": (
+        "maql",
+        ("--learner-state", "phase", "--epsilon-final", "-1", "--alpha-floor", "0"),
+    ),
+    "maql-phase-boltzmann": ("maql", ("--learner-state", "phase", "--exploration", "boltzmann")),
+    "maql-phase-ucb": ("maql", ("--learner-state", "phase", "--exploration", "ucb")),
     # eq. (1) without the neighbours' term: on a vehicle-only map the one reward difference
     # between maql and marl (the downstream load from the messages stays)
     "maql-phase-own-reward": ("maql", ("--learner-state", "phase", "--weights", "1,0,0")),

@@ -110,6 +110,37 @@ def test_ray_reproduces_the_summary_of_local_processes_and_resumes(
     assert len(again.outcome.resumed) == 3 and not again.outcome.ran
 
 
+def test_parallel_training_days_run_as_ray_tasks_with_the_same_tables(tmp_path: Path) -> None:
+    # --train-workers 2: each round's two days are Ray tasks of their own; the merged
+    # tables, and so the frozen evaluation, are those of local worker processes
+    def study(out: Path, backend: str) -> crosslight.Comparison:
+        return crosslight.compare(
+            "grid", ["maql"], ped_rates=["low"], seeds=1, duration_s=120, train_days=2,
+            train_runs=1, jobs=2, out=out, preset="demo", report=False, backend=backend,
+            options={"train_workers": 2},
+        )  # fmt: skip
+
+    local = study(tmp_path / "local", "processes")
+    on_ray = study(tmp_path / "ray", "ray")
+    assert not local.failed and not on_ray.failed, on_ray.outcome.failed
+    pd.testing.assert_frame_equal(
+        without_wall(read_summary(tmp_path / "ray" / "summary.csv")),
+        without_wall(read_summary(tmp_path / "local" / "summary.csv")),
+    )
+
+    def training(out: Path) -> tuple[dict[str, object], bytes]:
+        (folder,) = (out / "training").iterdir()
+        return json.loads((folder / "train.json").read_text()), (folder / "policy.npz").read_bytes()
+
+    (ray_meta, ray_policy), (local_meta, local_policy) = (
+        training(tmp_path / "ray"),
+        training(tmp_path / "local"),
+    )
+    assert ray_meta["days_ran_in"] == "ray tasks" and local_meta["days_ran_in"] == "processes"
+    assert ray_meta["train_workers"] == 2
+    assert ray_policy == local_policy
+
+
 def make_crash(options: ControllerOptions) -> Controller:
     """A controller whose worker dies as a segfaulting SUMO would take it down (only in a Ray
     task: in the test's own process it raises)."""

@@ -26,10 +26,13 @@ observer's events and the summary do not depend on the backend.
   finished. A local Ray's processes die with the driver (Ray's fate sharing).
 - **Progress**: started, finished and failed; no per-step progress (a progress actor would
   cost a worker process per study for a display).
-- **Parallel training** (a hook for later): :func:`task_options` is where a training run that
-  uses several worker processes would reserve their CPUs for its task; inside the task
-  ``ray.util.multiprocessing.Pool`` attaches to the same cluster, so the training can get its
-  pool there instead of spawning processes.
+- **Parallel training**: a training run with ``--train-workers W`` > 1 simulates each round's
+  W days as W Ray tasks of their own (:class:`RayTrainingPool`, one CPU and one process each,
+  the same driver context), not as processes inside its task; its own task waits in
+  ``ray.get``, which gives its CPU back to Ray meanwhile, so W workers need W CPUs, not W + 1.
+  The merged tables are the same as with local processes (days keep their demand seeds, ε
+  and random streams; the merge is in day order). ``train.json`` records ``days_ran_in:
+  "ray tasks"``. A failing day fails its training run with that day's error line.
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ import signal
 import socket
 import sys
 import traceback
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -54,6 +57,7 @@ from crosslight.experiment.backends import BackendEvent, Ended
 from crosslight.experiment.plan import ComparePlan
 from crosslight.experiment.runner import RunSettings, job_finished
 from crosslight.experiment.scheduler import STOP_SIGNALS
+from crosslight.experiment.training_pool import Job, Outcome, TrainingWorkerError
 
 INSTALL_HINT = "pip install 'crosslight[ray]' (or pip install 'ray[client]>=2.40,<3')"
 ADDRESS_FORMS = "ray://HOST:10001, HOST:6379 or auto"
@@ -145,11 +149,69 @@ class RayCluster:
 
 
 def task_options(settings: RunSettings) -> dict[str, Any]:
-    """Ray options of one run's task (on top of the task's ``max_calls=1``). One CPU per run;
-    a training run with several worker processes (parallel training) would ask for one per
-    worker here."""
+    """Ray options of one run's task (on top of the task's ``max_calls=1``). One CPU per run,
+    a parallel training included: its days are tasks of their own (:class:`RayTrainingPool`)
+    and its own task holds no CPU while it waits for them."""
     del settings
     return {"num_cpus": 1, "max_retries": 0}
+
+
+class RayTrainingPool:
+    """The days of a parallel-training round as Ray tasks (the runner's
+    :class:`~crosslight.experiment.training_pool.TrainingPool`): used inside a run's task,
+    where ``ray`` is already connected. Each day's task runs in a fresh worker process
+    (``max_calls=1``: libsumo holds one simulation per process) with the driver's context."""
+
+    kind = "ray tasks"
+
+    def __init__(self, ray: Any, registered: bytes, driver: tuple[str, list[str]]) -> None:
+        self.ray = ray
+        self.registered = registered
+        self.driver = driver
+        self.task = ray.remote(max_calls=1)(training_day_task)
+
+    def map(self, fn: Callable[[Job], Outcome], jobs: Sequence[Job]) -> list[Outcome]:
+        options = {"num_cpus": 1, "max_retries": 0}
+        refs = [
+            self.task.options(**options).remote(fn, job, self.registered, self.driver)
+            for job in jobs
+        ]
+        outcomes: list[Outcome] = []
+        for ref in refs:  # in job order; every day's task has ended once ray.get returns
+            try:
+                outcome, error = self.ray.get(ref)
+            except self.ray.exceptions.RayError as exc:  # its worker died
+                lines = str(exc).strip().splitlines()
+                error = f"Ray task failed: {type(exc).__name__}: {' '.join(lines[0].split())}"
+            if error:
+                for other in refs:  # the round is lost: stop the other days
+                    with contextlib.suppress(Exception):
+                        self.ray.cancel(other, force=True)
+                raise TrainingWorkerError(f"a training day failed: {error}")
+            outcomes.append(outcome)
+        return outcomes
+
+
+def _enter_driver_context(registered: bytes, driver: tuple[str, list[str]]) -> None:
+    """A spawned child's view of the driver: its working directory, its ``sys.path`` entries
+    (appended: on a cluster the node's own packages win) and its registered controllers."""
+    cwd, path = driver
+    with contextlib.suppress(OSError):
+        os.chdir(cwd)
+    sys.path.extend(p for p in path if p not in sys.path and os.path.isdir(p))
+    entries: dict[str, ControllerEntry] = pickle.loads(registered)  # our own, from the driver
+    restore_registered(entries)
+
+
+def training_day_task(
+    fn: Callable[[Job], Outcome], job: Job, registered: bytes, driver: tuple[str, list[str]]
+) -> tuple[Outcome | None, str]:
+    """Body of one training day's Ray task: ``(its outcome, "")`` or ``(None, error line)``."""
+    try:
+        _enter_driver_context(registered, driver)
+        return fn(job), ""
+    except Exception as exc:
+        return None, error_line(exc)
 
 
 class RayBackend:
@@ -223,11 +285,8 @@ def run_task(
     the driver's modules can be found.
     """
     host = socket.gethostname()
-    cwd, path = driver
-    with contextlib.suppress(OSError):
-        os.chdir(cwd)
-    # appended, not put first: on a cluster the node's own packages win
-    sys.path.extend(p for p in path if p not in sys.path and os.path.isdir(p))
+    with contextlib.suppress(OSError):  # relative paths of the plan: --out, policies
+        os.chdir(driver[0])
     if not store.runs_dir(out).is_dir():
         return host, (
             f"results folder {Path(out).resolve()} not found on Ray node {host}: on a Ray "
@@ -236,9 +295,13 @@ def run_task(
     from crosslight.experiment.runner import run
 
     try:
-        entries: dict[str, ControllerEntry] = pickle.loads(registered)  # our own, from the driver
-        restore_registered(entries)
-        run(settings, out)
+        _enter_driver_context(registered, driver)
+        pool = None
+        if settings.role == "train" and settings.train_workers > 1:
+            import ray
+
+            pool = RayTrainingPool(ray, registered, driver)
+        run(settings, out, pool=pool)
     except Exception as exc:
         with contextlib.suppress(OSError):
             store.atomic_write_text(store.failed_log(out, settings.run_id), traceback.format_exc())

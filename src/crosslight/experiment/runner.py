@@ -55,7 +55,12 @@ from crosslight.control.timing import ShieldConfig, TimingProfile
 from crosslight.errors import ConfigError
 from crosslight.experiment import store
 from crosslight.experiment.intersections import write_detectors
-from crosslight.experiment.training_pool import ProcessPool, TrainingPool, worker_progress
+from crosslight.experiment.training_pool import (
+    ProcessPool,
+    SerialPool,
+    TrainingPool,
+    worker_progress,
+)
 from crosslight.faults.cabinet import Cabinet
 from crosslight.faults.plan import FaultPlan
 from crosslight.learn.policy import (
@@ -769,6 +774,12 @@ def train(
         "seed": settings.seed,
         "train_days": settings.train_days,
         "train_workers": settings.train_workers,
+        # where the days ran: here, spawned processes or the pool given (e.g. Ray tasks)
+        "days_ran_in": (
+            pool.kind
+            if pool is not None
+            else (ProcessPool.kind if settings.train_workers > 1 else SerialPool.kind)
+        ),
         "simulated_s": settings.train_days * settings.duration_s,
         "resumed_at_day": first_day,
         # this call's days (a resumed training's earlier days took earlier wall time)
@@ -931,12 +942,19 @@ def _snapshot_days(settings: RunSettings) -> list[int]:
     return [min(first + workers, days) - 1 for first in range(0, days, workers)]
 
 
-def run(settings: RunSettings, out_root: Path, *, progress: ProgressFn | None = None) -> Path:
+def run(
+    settings: RunSettings,
+    out_root: Path,
+    *,
+    progress: ProgressFn | None = None,
+    pool: TrainingPool | None = None,
+) -> Path:
     """Run ``settings`` and write its folder under ``out_root/runs/``; return that folder.
 
-    A training run (``role="train"``) goes to :func:`train` instead."""
+    A training run (``role="train"``) goes to :func:`train` instead (with ``pool``, where its
+    parallel days run: e.g. Ray tasks)."""
     if settings.role == "train":
-        return train(settings, out_root, progress=progress)
+        return train(settings, out_root, progress=progress, pool=pool)
     started = wallclock.perf_counter()
     source = with_user_demand(get_source(settings.scenario), settings.user_demand)
     network = cached_network_model(source.network(), cache_root() / MODEL_CACHE)

@@ -39,7 +39,10 @@ _STOP_WAIT_S = 10.0
 
 class TrainingPool(Protocol):
     """Map ``fn`` over ``jobs`` (picklable), each job in a process of its own; outcomes in
-    job order. ``fn`` is a module-level function (picklable by reference)."""
+    job order. ``fn`` is a module-level function (picklable by reference). ``kind`` says
+    where the days ran, for ``train.json``."""
+
+    kind: str
 
     def map(self, fn: Callable[[Job], Outcome], jobs: Sequence[Job]) -> list[Outcome]: ...
 
@@ -51,6 +54,8 @@ class TrainingWorkerError(CrosslightError):
 class SerialPool:
     """The jobs one after another in this process (tests, and a check that a day job
     carries everything it needs)."""
+
+    kind = "this process"
 
     def map(self, fn: Callable[[Job], Outcome], jobs: Sequence[Job]) -> list[Outcome]:
         return [fn(job) for job in jobs]
@@ -77,6 +82,8 @@ class ProcessPool:
     ``progress(i, payload)`` receives what job ``i`` of the current round passed to
     :func:`worker_progress`'s sink (called in the parent, while :meth:`map` waits).
     """
+
+    kind = "processes"
 
     def __init__(self, workers: int, progress: WorkerProgress | None = None) -> None:
         if workers < 1:
