@@ -4,7 +4,8 @@ The baselines and every frozen policy run on the same evaluation seeds, so the d
 between two controllers is taken per seed (a learner's value per seed is the mean over its
 training runs), and its 95 % interval is Student's t over the seeds. Prints, per rate, the
 combined waiting (vehicle mean + pedestrian mean per trip) of each controller and the
-paired difference of ``--of`` against each other controller.
+paired difference of ``--of`` against each other controller (also of the vehicles' delay,
+RESCO's measure: time loss plus departure delay per vehicle).
 
     .venv/bin/python benchmarks/paired.py results/summary.csv --of maql
 """
@@ -24,7 +25,7 @@ def per_seed(summary: pd.DataFrame) -> pd.DataFrame:
     frame = summary.copy()
     frame["combined_s"] = frame["veh_wait_mean_s"] + frame["ped_wait_mean_s"].fillna(0.0)
     keys = ["scenario", "ped_rate", "controller", "seed"]
-    cols = ["combined_s", "veh_wait_mean_s", "ped_wait_mean_s"]
+    cols = ["combined_s", "veh_wait_mean_s", "ped_wait_mean_s", "veh_delay_mean_s"]
     return frame.groupby(keys, observed=True)[cols].mean().reset_index()
 
 
@@ -33,7 +34,7 @@ def paired(seeds: pd.DataFrame, of: str) -> pd.DataFrame:
     for (scenario, rate), group in seeds.groupby(["scenario", "ped_rate"], observed=True):
         ours = group[group["controller"] == of].set_index("seed")
         for other, theirs in group[group["controller"] != of].groupby("controller"):
-            for metric in ("combined_s", "veh_wait_mean_s", "ped_wait_mean_s"):
+            for metric in ("combined_s", "veh_wait_mean_s", "ped_wait_mean_s", "veh_delay_mean_s"):
                 diff = (ours[metric] - theirs.set_index("seed")[metric]).dropna()
                 n = len(diff)
                 half = t_quantile_975(n - 1) * diff.std(ddof=1) / n**0.5 if n > 1 else float("nan")
