@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 from _hand_made import (
     as_present,
@@ -21,6 +22,7 @@ from crosslight.control.compact_state import signed_bin
 from crosslight.control.maxpressure import MaxPressure
 from crosslight.control.options import ControllerOptions
 from crosslight.control.phase_state import (
+    PhaseChoices,
     PhaseStateSettings,
     advantages,
     encode_choices,
@@ -199,3 +201,43 @@ def test_frozen_phase_policy_changes_no_value(tmp_path: Path) -> None:
     compact.load_policy(tmp_path / "p.npz")
     with pytest.raises(ConfigError):
         reset_on_plus_pair(compact)
+
+
+def test_a_tie_between_candidates_goes_to_the_one_max_pressure_picks() -> None:
+    choices = PhaseChoices(
+        candidates=(0, 1, 2, 3), keys=((0,), (0,), (0,), (1,)), fallback=1,
+        pressures=(2.0, 6.0, 4.0, 6.0),
+    )  # fmt: skip
+    assert choices.max_pressure_among([0, 1, 2], current=0, n_actions=4) == 1
+    assert choices.max_pressure_among([0, 2], current=0, n_actions=4) == 2
+    # equal pressures: the current action, then the cyclic order after it
+    assert choices.max_pressure_among([1, 3], current=3, n_actions=4) == 3
+    assert choices.max_pressure_among([1, 3], current=2, n_actions=4) == 3
+    assert choices.max_pressure_among([2], current=0, n_actions=4) == 2
+
+
+def test_a_frozen_policy_that_values_every_candidate_alike_acts_as_max_pressure() -> None:
+    # every key known and worth the same: the frozen choice is max-pressure's, not the
+    # lowest-numbered candidate's (which starved phases on resco:grid4x4)
+    frozen = maql(_phase(greedy=True, fallback_visits=1))
+    network = reset_on_plus_pair(frozen)
+    settings = frozen.settings.phase
+    for t in range(5):
+        observations = _observe(network, float(t), NS_THROUGH)
+        for tls, obs in observations.items():
+            run = frozen._agents[tls]
+            assert run.action_set is not None
+            choices = encode_choices(settings, run.intersection, run.action_set, obs.snapshot,
+                                     obs.signal)  # fmt: skip
+            for key in choices.keys:
+                run.agent.table.set_row(key, np.array([-1.0]), np.array([5]))
+        proposals = frozen.decide(float(t), observations)
+        expected = {tls: 0 for tls in network.ids}
+        for tls, obs in observations.items():
+            run = frozen._agents[tls]
+            assert run.action_set is not None
+            expected[tls] = encode_choices(settings, run.intersection, run.action_set,
+                                           obs.snapshot, obs.signal).fallback  # fmt: skip
+        assert proposals == expected
+        assert set(expected.values()) == {EW_THROUGH}  # and not NS_LEFTS, the lowest
+    assert frozen.stats()["fallback"] == 0  # decided by the table, not the fallback

@@ -114,6 +114,18 @@ class PhaseChoices:
     keys: tuple[Key, ...]  # keys[i] describes candidates[i]
     fallback: int  # max-pressure's choice (real index)
     situation: Key = ()  # σ: the key of V
+    pressures: tuple[float, ...] = ()  # pressures[i]: candidates[i]'s pressure
+
+    def max_pressure_among(self, positions: Sequence[int], current: int, n_actions: int) -> int:
+        """The position, among ``positions``, of the candidate max-pressure's rule picks from
+        them (the current action on a tie, then cyclic order after it): how a frozen policy
+        breaks a tie between candidates its tables value the same (e.g. the same key)."""
+        if len(positions) == 1:
+            return positions[0]
+        pressures = {self.candidates[i]: self.pressures[i] for i in positions}
+        return self.candidates.index(
+            max_pressure_choice(current, list(pressures), pressures, n_actions)
+        )
 
     def key_of(self, action: int) -> Key:
         return self.keys[self.candidates.index(action)]
@@ -213,4 +225,6 @@ def encode_choices(
         keys.append((*key, *elapsed))
     fallback = max_pressure_choice(current, candidates, pressures, len(action_set))
     situation = situation_key(settings, intersection, snapshot, queues)
-    return PhaseChoices(candidates, tuple(keys), fallback, situation)
+    return PhaseChoices(
+        candidates, tuple(keys), fallback, situation, tuple(pressures[b] for b in candidates)
+    )

@@ -353,8 +353,10 @@ class QLearningController:
             chosen = self._explore_unfamiliar(positions)
         elif s.greedy:
             tried = [i for i in positions if visits[i] > 0]
-            if tried:
-                chosen = max(tried, key=lambda i: (values[i], -i))
+            if tried:  # the best valued; among equals (the same key) max-pressure's pick
+                top = max(values[i] for i in tried)
+                best = [i for i in tried if values[i] == top]
+                chosen = choices.max_pressure_among(best, obs.signal.action, len(run.action_set))
         else:
             chosen = agent.exploration.choose(values, visits, positions, agent.decisions, agent.rng)
             agent.decisions += 1
