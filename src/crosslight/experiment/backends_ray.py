@@ -22,7 +22,7 @@ observer's events and the summary do not depend on the backend.
   crosslight and any plugin's module must be installed on the nodes, and the working
   directory is used where it exists.
 - **Stops**: Ctrl-C, SIGTERM and SIGHUP cancel every task (``ray.cancel(force=True)`` kills its
-  worker; the ``.partial`` folder it leaves is replaced by the next attempt) and keep what
+  worker; the scheduler removes the ``.partial`` folder it leaves) and keep what
   finished. A local Ray's processes die with the driver (Ray's fate sharing).
 - **Progress**: started, finished and failed; no per-step progress (a progress actor would
   cost a worker process per study for a display).

@@ -28,6 +28,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import os
+import shutil
 import signal
 import traceback
 from collections import deque
@@ -49,7 +50,13 @@ from crosslight.experiment.backends import (
     RunBackend,
 )
 from crosslight.experiment.plan import ComparePlan
-from crosslight.experiment.runner import RunSettings, StepProgress, job_damage, job_finished
+from crosslight.experiment.runner import (
+    RunSettings,
+    StepProgress,
+    job_damage,
+    job_finished,
+    run_dir,
+)
 from crosslight.experiment.summary import RunFailure
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -188,8 +195,7 @@ def _child_main(
     """
     _die_with_parent(parent_pid)
     # Ctrl-C, SIGTERM and SIGHUP belong to the parent, which terminates us (SIGTERM's
-    # default action: the runner's clean-up of its .partial folder is not needed, the next
-    # attempt replaces it).
+    # default action: no clean-up here; the parent removes a stopped run's .partial folder).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGHUP, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # started ignored (_signals_ignored)
@@ -361,6 +367,11 @@ class _Scheduler:
                 self.outcome.ran.append(settings)
             else:
                 self.outcome.cancelled.append(settings)
+                # A run killed while it wrote (SIGTERM's default action: no clean-up in
+                # the child) leaves its .partial folder; the backend has waited for the
+                # kill, so nothing writes there any more.
+                partial = run_dir(self.plan.out, settings)
+                shutil.rmtree(partial.with_name(partial.name + store.PARTIAL_SUFFIX), True)
         self.running.clear()
         self.outcome.cancelled.extend(settings for settings, _needs in self.pending)
         self.pending.clear()
