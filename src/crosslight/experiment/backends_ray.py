@@ -181,8 +181,7 @@ class RayTrainingPool:
             try:
                 outcome, error = self.ray.get(ref)
             except self.ray.exceptions.RayError as exc:  # its worker died
-                lines = str(exc).strip().splitlines()
-                error = f"Ray task failed: {type(exc).__name__}: {' '.join(lines[0].split())}"
+                error = _ray_error_line(exc)
             if error:
                 for other in refs:  # the round is lost: stop the other days
                     with contextlib.suppress(Exception):
@@ -192,13 +191,26 @@ class RayTrainingPool:
         return outcomes
 
 
-def _enter_driver_context(registered: bytes, driver: tuple[str, list[str]]) -> None:
-    """A spawned child's view of the driver: its working directory, its ``sys.path`` entries
-    (appended: on a cluster the node's own packages win) and its registered controllers."""
+def _ray_error_line(exc: Exception) -> str:
+    """One line for a task whose worker died or was cancelled (Ray's messages run over many
+    lines)."""
+    lines = str(exc).strip().splitlines()
+    first = " ".join(lines[0].split()) if lines else ""
+    return f"Ray task failed: {type(exc).__name__}: {first}"
+
+
+def _enter_driver_dir(driver: tuple[str, list[str]]) -> None:
+    """A spawned child's view of the driver's files: its working directory (relative paths of
+    the plan: ``--out``, policies) and its ``sys.path`` entries (appended: on a cluster the
+    node's own packages win)."""
     cwd, path = driver
     with contextlib.suppress(OSError):
         os.chdir(cwd)
     sys.path.extend(p for p in path if p not in sys.path and os.path.isdir(p))
+
+
+def _restore_driver_registry(registered: bytes) -> None:
+    """The driver's registered controllers (once its modules can be found)."""
     entries: dict[str, ControllerEntry] = pickle.loads(registered)  # our own, from the driver
     restore_registered(entries)
 
@@ -208,7 +220,8 @@ def training_day_task(
 ) -> tuple[Outcome | None, str]:
     """Body of one training day's Ray task: ``(its outcome, "")`` or ``(None, error line)``."""
     try:
-        _enter_driver_context(registered, driver)
+        _enter_driver_dir(driver)
+        _restore_driver_registry(registered)
         return fn(job), ""
     except Exception as exc:
         return None, error_line(exc)
@@ -250,9 +263,7 @@ class RayBackend:
         try:
             host, error = self.ray.get(ref)
         except self.ray.exceptions.RayError as exc:  # the worker died, or was cancelled
-            lines = str(exc).strip().splitlines()  # Ray's messages run over many lines
-            first = " ".join(lines[0].split()) if lines else ""
-            return Ended(settings, f"Ray task failed: {type(exc).__name__}: {first}")
+            return Ended(settings, _ray_error_line(exc))
         if error or job_finished(self.out, settings):
             return Ended(settings, error)
         return Ended(
@@ -285,8 +296,7 @@ def run_task(
     the driver's modules can be found.
     """
     host = socket.gethostname()
-    with contextlib.suppress(OSError):  # relative paths of the plan: --out, policies
-        os.chdir(driver[0])
+    _enter_driver_dir(driver)
     if not store.runs_dir(out).is_dir():
         return host, (
             f"results folder {Path(out).resolve()} not found on Ray node {host}: on a Ray "
@@ -295,7 +305,7 @@ def run_task(
     from crosslight.experiment.runner import run
 
     try:
-        _enter_driver_context(registered, driver)
+        _restore_driver_registry(registered)
         pool = None
         if settings.role == "train" and settings.train_workers > 1:
             import ray

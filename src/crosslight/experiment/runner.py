@@ -967,7 +967,7 @@ def run(
         learner.load_policy(settings.load_policy)
 
     folder = run_dir(out_root, settings)
-    partial = folder.with_name(folder.name + store.PARTIAL_SUFFIX)
+    partial = store.partial_run_folder(out_root, settings.run_id)
     shutil.rmtree(partial, ignore_errors=True)
     partial.mkdir(parents=True)
 

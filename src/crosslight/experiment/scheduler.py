@@ -50,13 +50,7 @@ from crosslight.experiment.backends import (
     RunBackend,
 )
 from crosslight.experiment.plan import ComparePlan
-from crosslight.experiment.runner import (
-    RunSettings,
-    StepProgress,
-    job_damage,
-    job_finished,
-    run_dir,
-)
+from crosslight.experiment.runner import RunSettings, StepProgress, job_damage, job_finished
 from crosslight.experiment.summary import RunFailure
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -370,8 +364,7 @@ class _Scheduler:
                 # A run killed while it wrote (SIGTERM's default action: no clean-up in
                 # the child) leaves its .partial folder; the backend has waited for the
                 # kill, so nothing writes there any more.
-                partial = run_dir(self.plan.out, settings)
-                shutil.rmtree(partial.with_name(partial.name + store.PARTIAL_SUFFIX), True)
+                shutil.rmtree(store.partial_run_folder(self.plan.out, settings.run_id), True)
         self.running.clear()
         self.outcome.cancelled.extend(settings for settings, _needs in self.pending)
         self.pending.clear()

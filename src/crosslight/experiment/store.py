@@ -75,6 +75,11 @@ def run_folder(results: Path, run_id: str) -> Path:
     return results / RUNS_DIR / run_id
 
 
+def partial_run_folder(results: Path, run_id: str) -> Path:
+    """Where a run is written until it is complete (then renamed to :func:`run_folder`)."""
+    return results / RUNS_DIR / (run_id + PARTIAL_SUFFIX)
+
+
 def training_folder(results: Path, run_id: str) -> Path:
     return results / TRAINING_DIR / run_id
 
