@@ -44,7 +44,7 @@ bytecode:
 	$(BIN)/python -m compileall -q src
 
 ## make benchmark: wall time and memory against plain sumo on ingolstadt21, cologne8 and the grid, and maql's training day against sumo-rl's QL loop (docs/benchmarks.md)
-benchmark: $(STAMP) bytecode
+benchmark: $(STAMP)
 	$(BIN)/python benchmarks/bench_run.py
 	$(BIN)/python benchmarks/bench_learner.py
 

@@ -25,7 +25,6 @@ each process's CPU time (user + system), which moves less when other jobs share 
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import resource
@@ -37,7 +36,7 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-from bench_run import compile_sources
+from bench_run import parse_timing_args, timing_parser
 
 from crosslight.scenarios.resco import resco_files
 from crosslight.sim.sumo_home import sumo_home, sumo_version
@@ -144,25 +143,14 @@ def bench(cmds: dict[str, list[str]], repeat: int) -> dict[str, list[tuple[float
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--scenarios", default=DEFAULT_SCENARIOS, help="comma-separated")
-    parser.add_argument("--repeat", type=int, default=5)
-    parser.add_argument("--duration", type=int, default=3600, help="simulated seconds")
-    parser.add_argument("--seed", type=int, default=1)
+    parser = timing_parser(__doc__, DEFAULT_SCENARIOS)
     parser.add_argument("--json", type=Path, help="also write the raw times here")
-    parser.add_argument("--other-src", type=Path, help="also time crosslight from this src/ "
-                        "folder (e.g. a worktree of the code before a change)")  # fmt: skip
-    args = parser.parse_args()
-    if args.repeat < 1 or args.duration < 1:
-        parser.exit(2, "error: --repeat and --duration must be 1 or more\n")
+    args = parse_timing_args(parser)
     os.environ["SUMO_HOME"] = str(sumo_home())  # sumo-rl needs it; crosslight finds it itself
     scenarios = [s for s in args.scenarios.split(",") if s]
     bad = [s for s in scenarios if not s.startswith("resco:")]
     if bad:
         parser.exit(2, f"error: {', '.join(bad)}: sumo-rl runs RESCO maps only (resco:NAME)\n")
-    compile_sources(*([args.other_src] if args.other_src else []))
     print(f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, SUMO {sumo_version()}, "
           f"load average {os.getloadavg()[0]:.1f} at the start")  # fmt: skip
     print(

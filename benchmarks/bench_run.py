@@ -171,21 +171,35 @@ def table_rows(scenario: str, times: dict[str, Timings]) -> list[str]:
     return rows
 
 
-def main() -> None:
+def timing_parser(doc: str | None, scenarios: str) -> argparse.ArgumentParser:
+    """The options every whole-process timing script here shares: the maps, the runs per
+    variant, the simulated seconds, the seed and an ``--other-src`` to time beside."""
     parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+        description=doc, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--scenarios", default=DEFAULT_SCENARIOS, help="comma-separated")
+    parser.add_argument("--scenarios", default=scenarios, help="comma-separated")
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--duration", type=int, default=3600, help="simulated seconds")
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--traci", action="store_true", help="also time the traci backend")
     parser.add_argument("--other-src", type=Path, help="also time crosslight from this src/ "
                         "folder (e.g. a worktree of the code before a change)")  # fmt: skip
+    return parser
+
+
+def parse_timing_args(parser: argparse.ArgumentParser) -> argparse.Namespace:
+    """Parse :func:`timing_parser`'s options (exit 2 on a bad count), then compile the
+    sources to be timed."""
     args = parser.parse_args()
     if args.repeat < 1 or args.duration < 1:
         parser.exit(2, "error: --repeat and --duration must be 1 or more\n")
     compile_sources(*([args.other_src] if args.other_src else []))
+    return args
+
+
+def main() -> None:
+    parser = timing_parser(__doc__, DEFAULT_SCENARIOS)
+    parser.add_argument("--traci", action="store_true", help="also time the traci backend")
+    args = parse_timing_args(parser)
     load = os.getloadavg()[0]
     print(f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, {args.duration} s simulated, seed "
           f"{args.seed}, SUMO {sumo_version()}, {os.cpu_count()} cores, load average at the "

@@ -19,14 +19,15 @@ import pandas as pd
 
 from crosslight.experiment.summary import t_quantile_975
 
+METRICS = ("combined_s", "veh_wait_mean_s", "ped_wait_mean_s", "veh_delay_mean_s")
+
 
 def per_seed(summary: pd.DataFrame) -> pd.DataFrame:
     """Combined waiting per (scenario, rate, controller, seed), learners averaged over runs."""
     frame = summary.copy()
     frame["combined_s"] = frame["veh_wait_mean_s"] + frame["ped_wait_mean_s"].fillna(0.0)
     keys = ["scenario", "ped_rate", "controller", "seed"]
-    cols = ["combined_s", "veh_wait_mean_s", "ped_wait_mean_s", "veh_delay_mean_s"]
-    return frame.groupby(keys, observed=True)[cols].mean().reset_index()
+    return frame.groupby(keys, observed=True)[list(METRICS)].mean().reset_index()
 
 
 def paired(seeds: pd.DataFrame, of: str) -> pd.DataFrame:
@@ -34,7 +35,7 @@ def paired(seeds: pd.DataFrame, of: str) -> pd.DataFrame:
     for (scenario, rate), group in seeds.groupby(["scenario", "ped_rate"], observed=True):
         ours = group[group["controller"] == of].set_index("seed")
         for other, theirs in group[group["controller"] != of].groupby("controller"):
-            for metric in ("combined_s", "veh_wait_mean_s", "ped_wait_mean_s", "veh_delay_mean_s"):
+            for metric in METRICS:
                 diff = (ours[metric] - theirs.set_index("seed")[metric]).dropna()
                 n = len(diff)
                 half = t_quantile_975(n - 1) * diff.std(ddof=1) / n**0.5 if n > 1 else float("nan")

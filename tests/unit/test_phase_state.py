@@ -224,6 +224,7 @@ def test_a_frozen_policy_that_values_every_candidate_alike_acts_as_max_pressure(
     settings = frozen.settings.phase
     for t in range(5):
         observations = _observe(network, float(t), NS_THROUGH)
+        expected = {}
         for tls, obs in observations.items():
             run = frozen._agents[tls]
             assert run.action_set is not None
@@ -231,13 +232,8 @@ def test_a_frozen_policy_that_values_every_candidate_alike_acts_as_max_pressure(
                                      obs.signal)  # fmt: skip
             for key in choices.keys:
                 run.agent.table.set_row(key, np.array([-1.0]), np.array([5]))
+            expected[tls] = choices.fallback
         proposals = frozen.decide(float(t), observations)
-        expected = {tls: 0 for tls in network.ids}
-        for tls, obs in observations.items():
-            run = frozen._agents[tls]
-            assert run.action_set is not None
-            expected[tls] = encode_choices(settings, run.intersection, run.action_set,
-                                           obs.snapshot, obs.signal).fallback  # fmt: skip
         assert proposals == expected
         assert set(expected.values()) == {EW_THROUGH}  # and not NS_LEFTS, the lowest
     assert frozen.stats()["fallback"] == 0  # decided by the table, not the fallback
