@@ -121,6 +121,55 @@ class _FoePair:
     unknown: bool
 
 
+_MAX_CHANGES = 4096  # distinct changes remembered per signal (beyond: worked out each time)
+
+
+@dataclass(frozen=True, slots=True)
+class _Change:
+    """What one change of state shows, independent of the time: the links in conflict, the
+    links without right-of-way data active with another, the greens cut to red without
+    yellow, the yellows ending (their duration is checked against the time) and starting."""
+
+    invalid: bool = False
+    conflict: tuple[int, ...] = ()
+    unknown: tuple[int, ...] = ()
+    skipped: tuple[int, ...] = ()
+    yellow_ends: tuple[int, ...] = ()
+    yellow_starts: tuple[int, ...] = ()
+
+    @classmethod
+    def between(
+        cls,
+        prev: str | None,
+        state: str,
+        n: int,
+        pairs_of: tuple[tuple[_FoePair, ...], ...],
+        vehicle: tuple[int, ...],
+    ) -> _Change:
+        if len(state) != n or not _STATE_CHARS.issuperset(state):
+            return cls(invalid=True)
+        conflict: list[int] = []
+        unknown: list[int] = []
+        changed = range(n) if prev is None else [i for i in range(n) if prev[i] != state[i]]
+        pairs = {q for i in changed if state[i] in _ACTIVE for q in pairs_of[i]}
+        for p in sorted(pairs, key=lambda q: (q.i, q.j)):
+            a, b = state[p.i], state[p.j]
+            if a not in _ACTIVE or b not in _ACTIVE:
+                continue
+            if p.unknown:
+                unknown += (p.i, p.j)
+            elif not ((p.i_gives_way and a in _MINOR) or (p.j_gives_way and b in _MINOR)):
+                conflict += (p.i, p.j)
+        starts = tuple(
+            i for i in vehicle if state[i] in "yY" and (prev is None or prev[i] not in "yY")
+        )
+        if prev is None:
+            return cls(False, tuple(conflict), tuple(unknown), (), (), starts)
+        skipped = tuple(i for i in vehicle if prev[i] in _MOVING and state[i] in _STOP)
+        ends = tuple(i for i in vehicle if prev[i] in "yY" and state[i] in _STOP)
+        return cls(False, tuple(conflict), tuple(unknown), skipped, ends, starts)
+
+
 class SignalHeadMonitor:
     """The monitor of one traffic light (see the module docstring)."""
 
@@ -142,6 +191,7 @@ class SignalHeadMonitor:
         self.events: list[MonitorEvent] = []
         self.latched_at: float | None = None
         self._entry = ""
+        self._changes: dict[tuple[str | None, str], _Change] = {}
 
     @property
     def latched(self) -> bool:
@@ -157,56 +207,50 @@ class SignalHeadMonitor:
         if self.latched_at is not None or state == self._prev:
             return []
         prev = self._prev
-        found = self._violations(time, prev, state)
+        change = self._change(prev, state)
+        found = self._violations(time, prev, state, change)
         if found:
             self.events.extend(found)
             self._latch(time, state)
             return found
-        for i in self._vehicle:
-            if state[i] in "yY" and (prev is None or prev[i] not in "yY"):
-                # a yellow already showing when monitoring starts has an unknown start
-                self._yellow_since[i] = time if prev is not None else -math.inf
+        for i in change.yellow_starts:
+            # a yellow already showing when monitoring starts has an unknown start
+            self._yellow_since[i] = time if prev is not None else -math.inf
         self._prev = state
         return []
 
-    def _violations(self, time: float, prev: str | None, state: str) -> list[MonitorEvent]:
+    def _change(self, prev: str | None, state: str) -> _Change:
+        """What the change from ``prev`` to ``state`` shows, whatever the time: a pure
+        function of the two states, so each distinct change is worked out once per run
+        (a signal cycles through a few dozen)."""
+        key = (prev, state)
+        change = self._changes.get(key)
+        if change is None:
+            change = _Change.between(prev, state, self._n, self._pairs_of, self._vehicle)
+            if len(self._changes) < _MAX_CHANGES:
+                self._changes[key] = change
+        return change
+
+    def _violations(
+        self, time: float, prev: str | None, state: str, change: _Change
+    ) -> list[MonitorEvent]:
         def event(kind: MonitorKind, links: Iterable[int]) -> MonitorEvent:
             return MonitorEvent(time, self.tls_id, kind, tuple(sorted(set(links))), state, prev)
 
-        if len(state) != self._n or not _STATE_CHARS.issuperset(state):
+        if change.invalid:
             return [event(MonitorKind.INVALID, ())]
         found: list[MonitorEvent] = []
-        conflict: list[int] = []
-        unknown: list[int] = []
-        changed = (
-            range(self._n) if prev is None else [i for i in range(self._n) if prev[i] != state[i]]
-        )
-        pairs = {q for i in changed if state[i] in _ACTIVE for q in self._pairs_of[i]}
-        for p in sorted(pairs, key=lambda q: (q.i, q.j)):
-            a, b = state[p.i], state[p.j]
-            if a not in _ACTIVE or b not in _ACTIVE:
-                continue
-            if p.unknown:
-                unknown += (p.i, p.j)
-            elif not ((p.i_gives_way and a in _MINOR) or (p.j_gives_way and b in _MINOR)):
-                conflict += (p.i, p.j)
-        if conflict:
-            found.append(event(MonitorKind.CONFLICT, conflict))
-        if unknown:
-            found.append(event(MonitorKind.UNKNOWN_LINK, unknown))
-        if prev is not None:
-            skipped = [i for i in self._vehicle if prev[i] in _MOVING and state[i] in _STOP]
-            short = [
-                i
-                for i in self._vehicle
-                if prev[i] in "yY"
-                and state[i] in _STOP
-                and time - self._yellow_since[i] < self.min_yellow_s - _EPS
-            ]
-            if skipped:
-                found.append(event(MonitorKind.SKIPPED_YELLOW, skipped))
-            if short:
-                found.append(event(MonitorKind.SHORT_YELLOW, short))
+        if change.conflict:
+            found.append(event(MonitorKind.CONFLICT, change.conflict))
+        if change.unknown:
+            found.append(event(MonitorKind.UNKNOWN_LINK, change.unknown))
+        if change.skipped:
+            found.append(event(MonitorKind.SKIPPED_YELLOW, change.skipped))
+        short = [
+            i for i in change.yellow_ends if time - self._yellow_since[i] < self.min_yellow_s - _EPS
+        ]
+        if short:
+            found.append(event(MonitorKind.SHORT_YELLOW, short))
         return found
 
     def _latch(self, time: float, shown: str) -> None:
