@@ -219,11 +219,7 @@ def check_wait_and_weight(long_wait_s: float, ped_pressure: float) -> None:
 
 def served_lanes(intersection: Intersection, green: str) -> set[str]:
     """The incoming lanes ``green`` lets move (a green or permissive-green vehicle link)."""
-    return {
-        link.from_lane
-        for link in intersection.links
-        if link.turn is not None and green[link.index] in "Gg"
-    }
+    return set(intersection.movements(green).served)
 
 
 @dataclass(frozen=True)
@@ -317,9 +313,10 @@ def long_wait(
     if threshold_s <= 0 or len(last_green) != intersection.n_links:
         return False
     by_link = snapshot.veh_queue_by_link
-    for link in intersection.links:
-        if serving is not None and serving[link.index] not in "Gg":
-            continue
+    links = intersection.links
+    indices = intersection.movements(serving).links if serving is not None else range(len(links))
+    for index in indices:
+        link = links[index]
         if time - last_green[link.index] < threshold_s:
             continue
         if link.crosswalk is not None:

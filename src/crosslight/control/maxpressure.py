@@ -96,22 +96,14 @@ def pressure(
     instead of once per lane. ``upstream``: :func:`lane_upstream_queues` of this snapshot
     with ``count`` and ``upstream_share``, when the caller ranks several actions on it."""
     inter = intersection
-    green = action.green
     if upstream is None:
         upstream = lane_upstream_queues(inter, snapshot, count, upstream_share)
-    down_index = inter.outgoing_index
     downstream = snapshot.downstream_present if count == "present" else snapshot.downstream_queue
-    lanes: dict[str, list[int]] = {}
-    for link in inter.links:
-        if link.turn is not None and green[link.index] in "Gg":
-            lanes.setdefault(link.from_lane, []).append(link.index)
+    n_down = len(downstream)
     total = 0.0
-    for lane, links in lanes.items():
-        downs = []
-        for i in links:
-            k = down_index.get(inter.links[i].to_lane)
-            downs.append(float(downstream[k]) if k is not None and k < len(downstream) else 0.0)
-        weight = 1.0 if any(green[i] == "G" for i in links) else permissive_weight
+    for lane, down_at, priority in inter.movements(action.green).lanes:
+        downs = [float(downstream[k]) if k is not None and k < n_down else 0.0 for k in down_at]
+        weight = 1.0 if priority else permissive_weight
         if per_movement:
             total += weight * sum(upstream.get(lane, 0.0) - d for d in downs)
         else:

@@ -24,10 +24,11 @@ def pedestrian_pressure(
     intersection: Intersection, snapshot: IntersectionSnapshot, action: Action
 ) -> int:
     """Persons waiting at the crosswalks ``action`` shows WALK on."""
+    waiting = snapshot.ped_waiting
     total = 0
-    for cw in intersection.crosswalks:
-        if cw.index < len(snapshot.ped_waiting) and any(action.green[i] == "G" for i in cw.links):
-            total += sum(snapshot.ped_waiting[cw.index])
+    for c in intersection.movements(action.green).walk_crosswalks:
+        if c < len(waiting):
+            total += sum(waiting[c])
     return total
 
 

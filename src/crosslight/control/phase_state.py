@@ -142,16 +142,17 @@ def advantages(pressures: Sequence[float]) -> tuple[float, ...]:
 
 def served_queue(queues: dict[str, float], intersection: Intersection, green: str) -> float:
     """The largest halting queue on a lane that ``green`` lets move."""
-    lanes = served_lanes(intersection, green)
+    lanes = intersection.movements(green).served
     return max((q for lane, q in queues.items() if lane in lanes), default=0.0)
 
 
 def waiting_at_walk(intersection: Intersection, snapshot: IntersectionSnapshot, green: str) -> int:
     """People waiting at the crosswalks ``green`` shows WALK on."""
+    waiting = snapshot.ped_waiting
     total = 0
-    for cw in intersection.crosswalks:
-        if cw.index < len(snapshot.ped_waiting) and any(green[i] == "G" for i in cw.links):
-            total += sum(snapshot.ped_waiting[cw.index])
+    for c in intersection.movements(green).walk_crosswalks:
+        if c < len(waiting):
+            total += sum(waiting[c])
     return total
 
 

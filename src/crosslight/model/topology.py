@@ -189,6 +189,63 @@ class Intersection:
     def conflicts(self, i: int, j: int) -> bool:
         return self.foes[i][j]
 
+    def movements(self, green: str) -> GreenMovements:
+        """What the signal state ``green`` lets move here (worked out once per state: the
+        controllers ask at every decision, for the few states of their action set)."""
+        known = self._movements
+        found = known.get(green)
+        if found is None:
+            found = known[green] = GreenMovements.of(self, green)
+        return found
+
+    @cached_property
+    def _movements(self) -> dict[str, GreenMovements]:
+        return {}
+
+
+@dataclass(frozen=True)
+class GreenMovements:
+    """The vehicle lanes and crosswalks one signal state serves at one intersection.
+
+    - ``lanes``: per incoming lane with a green (``G``) or permissive green (``g``) vehicle
+      link, in the order of its first such link: the lane, the position in
+      ``outgoing_lanes`` of each such link's to-lane (``None`` if it is not one), and whether
+      one of them is a priority green;
+    - ``served``: those lanes, as a set;
+    - ``links``: every link, vehicle or pedestrian, showing ``G`` or ``g``;
+    - ``walk_crosswalks``: the crosswalks with ``G`` (WALK) on one of their links.
+    """
+
+    lanes: tuple[tuple[str, tuple[int | None, ...], bool], ...]
+    served: frozenset[str]
+    links: tuple[int, ...]
+    walk_crosswalks: tuple[int, ...]
+
+    @classmethod
+    def of(cls, intersection: Intersection, green: str) -> GreenMovements:
+        inter = intersection
+        down_index = inter.outgoing_index
+        by_lane: dict[str, list[int]] = {}
+        for link in inter.links:
+            if link.turn is not None and green[link.index] in "Gg":
+                by_lane.setdefault(link.from_lane, []).append(link.index)
+        lanes = tuple(
+            (
+                lane,
+                tuple(down_index.get(inter.links[i].to_lane) for i in links),
+                any(green[i] == "G" for i in links),
+            )
+            for lane, links in by_lane.items()
+        )
+        return cls(
+            lanes=lanes,
+            served=frozenset(by_lane),
+            links=tuple(link.index for link in inter.links if green[link.index] in "Gg"),
+            walk_crosswalks=tuple(
+                cw.index for cw in inter.crosswalks if any(green[i] == "G" for i in cw.links)
+            ),
+        )
+
 
 @dataclass(frozen=True)
 class NetworkModel:
