@@ -53,7 +53,6 @@ from crosslight.control.compact_state import (
     long_wait,
     max_pressure_choice,
     phase_pressures,
-    served_lanes,
     signed_bin,
 )
 from crosslight.control.maxpressure import MaxPressureSettings, lane_upstream_queues

@@ -24,6 +24,8 @@ from crosslight.control.timing import (
 from crosslight.model.topology import Intersection
 from crosslight.model.traffic_engineering import MMU_MIN_YELLOW_S
 
+_MAX_STATES = 4096  # distinct states whose foe pairs are remembered per shield
+
 
 class ViolationKind(StrEnum):
     """What the shield's check found in a state it sent (docs/safety.md numbers)."""
@@ -91,6 +93,7 @@ class ShieldCheck:
         self._yellow_since = [-math.inf] * n
         self._yellow_from = ["r"] * n
         self._red_since = [-math.inf] * n
+        self._green_foes_of: dict[str, tuple[tuple[int, int], ...]] = {}
 
     # -- checking
     def check(
@@ -112,19 +115,34 @@ class ShieldCheck:
             )
         state = state.replace("s", "g").replace("u", "r")
         ped = self._ped
-        for i, j in self._pairs:
-            a, b = state[i], state[j]
-            if a == "G" and b == "G":
-                found.append(Violation(time, ViolationKind.CONFLICT, (i, j)))
-            elif (a == "y" and b == "G") or (b == "y" and a == "G"):
-                y, g = (i, j) if a == "y" else (j, i)
-                # a permissive movement may stop beside a WALK; anything else is a conflict
-                # (a priority one clearing against a green, or a yellow trap)
-                if not (self._yellow_from_at(y, prev) == "g" and ped[g]):
-                    found.append(Violation(time, ViolationKind.YELLOW_CONFLICT, (y, g)))
+        for y, g in self._green_foes(state):
+            if y < 0:  # two conflicting priority greens: (-1 - i, j)
+                found.append(Violation(time, ViolationKind.CONFLICT, (-1 - y, g)))
+            # a permissive movement may stop beside a WALK; anything else is a conflict
+            # (a priority one clearing against a green, or a yellow trap)
+            elif not (self._yellow_from_at(y, prev) == "g" and ped[g]):
+                found.append(Violation(time, ViolationKind.YELLOW_CONFLICT, (y, g)))
         if prev is not None:
             self._check_changes(time, prev, state, ped_crossing, found)
         return self._record(time, found, state)
+
+    def _green_foes(self, state: str) -> tuple[tuple[int, int], ...]:
+        """The foe pairs of ``state`` with a priority green, in pair order: ``(-1 - i, j)``
+        for two priority greens, ``(y, g)`` for a yellow against a green. A pure function of
+        the state, so worked out once per state (a shield sends a few dozen)."""
+        pairs = self._green_foes_of.get(state)
+        if pairs is None:
+            found: list[tuple[int, int]] = []
+            for i, j in self._pairs:
+                a, b = state[i], state[j]
+                if a == "G" and b == "G":
+                    found.append((-1 - i, j))
+                elif (a == "y" and b == "G") or (b == "y" and a == "G"):
+                    found.append((i, j) if a == "y" else (j, i))
+            pairs = tuple(found)
+            if len(self._green_foes_of) < _MAX_STATES:
+                self._green_foes_of[state] = pairs
+        return pairs
 
     def _yellow_from_at(self, i: int, prev: str | None) -> str:
         if prev is not None and prev[i] != "y":
