@@ -114,6 +114,7 @@ class InProcessBus:
         self._rng = rng
         self._pending: dict[str, list[NeighbourMessage]] = {}
         self._latest: dict[str, dict[str, NeighbourMessage]] = {}
+        self._senders: dict[str, tuple[str, ...]] = {}  # sorted senders per recipient
         self.sent = 0
         self.dropped = 0
 
@@ -125,6 +126,9 @@ class InProcessBus:
         return bool(self._rng.random() < self.loss)
 
     def publish(self, message: NeighbourMessage, recipients: Iterable[str]) -> None:
+        if self.delay_s == 0.0 and self.loss <= 0.0:
+            self._deliver(message, recipients)
+            return
         for recipient in recipients:
             if recipient == message.sender:
                 continue
@@ -134,7 +138,27 @@ class InProcessBus:
                 continue
             self._pending.setdefault(recipient, []).append(message)
 
+    def _deliver(self, message: NeighbourMessage, recipients: Iterable[str]) -> None:
+        """No delay and no loss: straight into each recipient's latest messages (what
+        :meth:`inbox` would do with it when read, without holding it until then)."""
+        sender = message.sender
+        for recipient in recipients:
+            if recipient == sender:
+                continue
+            self.sent += 1
+            latest = self._latest.get(recipient)
+            if latest is None:
+                latest = self._latest[recipient] = {}
+            known = latest.get(sender)
+            if known is None:
+                latest[sender] = message
+                self._senders.pop(recipient, None)  # a new sender: sort again
+            elif message.sent_at >= known.sent_at:
+                latest[sender] = message
+
     def inbox(self, recipient: str, now: float) -> tuple[NeighbourMessage, ...]:
+        if self.delay_s == 0.0 and self.loss <= 0.0:
+            return self._inbox_now(recipient, now)
         pending = self._pending.get(recipient, [])
         latest = self._latest.setdefault(recipient, {})
         still_pending: list[NeighbourMessage] = []
@@ -153,9 +177,22 @@ class InProcessBus:
             if now - latest[sender].sent_at <= self.max_age_s
         )
 
+    def _inbox_now(self, recipient: str, now: float) -> tuple[NeighbourMessage, ...]:
+        latest = self._latest.get(recipient)
+        if not latest:
+            return ()
+        senders = self._senders.get(recipient)
+        if senders is None:
+            senders = self._senders[recipient] = tuple(sorted(latest))
+        max_age = self.max_age_s
+        return tuple(
+            message for sender in senders if now - (message := latest[sender]).sent_at <= max_age
+        )
+
     def reset(self) -> None:
         """Forget every message (a new simulated day)."""
         self._pending.clear()
         self._latest.clear()
+        self._senders.clear()
         self.sent = 0
         self.dropped = 0

@@ -37,7 +37,7 @@ from __future__ import annotations
 import bisect
 import math
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import cache
 from typing import Any
 
@@ -157,9 +157,12 @@ def phase_pressures(
     actions: Sequence[int],
     settings: MaxPressureSettings,
     ped_weight: float = 0.0,
+    *,
+    downstream_present: Sequence[int] | None = None,
 ) -> dict[int, float]:
     """Max-pressure's pressure of each action; with ``ped_weight`` > 0, max-pressure-ped's
-    (each person waiting at a crosswalk the action shows WALK on adds ``ped_weight``)."""
+    (each person waiting at a crosswalk the action shows WALK on adds ``ped_weight``);
+    ``downstream_present`` in place of the snapshot's (the neighbours' reports)."""
     result = {}
     upstream = lane_upstream_queues(intersection, snapshot, settings.count, settings.upstream)
     for b in actions:
@@ -172,6 +175,7 @@ def phase_pressures(
             settings.permissive_weight,
             settings.upstream,
             upstream=upstream,  # the same for every action: computed once
+            downstream_present=downstream_present,
         )
         if ped_weight > 0.0:
             p += ped_weight * pedestrian_pressure(intersection, snapshot, action)
@@ -407,15 +411,14 @@ def encode_compact(
             settings.pedestrians,
         )  # fmt: skip
         features.append(int(flag))
-    pressure_snapshot = snapshot
+    downstream: tuple[int, ...] | None = None
     if settings.neighbour_downstream:
         messages = tuple(messages)
         if messages:
             downstream = downstream_from_messages(intersection, snapshot, messages)
-            pressure_snapshot = replace(snapshot, downstream_present=downstream)
     pressures = phase_pressures(
-        intersection, action_set, pressure_snapshot, sorted({a, *legal_real}), mp,
-        settings.ped_pressure if settings.pedestrians else 0.0,
+        intersection, action_set, snapshot, sorted({a, *legal_real}), mp,
+        settings.ped_pressure if settings.pedestrians else 0.0, downstream_present=downstream,
     )  # fmt: skip
     if settings.pressure:
         others = [pressures[b] for b in legal_real if b != a]

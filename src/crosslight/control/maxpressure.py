@@ -27,7 +27,7 @@ green serves a crosswalk or movement with nobody else choosing it (I4).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -90,15 +90,23 @@ def pressure(
     per_movement: bool = False,
     *,
     upstream: Mapping[str, float] | None = None,
+    downstream_present: Sequence[int] | None = None,
 ) -> float:
     """Pressure of ``action`` on this snapshot (module docstring). ``per_movement``: sum over
     green movements (Varaiya's (l, m) pairs, a lane counted once per green movement)
     instead of once per lane. ``upstream``: :func:`lane_upstream_queues` of this snapshot
-    with ``count`` and ``upstream_share``, when the caller ranks several actions on it."""
+    with ``count`` and ``upstream_share``, when the caller ranks several actions on it.
+    ``downstream_present``: the vehicles on each outgoing lane to count instead of the
+    snapshot's (e.g. as the neighbours report them)."""
     inter = intersection
     if upstream is None:
         upstream = lane_upstream_queues(inter, snapshot, count, upstream_share)
-    downstream = snapshot.downstream_present if count == "present" else snapshot.downstream_queue
+    if count == "present":
+        downstream = (
+            snapshot.downstream_present if downstream_present is None else downstream_present
+        )
+    else:
+        downstream = snapshot.downstream_queue
     n_down = len(downstream)
     total = 0.0
     for lane, down_at, priority in inter.movements(action.green).lanes:

@@ -40,7 +40,7 @@ Everything here is a pure function of a snapshot, a signal status and received m
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 from crosslight.comm.bus import NeighbourMessage
@@ -188,15 +188,14 @@ def encode_choices(
     mp = mp_settings or MaxPressureSettings()
     current = signal.action
     candidates = tuple(sorted(set(signal.legal_next) or {current}))
-    pressure_snapshot = snapshot
+    downstream: tuple[int, ...] | None = None
     if settings.neighbour_downstream:
         messages = tuple(messages)
         if messages:
             downstream = downstream_from_messages(intersection, snapshot, messages)
-            pressure_snapshot = replace(snapshot, downstream_present=downstream)
     pressures = phase_pressures(
-        intersection, action_set, pressure_snapshot, candidates, mp,
-        settings.ped_pressure if settings.pedestrians else 0.0,
+        intersection, action_set, snapshot, candidates, mp,
+        settings.ped_pressure if settings.pedestrians else 0.0, downstream_present=downstream,
     )  # fmt: skip
     advantage = advantages([pressures[b] for b in candidates])
     queues = lane_upstream_queues(intersection, snapshot, "halting")

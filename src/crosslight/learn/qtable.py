@@ -64,10 +64,12 @@ class QTable:
         return self._unseen_n if row is None else _read_only(row)
 
     def value(self, state: State, action: int) -> float:
-        return float(self.values(state)[action])
+        row = self._q.get(state)  # no read-only view: one number, read at every decision
+        return 0.0 if row is None else float(row[action])
 
     def visit_count(self, state: State, action: int) -> int:
-        return int(self.visits(state)[action])
+        row = self._n.get(state)
+        return 0 if row is None else int(row[action])
 
     def state_visits(self, state: State) -> int:
         """N(s) = Σ_a N(s, a)."""
