@@ -390,8 +390,12 @@ class Day:
         simulator: OpenSimulator = Simulation,
         monitor: MonitorConfig | None = None,
         right_of_way: Mapping[str, SignalRightOfWay] | None = None,
+        keep_series: bool = True,
     ) -> None:
         self.scenario = scenario
+        # the per-step time series run() returns (a training day's is not kept: it writes
+        # no outputs)
+        self.keep_series = keep_series
         self.network = network
         self.controller = controller
         self.settings = settings
@@ -437,8 +441,9 @@ class Day:
         )
 
     def run(self) -> _Timeseries:
+        """Simulate the day; returns its time series (empty unless ``keep_series``)."""
         ids = self.network.ids
-        series = _Timeseries(ids, self.scenario.duration_s)
+        series = _Timeseries(ids, self.scenario.duration_s if self.keep_series else 0)
         with self.simulator(self.sim_config()) as sim:
             observer = Observer(sim, self.network)
             self._prepare_signals(sim)
@@ -449,6 +454,7 @@ class Day:
             clock = wallclock.perf_counter
             result = self.result
             drives = self.controller.drives_signals
+            keep = self.keep_series
             while not sim.is_done():
                 t0 = clock()
                 sim.step()
@@ -458,7 +464,7 @@ class Day:
                     snaps = observer.observe()
                     veh = [snaps[i].total_veh_queue for i in ids]
                     ped = [snaps[i].total_ped_waiting for i in ids]
-                    crossing = [sum(snaps[i].ped_crossing) for i in ids]
+                    crossing = [sum(snaps[i].ped_crossing) for i in ids] if keep else veh
                 else:  # SUMO runs its programs: the time series needs only the totals
                     totals = observer.totals()
                     veh, ped, crossing = totals.veh_queue, totals.ped_waiting, totals.ped_crossing
@@ -473,9 +479,10 @@ class Day:
                 result.control_s += t3 - t2
                 result.monitor_s += t4 - t3
                 veh_total, ped_total = sum(veh), sum(ped)
-                series.add_step(
-                    now, veh, ped, crossing, [actions[i] for i in ids] if drives else no_actions
-                )
+                if keep:
+                    series.add_step(
+                        now, veh, ped, crossing, [actions[i] for i in ids] if drives else no_actions
+                    )
                 self.result.steps += 1
                 self.result.veh_queue_cum += veh_total
                 self.result.ped_queue_cum += ped_total
@@ -655,7 +662,7 @@ def _training_day(
     )  # fmt: skip
     scenario = source.materialise(demand)
     trainer = Day(scenario, network, controller, settings, day=day, out_dir=None,
-                  progress=progress)  # fmt: skip
+                  progress=progress, keep_series=False)  # fmt: skip
     trainer.run()
     return trainer.result
 
