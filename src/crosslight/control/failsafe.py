@@ -137,11 +137,18 @@ class Watchdog:
             if time >= until:
                 del self._failed_until[tls_id]
                 self._log(time, tls_id, "recovered", "agent asked again")
-        healthy = {k: v for k, v in observations.items() if k not in self._failed_until}
+        down = self._failed_until
         proposals: dict[str, int] = {}
-        if healthy:
-            proposals = self._ask_agent(time, healthy)
-        failed = {k: v for k, v in observations.items() if k in self._failed_until}
+        if not down:  # every agent healthy (the usual step): no copy of the observations
+            if observations:
+                proposals = self._ask_agent(time, observations)
+            if not down:  # and nobody failed while asked
+                return self._valid(time, proposals)
+        else:
+            healthy = {k: v for k, v in observations.items() if k not in down}
+            if healthy:
+                proposals = self._ask_agent(time, healthy)
+        failed = {k: v for k, v in observations.items() if k in down}
         if failed and self._fallback is not None:
             for tls_id in failed:
                 self.counters[tls_id].fallback_steps += 1

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from crosslight.comm.bus import InProcessBus, MessageBus, NeighbourMessage
+from crosslight.comm.bus import InProcessBus, MessageBus, NeighbourMessage, mean_incoming_queue
 from crosslight.control.actions import ActionSet
 from crosslight.control.base import Observation
 from crosslight.control.compact_state import (
@@ -45,6 +45,7 @@ from crosslight.control.options import STATE_KINDS, ControllerOptions
 from crosslight.control.phase_state import PhaseChoices, PhaseStateSettings, encode_choices
 from crosslight.control.reward import (
     RewardWeights,
+    equation_1,
     pedestrian_aware_reward,
     vehicle_queue_reward,
 )
@@ -162,6 +163,9 @@ class QLearningController:
     """Distributed multi-agent tabular Q-learning behind the shield."""
 
     drives_signals = True
+    # read the neighbours' status in place where the bus would only pass it on (no delay,
+    # loss or faults); False: always through the bus (a test compares the two)
+    direct_messages = True
 
     def __init__(self, name: str, settings: QLearningSettings) -> None:
         self.name = name
@@ -180,6 +184,11 @@ class QLearningController:
         self.days_completed = 0
         self._counts: dict[str, int] = {}
         self._explore_rng: np.random.Generator | None = None
+        # Algorithm 1's broadcast without a bus where the bus would only pass it on (no
+        # delay, no loss, no faults): each intersection's latest status, read in place
+        self._board: dict[str, _Status] | None = None
+        self._senders_to: dict[str, tuple[str, ...]] = {}
+        self._max_age_s = math.inf
 
     # -- Controller protocol -----------------------------------------------------------------
     def reset(self, network: NetworkModel, action_sets: Mapping[str, ActionSet], seed: int) -> None:
@@ -203,14 +212,20 @@ class QLearningController:
         if self.settings.neighbours:
             rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
             periods = s.message_max_age_periods
+            max_age_s = periods * s.decision_interval_s if periods else math.inf
             bus: MessageBus = InProcessBus(
-                delay_s=s.message_delay_s, loss=s.message_loss, rng=rng,
-                max_age_s=periods * s.decision_interval_s if periods else math.inf,
-            )  # fmt: skip
+                delay_s=s.message_delay_s, loss=s.message_loss, rng=rng, max_age_s=max_age_s
+            )
             self._bus = self.bus_wrapper(bus) if self.bus_wrapper is not None else bus
+            direct = self.bus_wrapper is None and s.message_delay_s == 0 and s.message_loss == 0
+            self._board = {} if direct and self.direct_messages else None
+            self._max_age_s = max_age_s
+            self._senders_to = _senders_to(network)
         self._day_reward, self._day_steps = 0.0, 0
 
     def decide(self, time: float, observations: Mapping[str, Observation]) -> Mapping[str, int]:
+        if self._board is not None:
+            return self._decide_direct(time, observations)
         bus = self._bus
         compact = self.settings.state != "queues"
         if bus is not None:
@@ -249,6 +264,84 @@ class QLearningController:
             run.last_decision = time
             proposals[tls_id] = action
         return proposals
+
+    def _decide_direct(
+        self, time: float, observations: Mapping[str, Observation]
+    ) -> Mapping[str, int]:
+        """:meth:`decide` where the bus has no delay, loss or faults: the same messages,
+        rewards and counts as publishing to and reading from it (a test runs both), but a
+        step reads each neighbour's latest status in place, and the messages themselves are
+        made only for an intersection that decides."""
+        board = self._board
+        assert board is not None
+        for tls_id, obs in observations.items():
+            snap = obs.snapshot
+            inter = self._agents[tls_id].intersection
+            board[tls_id] = _Status(
+                snap.time, mean_incoming_queue(snap, inter.degree), obs.signal.action, snap, inter
+            )
+        s = self.settings
+        weights, per_person, pedestrians = s.weights, s.per_person, s.pedestrians
+        interval, max_age = s.decision_interval_s, self._max_age_s
+        counts = self._counts
+        proposals: dict[str, int] = {}
+        for tls_id, obs in observations.items():
+            run = self._agents[tls_id]
+            inter = run.intersection
+            neighbours = inter.neighbours
+            fresh, queues = 0, 0.0  # how many neighbours' T_j arrived, and their sum
+            for sender in self._senders_to.get(tls_id, ()):
+                status = board.get(sender)
+                if status is None or time - status.sent_at > max_age:
+                    continue
+                if sender in neighbours:
+                    fresh += 1
+                    queues += status.mean_queue
+            if neighbours:
+                counts["neighbour_steps"] += 1
+                if fresh < len(neighbours):
+                    counts["stale_neighbour_steps"] += 1
+                    if fresh == 0:
+                        counts["local_only_steps"] += 1
+            snap = obs.snapshot
+            reward = equation_1(
+                inter.degree, snap.veh_queue, (queues,),
+                snap.ped_waiting if pedestrians else (), weights, per_person=per_person,
+            )  # fmt: skip
+            run.reward_sum += reward
+            run.reward_steps += 1
+            run.discounted.add(reward)
+            self._day_reward += reward
+            self._day_steps += 1
+            if run.clock is not None:
+                run.clock.update(time, snap.signal_state)
+            if time - run.last_decision < interval or not obs.signal.may_switch:
+                continue  # Algorithm 1: decide only when the phase may end, nobody crossing
+            messages = self._inbox(tls_id, time)
+            if s.state == "phase":
+                action = self._decide_phase(run, obs, messages)
+            elif s.state != "queues":
+                action = self._decide_compact(run, obs, messages)
+            else:
+                action = self._decide_queues(run, obs)
+            run.reward_sum, run.reward_steps = 0.0, 0
+            run.discounted.clear()
+            run.last_decision = time
+            proposals[tls_id] = action
+        return proposals
+
+    def _inbox(self, tls_id: str, time: float) -> tuple[NeighbourMessage, ...]:
+        """What the bus's inbox would hold for ``tls_id``: the latest message of every
+        intersection that sends to it, by sender, if not too old."""
+        board, max_age = self._board, self._max_age_s
+        assert board is not None
+        compact = self.settings.state != "queues"
+        messages = []
+        for sender in self._senders_to.get(tls_id, ()):
+            status = board.get(sender)
+            if status is not None and time - status.sent_at <= max_age:
+                messages.append(status.message(compact))
+        return tuple(messages)
 
     def _count_fresh(self, inter: Intersection, messages: tuple[NeighbourMessage, ...]) -> None:
         """Steps on which some neighbour's message had aged out, or every one had (the
@@ -535,6 +628,38 @@ class QLearningController:
         return pedestrian_aware_reward(
             inter, snapshot, messages, self.settings.weights, per_person=self.settings.per_person
         )
+
+
+@dataclass
+class _Status:
+    """One intersection's latest status (Algorithm 1's broadcast), as a message would carry
+    it; the message is made when a neighbour first reads it."""
+
+    sent_at: float
+    mean_queue: float  # T_j
+    action: int
+    snapshot: IntersectionSnapshot
+    intersection: Intersection
+    _message: NeighbourMessage | None = None
+
+    def message(self, with_loads: bool) -> NeighbourMessage:
+        if self._message is None:
+            loads = partial(lane_loads, self.intersection, self.snapshot) if with_loads else ()
+            self._message = NeighbourMessage(
+                self.snapshot.tls_id, self.sent_at, self.mean_queue, self.action, loads
+            )
+        return self._message
+
+
+def _senders_to(network: NetworkModel) -> dict[str, tuple[str, ...]]:
+    """Per intersection, the intersections that send it their status (those that list it as
+    a neighbour), sorted: the order the bus's inbox returns their messages in."""
+    senders: dict[str, set[str]] = {}
+    for tls_id in network.ids:
+        for neighbour in network[tls_id].neighbours:
+            if neighbour != tls_id:
+                senders.setdefault(neighbour, set()).add(tls_id)
+    return {tls_id: tuple(sorted(found)) for tls_id, found in senders.items()}
 
 
 def _without_pedestrians(snapshot: IntersectionSnapshot) -> IntersectionSnapshot:
