@@ -16,7 +16,7 @@ from crosslight.scenarios.base import PedRate
 pytestmark = pytest.mark.integration
 
 
-def _run(tmp_path: Path, name: str) -> tuple[dict[str, object], pd.DataFrame, pd.DataFrame, bytes]:
+def _run(tmp_path: Path, name: str) -> tuple[dict[str, int], pd.DataFrame, pd.DataFrame, bytes]:
     settings = RunSettings(
         controller="maql", ped_rate=PedRate.HIGH, seed=3, duration_s=300, train_days=1,
         save_policy=tmp_path / f"{name}.npz",
