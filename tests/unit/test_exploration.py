@@ -156,3 +156,23 @@ def test_empty_or_out_of_range_legal_sets_are_programming_errors() -> None:
         Greedy().choose(q, n, (), 0, rng)
     with pytest.raises(ValueError, match="outside"):
         EpsilonGreedy().choose(q, n, (0, 3), 0, rng)
+
+
+@given(
+    q=st.lists(st.sampled_from([-2.0, -0.5, 0.0, 0.0, 1.5, 3.0]), min_size=1, max_size=8),
+    data=st.data(),
+    seed=st.integers(0, 2**16),
+)
+@settings(max_examples=200, deadline=None)
+def test_the_plain_float_choice_is_the_array_one_draw_for_draw(
+    q: list[float], data: st.DataObject, seed: int
+) -> None:
+    from crosslight.learn.exploration import _argmax_random_tie, _best_of, _legal_index
+
+    legal = data.draw(st.lists(st.integers(0, len(q) - 1), min_size=1, unique=True))
+    values = np.array(q)
+    plain, array = np.random.default_rng(seed), np.random.default_rng(seed)
+    for _ in range(5):  # ties (equal values) draw from the generator: the same draws
+        index = _legal_index(legal, len(q))
+        assert _best_of(values, legal, plain) == _argmax_random_tie(values[index], index, array)
+    assert plain.random() == array.random()

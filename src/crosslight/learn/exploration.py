@@ -44,6 +44,27 @@ def _argmax_random_tie(
     return int(legal[best[0] if best.size == 1 else rng.choice(best)])
 
 
+def _legal_list(legal: Sequence[int], n_actions: int) -> list[int]:
+    """:func:`_legal_index` as a plain list (the strategies that need no array arithmetic)."""
+    if len(legal) == 0:
+        raise ValueError("no legal action to choose from")
+    index = [int(a) for a in legal]
+    if min(index) < 0 or max(index) >= n_actions:
+        raise ValueError(f"legal actions {tuple(legal)} outside 0..{n_actions - 1}")
+    return index
+
+
+def _best_of(q_values: npt.NDArray[np.float64], legal: list[int], rng: np.random.Generator) -> int:
+    """:func:`_argmax_random_tie` over ``q_values[legal]`` on plain floats: the same action and
+    the same draws from ``rng`` (a test checks both), without numpy's per-call cost on a
+    handful of values (a learner chooses thousands of times a simulated hour)."""
+    row = q_values.tolist()
+    scores = [row[a] for a in legal]
+    top = max(scores)
+    best = [k for k, v in enumerate(scores) if v == top]
+    return legal[best[0] if len(best) == 1 else int(rng.choice(best))]
+
+
 class Exploration(Protocol):
     """Chooses an action from Q(s, ·) and N(s, ·) among the legal actions."""
 
@@ -76,8 +97,7 @@ class Greedy:
         step: int,
         rng: np.random.Generator,
     ) -> int:
-        index = _legal_index(legal, q_values.shape[0])
-        return _argmax_random_tie(q_values[index], index, rng)
+        return _best_of(q_values, _legal_list(legal, q_values.shape[0]), rng)
 
 
 @dataclass(frozen=True)
@@ -98,10 +118,10 @@ class EpsilonGreedy:
         step: int,
         rng: np.random.Generator,
     ) -> int:
-        index = _legal_index(legal, q_values.shape[0])
+        index = _legal_list(legal, q_values.shape[0])
         if rng.random() < self.epsilon(step):
             return int(rng.choice(index))
-        return _argmax_random_tie(q_values[index], index, rng)
+        return _best_of(q_values, index, rng)
 
 
 def q_spread(q_values: npt.NDArray[np.float64], legal: Sequence[int]) -> float:
