@@ -10,6 +10,7 @@ controllers survive a lost neighbour link by falling back to local information).
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
@@ -30,6 +31,19 @@ def mean_incoming_queue(snapshot: IntersectionSnapshot, degree: int) -> float:
 LaneLoads = tuple[tuple[str, float], ...]  # (incoming lane, vehicles), sorted by lane
 
 
+class LaneLoadSource(ABC):
+    """A sender's lane loads, worked out from its (immutable) snapshot when read: all of
+    them, or one lane's (a receiver needs only the lanes it sends vehicles into)."""
+
+    @abstractmethod
+    def all(self) -> LaneLoads:
+        """Every incoming lane's load, sorted by lane."""
+
+    @abstractmethod
+    def get(self, lane: str) -> float | None:
+        """``lane``'s entry of :meth:`all`, or None if it has none."""
+
+
 @dataclass(frozen=True, slots=True)
 class NeighbourMessage:
     """Intersection ``sender``'s status at simulation time ``sent_at`` (Algorithm 1)."""
@@ -44,15 +58,31 @@ class NeighbourMessage:
     # values as computing them when sent: a receiver reads them only at its decision
     # points, so most messages are replaced unread (a networked bus would read them when
     # it serialises the message).
-    loads: LaneLoads | Callable[[], LaneLoads] = field(default=(), compare=False, repr=False)
+    loads: LaneLoads | Callable[[], LaneLoads] | LaneLoadSource = field(
+        default=(), compare=False, repr=False
+    )
 
     @property
     def lane_loads(self) -> LaneLoads:
         loads = self.loads
-        if callable(loads):
-            loads = loads()
+        if isinstance(loads, LaneLoadSource):
+            loads = loads.all()
             object.__setattr__(self, "loads", loads)  # a memo: the values do not change
+        elif callable(loads):
+            loads = loads()
+            object.__setattr__(self, "loads", loads)
         return loads
+
+    def load_of(self, lane: str) -> float | None:
+        """``lane``'s entry of :attr:`lane_loads` (None: the sender reports no such lane),
+        without working out the others where the message carries a :class:`LaneLoadSource`."""
+        loads = self.loads
+        if isinstance(loads, LaneLoadSource):
+            return loads.get(lane)
+        for name, value in self.lane_loads:
+            if name == lane:
+                return value
+        return None
 
     @classmethod
     def from_snapshot(
@@ -60,7 +90,7 @@ class NeighbourMessage:
         snapshot: IntersectionSnapshot,
         degree: int,
         action: int,
-        lane_loads: LaneLoads | Callable[[], LaneLoads] = (),
+        lane_loads: LaneLoads | Callable[[], LaneLoads] | LaneLoadSource = (),
     ) -> NeighbourMessage:
         return cls(
             snapshot.tls_id,

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 from functools import cache
 from typing import Any
 
-from crosslight.comm.bus import NeighbourMessage
+from crosslight.comm.bus import LaneLoads, LaneLoadSource, NeighbourMessage
 from crosslight.control.actions import ActionSet
 from crosslight.control.base import SignalStatus
 from crosslight.control.maxpressure import MaxPressureSettings, lane_upstream_queues, pressure
@@ -128,22 +128,57 @@ def lane_loads(
     return tuple(sorted(loads.items()))
 
 
+class SenderLoads(LaneLoadSource):
+    """:func:`lane_loads` of one sender's snapshot, worked out when read, all at once or one
+    lane at a time (the same values: a test compares them)."""
+
+    __slots__ = ("intersection", "snapshot")
+
+    def __init__(self, intersection: Intersection, snapshot: IntersectionSnapshot) -> None:
+        self.intersection = intersection
+        self.snapshot = snapshot
+
+    def all(self) -> LaneLoads:
+        return lane_loads(self.intersection, self.snapshot)
+
+    def get(self, lane: str) -> float | None:
+        inter, snap = self.intersection, self.snapshot
+        where = inter.incoming_lanes.get(lane)
+        if where is None:
+            return None
+        k, i, n_lanes = where
+        counts = snap.veh_approaching
+        if k < 0:  # an upstream detector lane: the approach's mean per lane
+            total = float(counts[i]) if i < len(counts) else 0.0
+            return total / max(1, n_lanes)
+        # a stop-line lane: as lane_upstream_queues(..., "present") counts it
+        by_link = snap.veh_present_by_link
+        if len(by_link) != inter.n_links:
+            by_link = (0,) * inter.n_links
+        ap_index, lanes = inter.stop_lanes[k]
+        values = [float(by_link[link]) for _, link in lanes]
+        total = float(counts[ap_index]) if ap_index < len(counts) else 0.0
+        return values[i] + max(0.0, total - sum(values)) / len(lanes)
+
+
 def downstream_from_messages(
     intersection: Intersection,
     snapshot: IntersectionSnapshot,
     messages: Iterable[NeighbourMessage],
 ) -> tuple[int, ...]:
     """Vehicles on each outgoing lane: from the neighbour that reports the lane as one of its
-    incoming lanes, else (no message, border, unmatched lane) the local detector's count."""
-    reported: dict[str, float] = {}
-    for message in messages:
-        if message.sender in intersection.neighbours:
-            reported.update(message.lane_loads)
+    incoming lanes (the last such message), else (no message, border, unmatched lane) the
+    local detector's count."""
+    neighbours = intersection.neighbours
+    senders = [m for m in messages if m.sender in neighbours][::-1]
     local = snapshot.downstream_present
     result = []
     for k, lane in enumerate(intersection.outgoing_lanes):
-        if lane in reported:
-            result.append(round(reported[lane]))
+        for message in senders:
+            load = message.load_of(lane)
+            if load is not None:
+                result.append(round(load))
+                break
         else:
             result.append(local[k] if k < len(local) else 0)
     return tuple(result)

@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -36,9 +35,9 @@ from crosslight.control.compact_state import (
     CompactStateSettings,
     Decision,
     GreenClock,
+    SenderLoads,
     encode_compact,
     invert,
-    lane_loads,
     share_key,
 )
 from crosslight.control.options import STATE_KINDS, ControllerOptions
@@ -231,7 +230,7 @@ class QLearningController:
         if bus is not None:
             for tls_id, obs in observations.items():
                 inter = self._agents[tls_id].intersection
-                loads = partial(lane_loads, inter, obs.snapshot) if compact else ()
+                loads = SenderLoads(inter, obs.snapshot) if compact else ()
                 message = NeighbourMessage.from_snapshot(
                     obs.snapshot, inter.degree, obs.signal.action, loads
                 )
@@ -644,7 +643,7 @@ class _Status:
 
     def message(self, with_loads: bool) -> NeighbourMessage:
         if self._message is None:
-            loads = partial(lane_loads, self.intersection, self.snapshot) if with_loads else ()
+            loads = SenderLoads(self.intersection, self.snapshot) if with_loads else ()
             self._message = NeighbourMessage(
                 self.snapshot.tls_id, self.sent_at, self.mean_queue, self.action, loads
             )

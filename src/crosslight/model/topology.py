@@ -186,6 +186,21 @@ class Intersection:
                 result.append((ap.index, tuple(lanes.items())))
         return tuple(result)
 
+    @cached_property
+    def incoming_lanes(self) -> dict[str, tuple[int, int, int]]:
+        """Every lane the approaches count, and where: ``(k, i, 0)`` for lane ``i`` of
+        ``stop_lanes[k]`` (a stop-line lane; where a lane is in two, the later), else
+        ``(-1, approach index, its number of lanes)`` for an upstream detector lane (the first
+        approach listing it). Do not modify."""
+        found: dict[str, tuple[int, int, int]] = {}
+        for k, (_, lanes) in enumerate(self.stop_lanes):
+            for i, (lane, _) in enumerate(lanes):
+                found[lane] = (k, i, 0)
+        for ap in self.approaches:
+            for lane in ap.detector_lanes:
+                found.setdefault(lane, (-1, ap.index, len(ap.lanes)))
+        return found
+
     def conflicts(self, i: int, j: int) -> bool:
         return self.foes[i][j]
 
