@@ -14,6 +14,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 from _hand_made import plus_intersection, right_of_way_of
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from crosslight.control.base import SumoProgram
 from crosslight.control.maxpressure import MaxPressure
@@ -188,3 +190,31 @@ def test_a_damaged_time_series_is_one_error_line_naming_it(tmp_path: Path) -> No
     damaged.write_bytes(b"not parquet")
     with pytest.raises(CrosslightError, match="is not a readable Parquet file with columns"):
         read_queue_totals(damaged)
+
+
+@given(
+    rows=st.lists(
+        st.fixed_dictionaries(
+            {
+                "day": st.integers(0, 40),
+                "steps": st.integers(0, 10**6),
+                "mean_reward": st.one_of(
+                    st.floats(allow_nan=True, allow_infinity=False, width=64), st.integers(-5, 5)
+                ),
+                "emergency_stops": st.integers(0, 9),
+            }
+        ),
+        min_size=1,
+        max_size=6,
+    )
+)
+@settings(max_examples=150, deadline=None)
+def test_training_csv_is_what_pandas_writes(
+    rows: list[dict[str, float]], tmp_path_factory: pytest.TempPathFactory
+) -> None:
+    from crosslight.experiment.runner import _write_training_csv
+
+    folder = tmp_path_factory.mktemp("csv")
+    _write_training_csv(folder / "ours.csv", rows)
+    pd.DataFrame(rows).to_csv(folder / "pandas.csv", index=False)
+    assert (folder / "ours.csv").read_bytes() == (folder / "pandas.csv").read_bytes()

@@ -14,7 +14,9 @@ setting that reaches the simulation, the loaded policy, the crosslight and SUMO 
 from __future__ import annotations
 
 import contextlib
+import csv
 import json
+import math
 import re
 import shutil
 import tempfile
@@ -697,9 +699,31 @@ def _day_row(result: DayResult) -> dict[str, Any]:
 
 
 def _write_training_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    import pandas as pd  # only learners and training runs write it
+    """One row per day, as ``pandas.DataFrame(rows).to_csv(path, index=False)`` writes it
+    (a test compares the bytes), with the csv module where every row has the same columns
+    of plain numbers: importing pandas for it cost a training run 0.2 s."""
+    columns = list(rows[0]) if rows else []
+    plain = (int, float, str)
+    if not rows or any(
+        list(row) != columns or not all(type(v) in plain for v in row.values()) for row in rows
+    ):
+        import pandas as pd  # ragged rows: pandas's own rules for the gaps
 
-    pd.DataFrame(rows).to_csv(path, index=False)
+        pd.DataFrame(rows).to_csv(path, index=False)
+        return
+    float_columns = {c for c in columns if any(type(row[c]) is float for row in rows)}
+
+    def cell(column: str, value: int | float | str) -> str | int | float:
+        if column in float_columns and not isinstance(value, str):
+            number = float(value)  # pandas writes a column holding a float as floats
+            return "" if math.isnan(number) else repr(number)
+        return value
+
+    with path.open("w", newline="") as f:
+        writer = csv.writer(f, lineterminator="\n")
+        writer.writerow(columns)
+        for row in rows:
+            writer.writerow([cell(c, row[c]) for c in columns])
 
 
 class _LearningController(Controller, Learner, Protocol):
