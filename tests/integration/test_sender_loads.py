@@ -39,8 +39,7 @@ def test_one_lane_at_a_time_is_the_whole(grid_model: NetworkModel) -> None:
             inter = grid_model[tls_id]
             whole = dict(lane_loads(inter, snaps[tls_id]))
             source = SenderLoads(inter, snaps[tls_id])
-            assert whole and all(source.get(lane) == load for lane, load in whole.items())
-            assert source.get("no such lane") is None
+            assert whole and source.some([*whole, "no such lane"]) == whole
             assert source.all() == lane_loads(inter, snaps[tls_id])
             # a receiver's downstream: the same from lazily read and from whole messages
             lazy = [

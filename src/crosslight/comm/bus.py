@@ -10,7 +10,6 @@ controllers survive a lost neighbour link by falling back to local information).
 from __future__ import annotations
 
 import math
-from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
@@ -31,17 +30,20 @@ def mean_incoming_queue(snapshot: IntersectionSnapshot, degree: int) -> float:
 LaneLoads = tuple[tuple[str, float], ...]  # (incoming lane, vehicles), sorted by lane
 
 
-class LaneLoadSource(ABC):
+class LaneLoadSource:
     """A sender's lane loads, worked out from its (immutable) snapshot when read: all of
-    them, or one lane's (a receiver needs only the lanes it sends vehicles into)."""
+    them, or only some lanes' (a receiver needs only the lanes it sends vehicles into).
+    A plain base class, not an ABC: receivers test for it at every decision."""
 
-    @abstractmethod
+    __slots__ = ()
+
     def all(self) -> LaneLoads:
         """Every incoming lane's load, sorted by lane."""
+        raise NotImplementedError
 
-    @abstractmethod
-    def get(self, lane: str) -> float | None:
-        """``lane``'s entry of :meth:`all`, or None if it has none."""
+    def some(self, lanes: Iterable[str]) -> dict[str, float]:
+        """The entries of :meth:`all` for those of ``lanes`` it has."""
+        raise NotImplementedError
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,16 +75,14 @@ class NeighbourMessage:
             object.__setattr__(self, "loads", loads)
         return loads
 
-    def load_of(self, lane: str) -> float | None:
-        """``lane``'s entry of :attr:`lane_loads` (None: the sender reports no such lane),
+    def loads_of(self, lanes: Iterable[str]) -> dict[str, float]:
+        """The entries of :attr:`lane_loads` for those of ``lanes`` the sender reports,
         without working out the others where the message carries a :class:`LaneLoadSource`."""
         loads = self.loads
         if isinstance(loads, LaneLoadSource):
-            return loads.get(lane)
-        for name, value in self.lane_loads:
-            if name == lane:
-                return value
-        return None
+            return loads.some(lanes)
+        wanted = set(lanes)
+        return {lane: value for lane, value in self.lane_loads if lane in wanted}
 
     @classmethod
     def from_snapshot(

@@ -129,8 +129,8 @@ def lane_loads(
 
 
 class SenderLoads(LaneLoadSource):
-    """:func:`lane_loads` of one sender's snapshot, worked out when read, all at once or one
-    lane at a time (the same values: a test compares them)."""
+    """:func:`lane_loads` of one sender's snapshot, worked out when read: all of them, or only
+    the lanes asked for (the same values: a test compares them)."""
 
     __slots__ = ("intersection", "snapshot")
 
@@ -141,24 +141,29 @@ class SenderLoads(LaneLoadSource):
     def all(self) -> LaneLoads:
         return lane_loads(self.intersection, self.snapshot)
 
-    def get(self, lane: str) -> float | None:
+    def some(self, lanes: Iterable[str]) -> dict[str, float]:
         inter, snap = self.intersection, self.snapshot
-        where = inter.incoming_lanes.get(lane)
-        if where is None:
-            return None
-        k, i, n_lanes = where
+        incoming = inter.incoming_lanes
         counts = snap.veh_approaching
-        if k < 0:  # an upstream detector lane: the approach's mean per lane
-            total = float(counts[i]) if i < len(counts) else 0.0
-            return total / max(1, n_lanes)
-        # a stop-line lane: as lane_upstream_queues(..., "present") counts it
         by_link = snap.veh_present_by_link
         if len(by_link) != inter.n_links:
             by_link = (0,) * inter.n_links
-        ap_index, lanes = inter.stop_lanes[k]
-        values = [float(by_link[link]) for _, link in lanes]
-        total = float(counts[ap_index]) if ap_index < len(counts) else 0.0
-        return values[i] + max(0.0, total - sum(values)) / len(lanes)
+        found: dict[str, float] = {}
+        for lane in lanes:
+            where = incoming.get(lane)
+            if where is None:
+                continue
+            k, i, n_lanes = where
+            if k < 0:  # an upstream detector lane: the approach's mean per lane
+                total = float(counts[i]) if i < len(counts) else 0.0
+                found[lane] = total / max(1, n_lanes)
+                continue
+            # a stop-line lane: as lane_upstream_queues(..., "present") counts it
+            ap_index, stop = inter.stop_lanes[k]
+            values = [float(by_link[link]) for _, link in stop]
+            total = float(counts[ap_index]) if ap_index < len(counts) else 0.0
+            found[lane] = values[i] + max(0.0, total - sum(values)) / len(stop)
+        return found
 
 
 def downstream_from_messages(
@@ -169,16 +174,16 @@ def downstream_from_messages(
     """Vehicles on each outgoing lane: from the neighbour that reports the lane as one of its
     incoming lanes (the last such message), else (no message, border, unmatched lane) the
     local detector's count."""
-    neighbours = intersection.neighbours
-    senders = [m for m in messages if m.sender in neighbours][::-1]
+    neighbours, outgoing = intersection.neighbours, intersection.outgoing_lanes
+    reported: dict[str, float] = {}
+    for message in messages:
+        if message.sender in neighbours:
+            reported.update(message.loads_of(outgoing))
     local = snapshot.downstream_present
     result = []
-    for k, lane in enumerate(intersection.outgoing_lanes):
-        for message in senders:
-            load = message.load_of(lane)
-            if load is not None:
-                result.append(round(load))
-                break
+    for k, lane in enumerate(outgoing):
+        if lane in reported:
+            result.append(round(reported[lane]))
         else:
             result.append(local[k] if k < len(local) else 0)
     return tuple(result)
