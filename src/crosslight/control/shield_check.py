@@ -94,6 +94,7 @@ class ShieldCheck:
         self._yellow_from = ["r"] * n
         self._red_since = [-math.inf] * n
         self._green_foes_of: dict[str, tuple[tuple[int, int], ...]] = {}
+        self._changed_of: dict[tuple[str, str], tuple[int, ...]] = {}
 
     # -- checking
     def check(
@@ -144,6 +145,17 @@ class ShieldCheck:
                 self._green_foes_of[state] = pairs
         return pairs
 
+    def _changed(self, prev: str, state: str) -> tuple[int, ...]:
+        """The links whose letter differs between the two states, in link order (worked out
+        once per pair of states)."""
+        key = (prev, state)
+        changed = self._changed_of.get(key)
+        if changed is None:
+            changed = tuple(j for j in range(self._n) if prev[j] != state[j])
+            if len(self._changed_of) < _MAX_STATES:
+                self._changed_of[key] = changed
+        return changed
+
     def _yellow_from_at(self, i: int, prev: str | None) -> str:
         if prev is not None and prev[i] != "y":
             return prev[i]
@@ -156,10 +168,8 @@ class ShieldCheck:
         n_cw = len(self._cw_links)
         occ = occupied if len(occupied) == n_cw else ()
         cut: set[int] = set()
-        for j in range(self._n):
+        for j in self._changed(prev, state):
             p, s = prev[j], state[j]
-            if p == s:
-                continue
             if not ped[j]:
                 if s == "r" and p in "Gg":
                     found.append(Violation(time, ViolationKind.SKIPPED_YELLOW, (j,)))
