@@ -118,3 +118,35 @@ def test_traci_backend_measures_the_same_as_libsumo(
     libsumo_rows = trace(Backend.LIBSUMO)
     assert trace(Backend.TRACI) == libsumo_rows
     assert sum(r[0] for r in libsumo_rows) > 0
+
+
+def test_per_link_counts_read_late_are_those_of_their_step(
+    grid_model: NetworkModel, grid_short: Scenario
+) -> None:
+    from dataclasses import fields, replace
+
+    from crosslight.model.snapshot import LINK_FIELDS, IntersectionSnapshot
+
+    def every_7th_step(read_now: str) -> list[IntersectionSnapshot]:
+        """A0's snapshot every 7th step; the one named reads its per-link counts then."""
+        kept = []
+        with Simulation(_config(grid_short, 300)) as sim:
+            observer = Observer(sim, grid_model)
+            while sim.time < 300:
+                sim.step()
+                snaps = observer.observe()
+                if int(sim.time) % 7 == 0:
+                    assert len(snaps[read_now].veh_present_by_link) == grid_model[read_now].n_links
+                    kept.append(snaps["A0"])
+        return kept
+
+    late = every_7th_step(read_now="B1")  # A0's counts are read only after the run
+    during = every_7th_step(read_now="A0")  # the same run, A0's counts read in their step
+    assert [[getattr(s, f) for f in LINK_FIELDS] for s in late] == [
+        [getattr(s, f) for f in LINK_FIELDS] for s in during
+    ]
+    assert sum(sum(s.veh_present_by_link) for s in late) > 0  # there was traffic to count
+    for snap in late:
+        eager = IntersectionSnapshot(**{f.name: getattr(snap, f.name) for f in fields(snap)})
+        assert eager == snap and hash(eager) == hash(snap) and repr(eager) == repr(snap)
+        assert replace(snap, signal_state="r") == replace(eager, signal_state="r")

@@ -14,11 +14,15 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from crosslight.model.snapshot import IntersectionSnapshot
+from crosslight.model.snapshot import IntersectionSnapshot, LinkCounts
 from crosslight.model.topology import Intersection, NetworkModel, SignalLink
 from crosslight.sim.port import SimulatorPort
 
 HALTING_SPEED_MPS = 0.1  # SUMO's own halting threshold for lanes (getLastStepHaltingNumber)
+
+
+# one step's joined per-approach, per-link and per-outgoing-lane lists (Observer.link_lists)
+_LinkLists = tuple[list[int], list[int], list[int], list[int], list[int], list[int]]
 
 
 @dataclass(frozen=True)
@@ -191,36 +195,21 @@ class Observer:
         return waiting_for
 
     def observe(self) -> dict[str, IntersectionSnapshot]:
+        """Every intersection's snapshot of this step. The counts are read now; the per-link
+        tuples of a snapshot are made when first read (:meth:`IntersectionSnapshot.from_step`)."""
         sim = self._sim
         now = sim.time
         halting, vehicles = sim.lane_counts()
-        queue = np.bincount(
-            self._groups, weights=halting[self._group_lanes], minlength=self._n_groups
-        ).astype(np.int64)
-        present = np.bincount(
-            self._groups, weights=vehicles[self._group_lanes], minlength=self._n_groups
-        ).astype(np.int64)
-        links = self._all_link_lanes
-        queue_by_link = np.append(halting, 0)[links].tolist()
-        present_by_link = np.append(vehicles, 0)[links].tolist()
-        upstream_by_link = (
-            np.bincount(
-                self._all_feeder_links,
-                weights=vehicles[self._all_feeder_lanes],
-                minlength=self._n_links,
-            )
+        queue_list = (
+            np.bincount(self._groups, weights=halting[self._group_lanes], minlength=self._n_groups)
             .astype(np.int64)
             .tolist()
         )
-        downstream_queue = halting[self._all_outgoing].tolist()
-        downstream_present = vehicles[self._all_outgoing].tolist()
         persons = sim.edge_persons()
         waiting_for = self._waiting_for(persons)
-        queue_list, present_list = queue.tolist(), present.tolist()
+        links = _StepLinks(self, halting, vehicles)
         result: dict[str, IntersectionSnapshot] = {}
-        for plan, at_links, at_out in zip(
-            self._plans, self._link_slices, self._out_slices, strict=True
-        ):
+        for position, plan in enumerate(self._plans):
             ped_waiting = tuple(
                 (
                     waiting_for.get(left, {}).get(crossing, 0),
@@ -228,18 +217,84 @@ class Observer:
                 )
                 for crossing, (left, right) in zip(plan.crossings, plan.ends, strict=True)
             )
-            result[plan.inter.id] = IntersectionSnapshot(
-                time=now,
-                tls_id=plan.inter.id,
-                veh_queue=tuple(queue_list[plan.approaches]),
-                veh_approaching=tuple(present_list[plan.approaches]),
-                veh_queue_by_link=tuple(queue_by_link[at_links]),
-                ped_waiting=ped_waiting,
-                ped_crossing=tuple(len(persons.get(c, ())) for c in plan.crossings),
-                signal_state=sim.signal_state(plan.inter.id),
-                downstream_queue=tuple(downstream_queue[at_out]),
-                veh_present_by_link=tuple(present_by_link[at_links]),
-                veh_upstream_by_link=tuple(upstream_by_link[at_links]),
-                downstream_present=tuple(downstream_present[at_out]),
+            tls_id = plan.inter.id
+            result[tls_id] = IntersectionSnapshot.from_step(
+                now,
+                tls_id,
+                tuple(queue_list[plan.approaches]),
+                ped_waiting,
+                tuple(len(persons.get(c, ())) for c in plan.crossings),
+                sim.signal_state(tls_id),
+                links,
+                position,
             )
         return result
+
+    def link_lists(
+        self, halting: npt.NDArray[np.int64], vehicles: npt.NDArray[np.int64]
+    ) -> _LinkLists:
+        """One step's per-approach vehicles, per-link halting, present and upstream counts,
+        and per-outgoing-lane halting and present counts of every intersection, joined (each
+        with one numpy call; a snapshot takes its slices)."""
+        present = np.bincount(
+            self._groups, weights=vehicles[self._group_lanes], minlength=self._n_groups
+        ).astype(np.int64)
+        links = self._all_link_lanes
+        upstream_by_link = np.bincount(
+            self._all_feeder_links,
+            weights=vehicles[self._all_feeder_lanes],
+            minlength=self._n_links,
+        ).astype(np.int64)
+        return (
+            present.tolist(),
+            np.append(halting, 0)[links].tolist(),
+            np.append(vehicles, 0)[links].tolist(),
+            upstream_by_link.tolist(),
+            halting[self._all_outgoing].tolist(),
+            vehicles[self._all_outgoing].tolist(),
+        )
+
+    def link_counts_of(
+        self,
+        position: int,
+        lists: _LinkLists,
+    ) -> LinkCounts:
+        """The intersection at ``position``'s slices of :meth:`link_lists`, as
+        :data:`~crosslight.model.snapshot.LINK_FIELDS` orders them."""
+        present, queue_by_link, present_by_link, upstream_by_link, down_queue, down_present = lists
+        plan, at_links, at_out = (
+            self._plans[position],
+            self._link_slices[position],
+            self._out_slices[position],
+        )
+        return (
+            tuple(present[plan.approaches]),
+            tuple(queue_by_link[at_links]),
+            tuple(down_queue[at_out]),
+            tuple(present_by_link[at_links]),
+            tuple(down_present[at_out]),
+            tuple(upstream_by_link[at_links]),
+        )
+
+
+class _StepLinks:
+    """One step's lane counts, captured when observed; the joined per-link lists are made
+    once, when the first snapshot of the step reads its per-link fields."""
+
+    __slots__ = ("_halting", "_lists", "_observer", "_vehicles")
+
+    def __init__(
+        self,
+        observer: Observer,
+        halting: npt.NDArray[np.int64],
+        vehicles: npt.NDArray[np.int64],
+    ) -> None:
+        self._observer = observer
+        self._halting, self._vehicles = halting, vehicles
+        self._lists: _LinkLists | None = None
+
+    def link_counts(self, position: int) -> LinkCounts:
+        lists = self._lists
+        if lists is None:
+            lists = self._lists = self._observer.link_lists(self._halting, self._vehicles)
+        return self._observer.link_counts_of(position, lists)

@@ -2,7 +2,32 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Protocol
+
+LinkCounts = tuple[
+    tuple[int, ...], tuple[int, ...], tuple[int, ...], tuple[int, ...], tuple[int, ...],
+    tuple[int, ...],
+]  # fmt: skip
+# The fields an observer may leave to be filled from its step's counts when first read, in
+# the order LinkSource.link_counts returns them.
+LINK_FIELDS = (
+    "veh_approaching",
+    "veh_queue_by_link",
+    "downstream_queue",
+    "veh_present_by_link",
+    "downstream_present",
+    "veh_upstream_by_link",
+)
+_LINK_FIELD_SET = frozenset(LINK_FIELDS)
+
+
+class LinkSource(Protocol):
+    """One step's per-link and per-lane counts of the intersections an observer measured."""
+
+    def link_counts(self, position: int) -> LinkCounts:
+        """The :data:`LINK_FIELDS` of the intersection at ``position``, in that order."""
+        ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,6 +61,55 @@ class IntersectionSnapshot:
     veh_present_by_link: tuple[int, ...] = ()
     downstream_present: tuple[int, ...] = ()
     veh_upstream_by_link: tuple[int, ...] = ()
+    # (source, position) while the LINK_FIELDS are still to be read from the source (the
+    # counts of the step observed, captured then): see :meth:`from_step`
+    _links: tuple[LinkSource, int] | None = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def from_step(
+        cls,
+        time: float,
+        tls_id: str,
+        veh_queue: tuple[int, ...],
+        ped_waiting: tuple[tuple[int, int], ...],
+        ped_crossing: tuple[int, ...],
+        signal_state: str,
+        links: LinkSource,
+        position: int,
+    ) -> IntersectionSnapshot:
+        """A snapshot whose :data:`LINK_FIELDS` are filled from ``links`` when first read.
+
+        Every step a controller reads the queues, people and state of every intersection,
+        but the per-link counts only where it decides: building their tuples for every
+        intersection every step cost more than the rest of the snapshot. ``links`` holds
+        the step's counts, so the values are those of the step observed whenever read.
+        """
+        snapshot = object.__new__(cls)
+        put = object.__setattr__
+        put(snapshot, "time", time)
+        put(snapshot, "tls_id", tls_id)
+        put(snapshot, "veh_queue", veh_queue)
+        put(snapshot, "ped_waiting", ped_waiting)
+        put(snapshot, "ped_crossing", ped_crossing)
+        put(snapshot, "signal_state", signal_state)
+        put(snapshot, "_links", (links, position))
+        return snapshot
+
+    if not TYPE_CHECKING:  # (a __getattr__ would let mypy accept any attribute)
+
+        def __getattr__(self, name: str) -> Any:
+            # called only for a slot not set: a LINK_FIELD of a snapshot made by from_step
+            if name in _LINK_FIELD_SET:
+                links = object.__getattribute__(self, "_links")
+                if links is not None:
+                    source, position = links
+                    put = object.__setattr__
+                    for field_name, value in zip(
+                        LINK_FIELDS, source.link_counts(position), strict=True
+                    ):
+                        put(self, field_name, value)
+                    return object.__getattribute__(self, name)
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     @property
     def total_veh_queue(self) -> int:
