@@ -44,7 +44,12 @@ from typing import Any
 from crosslight.comm.bus import LaneLoads, LaneLoadSource, NeighbourMessage
 from crosslight.control.actions import ActionSet
 from crosslight.control.base import SignalStatus
-from crosslight.control.maxpressure import MaxPressureSettings, lane_upstream_queues, pressure
+from crosslight.control.maxpressure import (
+    DEFAULT_MAX_PRESSURE,
+    MaxPressureSettings,
+    lane_upstream_queues,
+    pressure,
+)
 from crosslight.control.maxpressure_ped import pedestrian_pressure
 from crosslight.control.state import check_bin_edges, discretise
 from crosslight.errors import ConfigError
@@ -434,7 +439,7 @@ def encode_compact(
     mp_settings: MaxPressureSettings | None = None,
 ) -> Decision:
     """The compact state at a decision point (module docstring), its frame and the fallback."""
-    mp = mp_settings or MaxPressureSettings()
+    mp = mp_settings or DEFAULT_MAX_PRESSURE
     a = signal.action
     legal_real = tuple(signal.legal_next) or (a,)
     frame = canonical_frame(action_set, a)

@@ -147,6 +147,9 @@ class MaxPressureSettings:
             raise ConfigError("max-pressure: decision_interval_s must be at least 1 s")
 
 
+DEFAULT_MAX_PRESSURE = MaxPressureSettings()  # frozen: one shared default
+
+
 class MaxPressure:
     """Max-pressure over the legal successors, decided at fixed intervals after a minimum green."""
 

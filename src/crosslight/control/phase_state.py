@@ -55,7 +55,11 @@ from crosslight.control.compact_state import (
     phase_pressures,
     signed_bin,
 )
-from crosslight.control.maxpressure import MaxPressureSettings, lane_upstream_queues
+from crosslight.control.maxpressure import (
+    DEFAULT_MAX_PRESSURE,
+    MaxPressureSettings,
+    lane_upstream_queues,
+)
 from crosslight.control.state import check_bin_edges, discretise
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import Intersection
@@ -185,7 +189,7 @@ def encode_choices(
     mp_settings: MaxPressureSettings | None = None,
 ) -> PhaseChoices:
     """Every legal candidate's key at a decision point (module docstring), and the fallback."""
-    mp = mp_settings or MaxPressureSettings()
+    mp = mp_settings or DEFAULT_MAX_PRESSURE
     current = signal.action
     candidates = tuple(sorted(set(signal.legal_next) or {current}))
     downstream: tuple[int, ...] | None = None
