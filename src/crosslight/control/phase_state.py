@@ -145,8 +145,10 @@ def advantages(pressures: Sequence[float]) -> tuple[float, ...]:
 
 def served_queue(queues: dict[str, float], intersection: Intersection, green: str) -> float:
     """The largest halting queue on a lane that ``green`` lets move."""
-    lanes = intersection.movements(green).served
-    return max((q for lane, q in queues.items() if lane in lanes), default=0.0)
+    return max(
+        (queues[lane] for lane in intersection.movements(green).served if lane in queues),
+        default=0.0,
+    )
 
 
 def waiting_at_walk(intersection: Intersection, snapshot: IntersectionSnapshot, green: str) -> int:
