@@ -426,22 +426,23 @@ class QLearningController:
             messages=messages, last_green=run.clock.last_green,
         )  # fmt: skip
         agent, table, v_table = run.agent, run.agent.table, run.situation.table
-        values = np.array([table.value(k, 0) for k in choices.keys])
+        # plain lists: a handful of values, read at every decision (numpy only to choose)
+        values = [table.value(k, 0) for k in choices.keys]
         if run.state is not None and run.situation_key is not None and not s.greedy:
             reward, discount = self._interval_return(run)
-            best_next = v_table.value(choices.situation, 0) + float(values.max())
+            best_next = v_table.value(choices.situation, 0) + max(values)
             previous_a = table.value(run.state, 0)
             previous_v = v_table.value(run.situation_key, 0)
             error = reward + discount * best_next - (previous_v + previous_a)
             agent.learn_toward(run.state, 0, previous_a + error)
             run.situation.learn_toward(run.situation_key, 0, previous_v + error)
-            values = np.array([table.value(k, 0) for k in choices.keys])
+            values = [table.value(k, 0) for k in choices.keys]
         counts = self._counts
         counts["decisions"] += 1
-        visits = np.array([table.visit_count(k, 0) for k in choices.keys], dtype=np.int64)
+        visits = [table.visit_count(k, 0) for k in choices.keys]
         chosen: int | None = None  # position in choices.candidates
         positions = list(range(len(choices.candidates)))
-        if int(visits.min()) < s.fallback_visits:
+        if min(visits) < s.fallback_visits:
             chosen = self._explore_unfamiliar(positions)
         elif s.greedy:
             tried = [i for i in positions if visits[i] > 0]
@@ -450,7 +451,10 @@ class QLearningController:
                 best = [i for i in tried if values[i] == top]
                 chosen = choices.max_pressure_among(best, obs.signal.action, len(run.action_set))
         else:
-            chosen = agent.exploration.choose(values, visits, positions, agent.decisions, agent.rng)
+            chosen = agent.exploration.choose(
+                np.array(values), np.array(visits, dtype=np.int64), positions, agent.decisions,
+                agent.rng,
+            )  # fmt: skip
             agent.decisions += 1
         if chosen is None:
             counts["fallback"] += 1
