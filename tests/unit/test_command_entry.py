@@ -43,3 +43,31 @@ def test_the_entry_point_runs_the_cli() -> None:
     )
     assert proc.returncode == 0, proc.stderr
     assert "crosslight" in proc.stdout.lower()
+
+
+def _entry_point(*args: str, prelude: str = "") -> subprocess.CompletedProcess[str]:
+    code = f"import sys; sys.argv = ['crosslight', *{list(args)!r}]\n{prelude}"
+    code += "from crosslight.command import main\nmain()\nprint('not reached')\n"
+    return subprocess.run(
+        [sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=60
+    )
+
+
+def test_the_entry_point_ends_the_process_with_the_commands_exit_code_and_output() -> None:
+    """It skips the interpreter's tear-down, not the exit code, the exit functions or the
+    buffered output."""
+    prelude = "import atexit; atexit.register(lambda: print('exit functions ran'))\n"
+    proc = _entry_point("run", "--scenario", "atlantis", prelude=prelude)
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("error: unknown scenario 'atlantis'")
+    assert proc.stdout == "exit functions ran\n"
+
+
+def test_with_another_thread_alive_the_entry_point_exits_normally() -> None:
+    prelude = (
+        "import threading, time\n"
+        "threading.Thread(target=lambda: (time.sleep(0.5), print('thread done'))).start()\n"
+    )
+    proc = _entry_point("--version", prelude=prelude)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines()[-1] == "thread done"
