@@ -91,6 +91,22 @@ def test_every_green_ends_through_a_long_enough_yellow() -> None:
         assert head.check(t, s) == [], (t, s)
 
 
+def test_a_change_seen_before_is_judged_again_by_its_own_yellow_time() -> None:
+    """The monitor remembers what each change means (a program repeats its cycle); the
+    yellow's duration is still measured every time."""
+    head = _head()
+    cycle = ((1.0, "Grr"), (5.0, "yrr"), (8.0, "rrr"))  # 3 s of yellow
+    for t0 in (0.0, 10.0, 20.0):
+        for t, s in cycle:
+            assert head.check(t0 + t, s) == [], (t0 + t, s)
+    assert head.check(31.0, "Grr") == [] and head.check(35.0, "yrr") == []
+    events = head.check(37.0, "rrr")  # the same change after 2 s of yellow
+    assert [(e.kind, e.links, e.previous) for e in events] == [
+        (MonitorKind.SHORT_YELLOW, (0,), "yrr")
+    ]
+    assert head.latched_at == 37.0
+
+
 def test_a_program_with_a_shorter_yellow_lowers_the_floor() -> None:
     row = _right_of_way()
     short = SignalRightOfWay(row.tls_id, 3, row.rows, row.pedestrian, row.requests, 2.0)

@@ -121,6 +121,21 @@ class _FoePair:
     unknown: bool
 
 
+@dataclass(frozen=True, slots=True)
+class _Change:
+    """What one change of the state shown means, whenever it happens (the short-yellow check
+    is the one that also depends on the time: how long the yellows that end have shown)."""
+
+    found: tuple[tuple[MonitorKind, tuple[int, ...]], ...]  # violations, in report order
+    yellow_ends: tuple[int, ...]  # vehicle links going from yellow to a stop
+    yellow_starts: tuple[int, ...]  # vehicle links turning yellow
+
+
+# Changes remembered per signal: a program's cycle has a few dozen; a controller choosing
+# freely among its greens, a few hundred. Beyond this they are classified every time.
+_MAX_CHANGES = 4096
+
+
 class SignalHeadMonitor:
     """The monitor of one traffic light (see the module docstring)."""
 
@@ -142,6 +157,7 @@ class SignalHeadMonitor:
         self.events: list[MonitorEvent] = []
         self.latched_at: float | None = None
         self._entry = ""
+        self._changes: dict[tuple[str | None, str], _Change] = {}
 
     @property
     def latched(self) -> bool:
@@ -157,25 +173,43 @@ class SignalHeadMonitor:
         if self.latched_at is not None or state == self._prev:
             return []
         prev = self._prev
-        found = self._violations(time, prev, state)
+        change = self._change(prev, state)
+        tls_id = self.tls_id
+        found = [MonitorEvent(time, tls_id, kind, ln, state, prev) for kind, ln in change.found]
+        since, floor = self._yellow_since, self.min_yellow_s - _EPS
+        short = [i for i in change.yellow_ends if time - since[i] < floor]
+        if short:
+            found.append(
+                MonitorEvent(time, tls_id, MonitorKind.SHORT_YELLOW, tuple(short), state, prev)
+            )
         if found:
             self.events.extend(found)
             self._latch(time, state)
             return found
-        for i in self._vehicle:
-            if state[i] in "yY" and (prev is None or prev[i] not in "yY"):
-                # a yellow already showing when monitoring starts has an unknown start
-                self._yellow_since[i] = time if prev is not None else -math.inf
+        for i in change.yellow_starts:
+            # a yellow already showing when monitoring starts has an unknown start
+            since[i] = time if prev is not None else -math.inf
         self._prev = state
         return []
 
-    def _violations(self, time: float, prev: str | None, state: str) -> list[MonitorEvent]:
-        def event(kind: MonitorKind, links: Iterable[int]) -> MonitorEvent:
-            return MonitorEvent(time, self.tls_id, kind, tuple(sorted(set(links))), state, prev)
+    def _change(self, prev: str | None, state: str) -> _Change:
+        """What a change from ``prev`` to ``state`` means, from the cache: a signal shows a
+        few states in a few orders (a program's cycle), so most changes were seen before."""
+        key = (prev, state)
+        change = self._changes.get(key)
+        if change is None:
+            change = self._classify(prev, state)
+            if len(self._changes) < _MAX_CHANGES:
+                self._changes[key] = change
+        return change
+
+    def _classify(self, prev: str | None, state: str) -> _Change:
+        def links(found: Iterable[int]) -> tuple[int, ...]:
+            return tuple(sorted(set(found)))
 
         if len(state) != self._n or not _STATE_CHARS.issuperset(state):
-            return [event(MonitorKind.INVALID, ())]
-        found: list[MonitorEvent] = []
+            return _Change(((MonitorKind.INVALID, ()),), (), ())
+        found: list[tuple[MonitorKind, tuple[int, ...]]] = []
         conflict: list[int] = []
         unknown: list[int] = []
         changed = (
@@ -191,23 +225,19 @@ class SignalHeadMonitor:
             elif not ((p.i_gives_way and a in _MINOR) or (p.j_gives_way and b in _MINOR)):
                 conflict += (p.i, p.j)
         if conflict:
-            found.append(event(MonitorKind.CONFLICT, conflict))
+            found.append((MonitorKind.CONFLICT, links(conflict)))
         if unknown:
-            found.append(event(MonitorKind.UNKNOWN_LINK, unknown))
+            found.append((MonitorKind.UNKNOWN_LINK, links(unknown)))
+        yellow_ends: tuple[int, ...] = ()
         if prev is not None:
             skipped = [i for i in self._vehicle if prev[i] in _MOVING and state[i] in _STOP]
-            short = [
-                i
-                for i in self._vehicle
-                if prev[i] in "yY"
-                and state[i] in _STOP
-                and time - self._yellow_since[i] < self.min_yellow_s - _EPS
-            ]
             if skipped:
-                found.append(event(MonitorKind.SKIPPED_YELLOW, skipped))
-            if short:
-                found.append(event(MonitorKind.SHORT_YELLOW, short))
-        return found
+                found.append((MonitorKind.SKIPPED_YELLOW, links(skipped)))
+            yellow_ends = links(i for i in self._vehicle if prev[i] in "yY" and state[i] in _STOP)
+        yellow_starts = tuple(
+            i for i in self._vehicle if state[i] in "yY" and (prev is None or prev[i] not in "yY")
+        )
+        return _Change(tuple(found), yellow_ends, yellow_starts)
 
     def _latch(self, time: float, shown: str) -> None:
         self.latched_at = time
