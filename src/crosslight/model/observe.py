@@ -111,7 +111,13 @@ class Observer:
         self._group_lanes = np.array(lane_of, dtype=np.int64)
         self._n_groups = group
         self._walking_areas = tuple(e for e in dict.fromkeys(edges) if "_w" in e)
-        self._lane_inters = np.array(inter_of, dtype=np.int64)
+        # For the totals: per intersection, the lanes its approaches' queues count (a lane
+        # once per approach that counts it), as the snapshot's veh_queue sums them
+        names = list(lanes)
+        self._queue_lanes = tuple(
+            tuple(names[j] for j, k in zip(lane_of, inter_of, strict=True) if k == position)
+            for position in range(len(plans))
+        )
         self._n_inters = len(plans)
         # (crossing, left area, right area) per crosswalk, per intersection
         self._crosswalks = tuple(
@@ -152,13 +158,10 @@ class Observer:
 
     def totals(self) -> NetworkTotals:
         """Only the per-intersection totals of this step (no snapshots, no signal states)."""
-        halting = self._sim.halting_counts()
-        queue = np.bincount(
-            self._lane_inters, weights=halting[self._group_lanes], minlength=self._n_inters
-        ).astype(np.int64)
+        queue = self._sim.halting_sums(self._queue_lanes)
         n = self._n_inters
         if not self._has_crosswalks:
-            return NetworkTotals(queue.tolist(), [0] * n, [0] * n)
+            return NetworkTotals(queue, [0] * n, [0] * n)
         sim = self._sim
         persons = sim.edge_persons()
         # only the persons standing on walking areas are visited, not every crosswalk end
@@ -172,7 +175,7 @@ class Observer:
         ped_crossing = [0] * n
         for k, crossing in self._crossing_owners:
             ped_crossing[k] += len(persons.get(crossing, ()))
-        return NetworkTotals(queue.tolist(), ped_waiting, ped_crossing)
+        return NetworkTotals(queue, ped_waiting, ped_crossing)
 
     def _waiting_for(self, persons: dict[str, tuple[str, ...]]) -> dict[str, dict[str, int]]:
         """Per walking area, how many standing persons wait for each crossing."""

@@ -44,9 +44,9 @@ class SimulatorPort(Protocol):
         """(halting, vehicles) on every watched lane, in :meth:`watch` order."""
         ...
 
-    def halting_counts(self) -> npt.NDArray[np.int64]:
-        """Halting vehicles on every watched lane, in :meth:`watch` order (the first array of
-        :meth:`lane_counts`, for a step that needs no more)."""
+    def halting_sums(self, groups: Sequence[Sequence[str]]) -> list[int]:
+        """Halting vehicles summed over each group of watched lanes (a lane counts in every
+        group it is in), for a step that needs no more than such totals."""
         ...
 
     def edge_persons(self) -> dict[str, tuple[str, ...]]:

@@ -112,8 +112,9 @@ class ScriptedSimulation:
         vehicles = [present.get(lane, 0) for lane in self.watched_lanes]
         return np.array(halting, dtype=np.int64), np.array(vehicles, dtype=np.int64)
 
-    def halting_counts(self) -> npt.NDArray[np.int64]:
-        return self.lane_counts()[0]
+    def halting_sums(self, groups: Sequence[Sequence[str]]) -> list[int]:
+        halting = self._now().halting
+        return [sum(halting.get(lane, 0) for lane in lanes) for lanes in groups]
 
     def edge_persons(self) -> dict[str, tuple[str, ...]]:
         persons = self._now().persons

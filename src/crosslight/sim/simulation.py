@@ -240,11 +240,10 @@ class Simulation:
         vehicles = np.fromiter((vehicle_map.get(ln, 0) for ln in lanes), np.int64, n)
         return halting, vehicles
 
-    def halting_counts(self) -> npt.NDArray[np.int64]:
-        """Halting vehicles on every watched lane, in :meth:`watch` order, as an array."""
-        halting_map = self.lane_halting()
-        lanes = self._watched_lanes
-        return np.fromiter((halting_map.get(ln, 0) for ln in lanes), np.int64, len(lanes))
+    def halting_sums(self, groups: Sequence[Sequence[str]]) -> list[int]:
+        """Halting vehicles summed over each group of watched lanes."""
+        halting = self.lane_halting()
+        return [sum(halting.get(ln, 0) for ln in lanes) for lanes in groups]
 
     @property
     def watched_lanes(self) -> tuple[str, ...]:
@@ -369,9 +368,11 @@ class LibsumoSimulation(Simulation):
             np.fromiter(map(self._lane_vehicles, lanes), np.int64, n),
         )
 
-    def halting_counts(self) -> npt.NDArray[np.int64]:
-        lanes = self._watched_lanes
-        return np.fromiter(map(self._lane_halting, lanes), np.int64, len(lanes))
+    def halting_sums(self, groups: Sequence[Sequence[str]]) -> list[int]:
+        """Halting vehicles summed over each group of lanes, one compiled getter per lane
+        and group: cheaper than an array of every watched lane summed with numpy."""
+        get = self._lane_halting
+        return [sum(map(get, lanes)) for lanes in groups]
 
     def edge_persons(self) -> dict[str, tuple[str, ...]]:
         """Person ids on every watched edge (libsumo's getter already returns tuples)."""
