@@ -279,6 +279,10 @@ def run_command(
         TimeElapsedColumn(),
         console=err_console,
         transient=False,
+        # a bar drawn ten times a second is for a terminal; elsewhere (a pipe, a log file)
+        # rich prints the bar once, when it stops, and the refreshes only take turns with
+        # the simulation for the interpreter (~12 ms an hour of cologne8)
+        auto_refresh=err_console.is_terminal,
     )
     task = progress.add_task(settings.run_id, total=settings.duration_s, status="starting")
 
