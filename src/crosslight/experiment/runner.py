@@ -88,7 +88,7 @@ from crosslight.scenarios.base import (
     params_key,
 )
 from crosslight.scenarios.registry import get_source
-from crosslight.scenarios.routes import PERSON_TAGS, VEHICLE_TAGS, count_departures
+from crosslight.scenarios.routes import count_departures
 from crosslight.scenarios.user_demand import UserDemand, with_user_demand
 from crosslight.sim.port import OpenSimulator, SimulatorPort
 from crosslight.sim.simulation import Backend, SimConfig, Simulation
@@ -1000,6 +1000,7 @@ def run(
         if settings.train_days > 0 or learner is not None:
             _write_training_csv(partial / store.TRAINING_CSV, rows)
 
+        veh_loaded, ped_loaded = count_departures(scenario.route_files, scenario.end_s)
         meta = {
             "run_id": settings.run_id,
             "scenario": settings.scenario,
@@ -1015,8 +1016,8 @@ def run(
             "identity": settings.identity(),
             "versions": {"crosslight": __version__, "sumo": sumo_version()},
             "wall_s": round(wallclock.perf_counter() - started, 3),
-            "veh_loaded": count_departures(scenario.route_files, VEHICLE_TAGS, scenario.end_s),
-            "ped_loaded": count_departures(scenario.route_files, PERSON_TAGS, scenario.end_s),
+            "veh_loaded": veh_loaded,
+            "ped_loaded": ped_loaded,
             "scenario_description": scenario.description,
             "attribution": scenario.attribution,
             "shield": _shield_summary(measured),

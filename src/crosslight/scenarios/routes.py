@@ -14,16 +14,21 @@ VEHICLE_TAGS: Final = ("vehicle", "trip", "flow")
 PERSON_TAGS: Final = ("person", "personFlow")
 
 
-def count_departures(route_files: tuple[Path, ...], tags: tuple[str, ...], end_s: float) -> int:
-    """Vehicles (or persons) in the route files departing before ``end_s``; flows expanded."""
-    total = 0
+def count_departures(route_files: tuple[Path, ...], end_s: float) -> tuple[int, int]:
+    """Vehicles and persons in the route files departing before ``end_s``, flows expanded,
+    counted in one reading of the files."""
+    vehicles = persons = 0
     for path in route_files:
         for _event, elem in ET.iterparse(path):
-            if elem.tag in tags:
-                total += _departures_of(elem, end_s)
-            if elem.tag in tags or elem.tag in ("route", "walk", "personTrip"):
-                elem.clear()
-    return total
+            tag = elem.tag
+            if tag in VEHICLE_TAGS:
+                vehicles += _departures_of(elem, end_s)
+            elif tag in PERSON_TAGS:
+                persons += _departures_of(elem, end_s)
+            elif tag not in ("route", "walk", "personTrip"):
+                continue
+            elem.clear()
+    return vehicles, persons
 
 
 def _departures_of(elem: ET.Element, end_s: float) -> int:
