@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import importlib.util
 import json
 import os
@@ -46,7 +47,7 @@ def test_run_static_writes_outputs(tmp_path: Path) -> None:
     assert series["veh_queue"].sum() > 0 and series["ped_waiting"].sum() > 0
 
 
-# Runs `crosslight run` in this interpreter and prints the heavy modules it loaded.
+# Runs `crosslight run` in this interpreter and prints which of MODULES it loaded.
 _IMPORTS_OF_A_RUN = """
 import sys
 from crosslight.cli import main
@@ -54,22 +55,38 @@ try:
     main()
 except SystemExit as exit:
     assert not exit.code, exit.code
-print(sorted(m for m in ("pandas", "matplotlib", "crosslight.experiment.compare",
-                         "crosslight.report.build", "pyarrow.compute") if m in sys.modules))
+print(sorted(m for m in MODULES if m in sys.modules))
 """
+
+
+def _loaded_by_a_run(tmp_path: Path, modules: tuple[str, ...]) -> list[str]:
+    """Which of ``modules`` a 30 s run of SUMO's own programs on the grid imports."""
+    proc = subprocess.run(
+        [sys.executable, "-c", _IMPORTS_OF_A_RUN.replace("MODULES", repr(modules)), "run",
+         "--scenario", "grid", "--controller", "sumo-static", "--duration", "30", "--out",
+         str(tmp_path)],
+        capture_output=True, text=True, env=dict(os.environ), check=False,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "result: vehicle wait" in proc.stdout
+    return list(ast.literal_eval(proc.stdout.strip().splitlines()[-1]))
 
 
 def test_a_run_loads_neither_pandas_nor_compare_nor_the_report(tmp_path: Path) -> None:
     """Start-up time and memory of a run (docs/benchmarks.md): pandas alone is ~0.4 s,
     pyarrow.compute ~0.05 s."""
-    proc = subprocess.run(
-        [sys.executable, "-c", _IMPORTS_OF_A_RUN, "run", "--scenario", "grid", "--controller",
-         "sumo-static", "--duration", "30", "--out", str(tmp_path)],
-        capture_output=True, text=True, env=dict(os.environ), check=False,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip().splitlines()[-1] == "[]"
-    assert "result: vehicle wait" in proc.stdout
+    heavy = ("pandas", "matplotlib", "crosslight.experiment.compare", "crosslight.report.build",
+             "pyarrow.compute")  # fmt: skip
+    assert _loaded_by_a_run(tmp_path, heavy) == []
+
+
+def test_a_sumo_program_run_loads_neither_learners_nor_shields_nor_faults(tmp_path: Path) -> None:
+    """What only driven signals, faults and learners use is imported where they start
+    (docs/benchmarks.md: ~17 ms of a run's start-up)."""
+    unused = ("crosslight.learn", "crosslight.control.shield", "crosslight.control.actions",
+              "crosslight.faults.cabinet", "crosslight.experiment.training_pool",
+              "multiprocessing")  # fmt: skip
+    assert _loaded_by_a_run(tmp_path, unused) == []
 
 
 def test_same_seed_same_result(tmp_path: Path) -> None:

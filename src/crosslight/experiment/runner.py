@@ -29,7 +29,6 @@ import numpy as np
 import numpy.typing as npt
 
 from crosslight import __version__
-from crosslight.control.actions import ActionSet, build_action_set
 from crosslight.control.base import (
     Controller,
     CountsTrainingDays,
@@ -49,30 +48,12 @@ from crosslight.control.options import (
     learner_fields,
 )
 from crosslight.control.registry import make_controller, result_families
-from crosslight.control.shield import Shield
 from crosslight.control.signal_monitor import MonitorConfig, MonitorEvent, SignalMonitor
 from crosslight.control.timing import ShieldConfig, TimingProfile
 from crosslight.errors import ConfigError
 from crosslight.experiment import store
 from crosslight.experiment.intersections import write_detectors
-from crosslight.experiment.training_pool import (
-    ProcessPool,
-    SerialPool,
-    TrainingPool,
-    worker_progress,
-)
-from crosslight.faults.cabinet import Cabinet
 from crosslight.faults.plan import FaultPlan
-from crosslight.learn.policy import (
-    Policy,
-    average_policies,
-    load_policy,
-    merge_policies,
-    policy_from_bytes,
-    policy_to_bytes,
-    reseed_policy,
-    write_policy,
-)
 from crosslight.model.build import cached_network_model
 from crosslight.model.observe import Observer
 from crosslight.model.right_of_way import SignalRightOfWay
@@ -96,6 +77,16 @@ from crosslight.sim.sumo_home import sumo_version
 
 if TYPE_CHECKING:
     import pandas as pd
+
+    from crosslight.control.actions import ActionSet
+    from crosslight.control.shield import Shield
+    from crosslight.experiment.training_pool import TrainingPool
+    from crosslight.faults.cabinet import Cabinet
+    from crosslight.learn.policy import Policy
+
+# What only driven signals, faults and learners use (the shield, the fault cabinet, the
+# Q-tables, the training pool) is imported where they start: a run of SUMO's own programs
+# never loads it (~17 ms of its start-up, docs/benchmarks.md; a test keeps it so).
 
 ProgressFn = Callable[["StepProgress"], None]
 Role = Literal["run", "train"]
@@ -533,6 +524,10 @@ class Day:
                     sim.set_program(tls_id, program.program_id)
             self.monitor.start(sim, sim.time)  # no shields to stop
             return
+        from crosslight.control.actions import build_action_set
+        from crosslight.control.shield import Shield
+        from crosslight.faults.cabinet import Cabinet
+
         config = ShieldConfig(timing=self.settings.timing)
         n_actions = self.settings.options.actions
         if isinstance(controller, ShapesShield):  # its own set size, push buttons, ...
@@ -727,6 +722,8 @@ def train(
     (it must offer W processes). With one worker the days run here, one after another,
     unless a ``pool`` is given (then in rounds of one day: the same result, tested).
     """
+    from crosslight.experiment.training_pool import ProcessPool, SerialPool
+
     started, cpu_started = wallclock.perf_counter(), wallclock.process_time()
     folder = training_dir(out_root, settings)
     folder.mkdir(parents=True, exist_ok=True)
@@ -799,6 +796,8 @@ def train(
 def _saved_progress(progress_file: Path, checkpoint: Path) -> tuple[int, list[dict[str, Any]]]:
     """Days done and their rows from a killed training's last checkpoint; (0, []) if there
     is none or it is damaged (start again)."""
+    from crosslight.learn.policy import load_policy
+
     if not (checkpoint.is_file() and progress_file.is_file()):
         return 0, []
     try:
@@ -835,6 +834,9 @@ def simulate_training_day(job: DayJob) -> DayOutcome:
 
     Workers after the first get fresh random streams from (run seed, day, worker): all
     start from the same tables, and identical streams would explore alike."""
+    from crosslight.experiment.training_pool import worker_progress
+    from crosslight.learn.policy import policy_from_bytes, reseed_policy, write_policy
+
     started, cpu_started = wallclock.perf_counter(), wallclock.process_time()
     settings = job.settings
     source = get_source(settings.scenario)
@@ -879,11 +881,14 @@ def _training_rounds(
     the same tables (``start``, then the last round's merge), simulated at once, merged by
     :func:`~crosslight.learn.policy.merge_policies`. Day ``d`` keeps its demand seed and ε,
     so only the tables a day starts from differ from training day after day."""
+    from crosslight.experiment.training_pool import ProcessPool
+    from crosslight.learn.policy import merge_policies, policy_from_bytes, policy_to_bytes
+
     workers = settings.train_workers
     report = _RoundProgress(progress)
     own = ProcessPool(workers, progress=report) if pool is None else None
     with own if own is not None else contextlib.nullcontext():
-        mapper: TrainingPool = own if own is not None else cast(TrainingPool, pool)
+        mapper: TrainingPool = own if own is not None else cast("TrainingPool", pool)
         for first in range(first_day, settings.train_days, workers):
             days = range(first, min(first + workers, settings.train_days))
             report.start_round(first)
@@ -925,6 +930,8 @@ def _write_frozen_policy(
     tables saved after each of the last ``average_days`` days, or the last tables alone
     (``write_last``). Parallel training saves tables after each round only (after its last
     day): the average takes the rounds that end within the last ``average_days`` days."""
+    from crosslight.learn.policy import average_policies, load_policy, write_policy
+
     k = min(settings.options.average_days, settings.train_days)
     days = [d for d in _snapshot_days(settings) if d >= settings.train_days - k]
     files = [_day_policy(folder, day) for day in days]
