@@ -121,53 +121,19 @@ class _FoePair:
     unknown: bool
 
 
-_MAX_CHANGES = 4096  # distinct changes remembered per signal (beyond: worked out each time)
-
-
 @dataclass(frozen=True, slots=True)
 class _Change:
-    """What one change of state shows, independent of the time: the links in conflict, the
-    links without right-of-way data active with another, the greens cut to red without
-    yellow, the yellows ending (their duration is checked against the time) and starting."""
+    """What one change of the state shown means, whenever it happens (the short-yellow check
+    is the one that also depends on the time: how long the yellows that end have shown)."""
 
-    invalid: bool = False
-    conflict: tuple[int, ...] = ()
-    unknown: tuple[int, ...] = ()
-    skipped: tuple[int, ...] = ()
-    yellow_ends: tuple[int, ...] = ()
-    yellow_starts: tuple[int, ...] = ()
+    found: tuple[tuple[MonitorKind, tuple[int, ...]], ...]  # violations, in report order
+    yellow_ends: tuple[int, ...]  # vehicle links going from yellow to a stop
+    yellow_starts: tuple[int, ...]  # vehicle links turning yellow
 
-    @classmethod
-    def between(
-        cls,
-        prev: str | None,
-        state: str,
-        n: int,
-        pairs_of: tuple[tuple[_FoePair, ...], ...],
-        vehicle: tuple[int, ...],
-    ) -> _Change:
-        if len(state) != n or not _STATE_CHARS.issuperset(state):
-            return cls(invalid=True)
-        conflict: list[int] = []
-        unknown: list[int] = []
-        changed = range(n) if prev is None else [i for i in range(n) if prev[i] != state[i]]
-        pairs = {q for i in changed if state[i] in _ACTIVE for q in pairs_of[i]}
-        for p in sorted(pairs, key=lambda q: (q.i, q.j)):
-            a, b = state[p.i], state[p.j]
-            if a not in _ACTIVE or b not in _ACTIVE:
-                continue
-            if p.unknown:
-                unknown += (p.i, p.j)
-            elif not ((p.i_gives_way and a in _MINOR) or (p.j_gives_way and b in _MINOR)):
-                conflict += (p.i, p.j)
-        starts = tuple(
-            i for i in vehicle if state[i] in "yY" and (prev is None or prev[i] not in "yY")
-        )
-        if prev is None:
-            return cls(False, tuple(conflict), tuple(unknown), (), (), starts)
-        skipped = tuple(i for i in vehicle if prev[i] in _MOVING and state[i] in _STOP)
-        ends = tuple(i for i in vehicle if prev[i] in "yY" and state[i] in _STOP)
-        return cls(False, tuple(conflict), tuple(unknown), skipped, ends, starts)
+
+# Changes remembered per signal: a program's cycle has a few dozen; a controller choosing
+# freely among its greens, a few hundred. Beyond this they are classified every time.
+_MAX_CHANGES = 4096
 
 
 class SignalHeadMonitor:
@@ -208,50 +174,70 @@ class SignalHeadMonitor:
             return []
         prev = self._prev
         change = self._change(prev, state)
-        found = self._violations(time, prev, state, change)
+        tls_id = self.tls_id
+        found = [MonitorEvent(time, tls_id, kind, ln, state, prev) for kind, ln in change.found]
+        since, floor = self._yellow_since, self.min_yellow_s - _EPS
+        short = [i for i in change.yellow_ends if time - since[i] < floor]
+        if short:
+            found.append(
+                MonitorEvent(time, tls_id, MonitorKind.SHORT_YELLOW, tuple(short), state, prev)
+            )
         if found:
             self.events.extend(found)
             self._latch(time, state)
             return found
         for i in change.yellow_starts:
             # a yellow already showing when monitoring starts has an unknown start
-            self._yellow_since[i] = time if prev is not None else -math.inf
+            since[i] = time if prev is not None else -math.inf
         self._prev = state
         return []
 
     def _change(self, prev: str | None, state: str) -> _Change:
-        """What the change from ``prev`` to ``state`` shows, whatever the time: a pure
-        function of the two states, so each distinct change is worked out once per run
-        (a signal cycles through a few dozen)."""
+        """What a change from ``prev`` to ``state`` means, from the cache: a signal shows a
+        few states in a few orders (a program's cycle), so most changes were seen before."""
         key = (prev, state)
         change = self._changes.get(key)
         if change is None:
-            change = _Change.between(prev, state, self._n, self._pairs_of, self._vehicle)
+            change = self._classify(prev, state)
             if len(self._changes) < _MAX_CHANGES:
                 self._changes[key] = change
         return change
 
-    def _violations(
-        self, time: float, prev: str | None, state: str, change: _Change
-    ) -> list[MonitorEvent]:
-        def event(kind: MonitorKind, links: Iterable[int]) -> MonitorEvent:
-            return MonitorEvent(time, self.tls_id, kind, tuple(sorted(set(links))), state, prev)
+    def _classify(self, prev: str | None, state: str) -> _Change:
+        def links(found: Iterable[int]) -> tuple[int, ...]:
+            return tuple(sorted(set(found)))
 
-        if change.invalid:
-            return [event(MonitorKind.INVALID, ())]
-        found: list[MonitorEvent] = []
-        if change.conflict:
-            found.append(event(MonitorKind.CONFLICT, change.conflict))
-        if change.unknown:
-            found.append(event(MonitorKind.UNKNOWN_LINK, change.unknown))
-        if change.skipped:
-            found.append(event(MonitorKind.SKIPPED_YELLOW, change.skipped))
-        short = [
-            i for i in change.yellow_ends if time - self._yellow_since[i] < self.min_yellow_s - _EPS
-        ]
-        if short:
-            found.append(event(MonitorKind.SHORT_YELLOW, short))
-        return found
+        if len(state) != self._n or not _STATE_CHARS.issuperset(state):
+            return _Change(((MonitorKind.INVALID, ()),), (), ())
+        found: list[tuple[MonitorKind, tuple[int, ...]]] = []
+        conflict: list[int] = []
+        unknown: list[int] = []
+        changed = (
+            range(self._n) if prev is None else [i for i in range(self._n) if prev[i] != state[i]]
+        )
+        pairs = {q for i in changed if state[i] in _ACTIVE for q in self._pairs_of[i]}
+        for p in sorted(pairs, key=lambda q: (q.i, q.j)):
+            a, b = state[p.i], state[p.j]
+            if a not in _ACTIVE or b not in _ACTIVE:
+                continue
+            if p.unknown:
+                unknown += (p.i, p.j)
+            elif not ((p.i_gives_way and a in _MINOR) or (p.j_gives_way and b in _MINOR)):
+                conflict += (p.i, p.j)
+        if conflict:
+            found.append((MonitorKind.CONFLICT, links(conflict)))
+        if unknown:
+            found.append((MonitorKind.UNKNOWN_LINK, links(unknown)))
+        yellow_ends: tuple[int, ...] = ()
+        if prev is not None:
+            skipped = [i for i in self._vehicle if prev[i] in _MOVING and state[i] in _STOP]
+            if skipped:
+                found.append((MonitorKind.SKIPPED_YELLOW, links(skipped)))
+            yellow_ends = links(i for i in self._vehicle if prev[i] in "yY" and state[i] in _STOP)
+        yellow_starts = tuple(
+            i for i in self._vehicle if state[i] in "yY" and (prev is None or prev[i] not in "yY")
+        )
+        return _Change(tuple(found), yellow_ends, yellow_starts)
 
     def _latch(self, time: float, shown: str) -> None:
         self.latched_at = time
