@@ -64,9 +64,13 @@ def test_the_entry_point_ends_the_process_with_the_commands_exit_code_and_output
 
 
 def test_with_another_thread_alive_the_entry_point_exits_normally() -> None:
+    # the thread ends only once the main thread has ended, as the interpreter's normal exit
+    # lets it (whatever the command takes); an os._exit would cut it off
     prelude = (
-        "import threading, time\n"
-        "threading.Thread(target=lambda: (time.sleep(0.5), print('thread done'))).start()\n"
+        "import threading\n"
+        "threading.Thread(\n"
+        "    target=lambda: (threading.main_thread().join(), print('thread done', flush=True))\n"
+        ").start()\n"
     )
     proc = _entry_point("--version", prelude=prelude)
     assert proc.returncode == 0, proc.stderr
