@@ -236,33 +236,46 @@ class QLearningController:
                 )
                 bus.publish(message, inter.neighbours)
         proposals: dict[str, int] = {}
-        interval = self.settings.decision_interval_s
         for tls_id, obs in observations.items():
             run = self._agents[tls_id]
             messages = self._bus.inbox(tls_id, time) if self._bus is not None else ()
             if self._bus is not None and run.intersection.neighbours:
                 self._count_fresh(run.intersection, messages)
             reward = self._reward(run.intersection, obs, messages)
-            run.reward_sum += reward
-            run.reward_steps += 1
-            run.discounted.add(reward)
-            self._day_reward += reward
-            self._day_steps += 1
-            if run.clock is not None:
-                run.clock.update(time, obs.snapshot.signal_state)
-            if time - run.last_decision < interval or not obs.signal.may_switch:
-                continue  # Algorithm 1: decide only when the phase may end, nobody crossing
-            if self.settings.state == "phase":
-                action = self._decide_phase(run, obs, messages)
-            elif compact:
-                action = self._decide_compact(run, obs, messages)
-            else:
-                action = self._decide_queues(run, obs)
-            run.reward_sum, run.reward_steps = 0.0, 0
-            run.discounted.clear()
-            run.last_decision = time
-            proposals[tls_id] = action
+            if self._record_step(run, obs, time, reward):
+                proposals[tls_id] = self._decide_now(run, obs, messages, time)
         return proposals
+
+    def _record_step(self, run: _AgentRun, obs: Observation, time: float, reward: float) -> bool:
+        """One step's reward into the interval's sums and the day's, the green clock; whether
+        the agent decides now (Algorithm 1: when the phase may end and nobody is crossing,
+        at most every decision interval)."""
+        run.reward_sum += reward
+        run.reward_steps += 1
+        run.discounted.add(reward)
+        self._day_reward += reward
+        self._day_steps += 1
+        if run.clock is not None:
+            run.clock.update(time, obs.snapshot.signal_state)
+        interval = self.settings.decision_interval_s
+        return time - run.last_decision >= interval and obs.signal.may_switch
+
+    def _decide_now(
+        self, run: _AgentRun, obs: Observation, messages: tuple[NeighbourMessage, ...], time: float
+    ) -> int:
+        """The action chosen at a decision point (the learning update included); a new interval
+        starts."""
+        state = self.settings.state
+        if state == "phase":
+            action = self._decide_phase(run, obs, messages)
+        elif state != "queues":
+            action = self._decide_compact(run, obs, messages)
+        else:
+            action = self._decide_queues(run, obs)
+        run.reward_sum, run.reward_steps = 0.0, 0
+        run.discounted.clear()
+        run.last_decision = time
+        return action
 
     def _decide_direct(
         self, time: float, observations: Mapping[str, Observation]
@@ -281,8 +294,7 @@ class QLearningController:
             )
         s = self.settings
         weights, per_person, pedestrians = s.weights, s.per_person, s.pedestrians
-        interval, max_age = s.decision_interval_s, self._max_age_s
-        counts = self._counts
+        max_age = self._max_age_s
         proposals: dict[str, int] = {}
         for tls_id, obs in observations.items():
             run = self._agents[tls_id]
@@ -297,36 +309,14 @@ class QLearningController:
                     fresh += 1
                     queues += status.mean_queue
             if neighbours:
-                counts["neighbour_steps"] += 1
-                if fresh < len(neighbours):
-                    counts["stale_neighbour_steps"] += 1
-                    if fresh == 0:
-                        counts["local_only_steps"] += 1
+                self._count_neighbour_step(inter, fresh)
             snap = obs.snapshot
             reward = equation_1(
                 inter.degree, snap.veh_queue, (queues,),
                 snap.ped_waiting if pedestrians else (), weights, per_person=per_person,
             )  # fmt: skip
-            run.reward_sum += reward
-            run.reward_steps += 1
-            run.discounted.add(reward)
-            self._day_reward += reward
-            self._day_steps += 1
-            if run.clock is not None:
-                run.clock.update(time, snap.signal_state)
-            if time - run.last_decision < interval or not obs.signal.may_switch:
-                continue  # Algorithm 1: decide only when the phase may end, nobody crossing
-            messages = self._inbox(tls_id, time)
-            if s.state == "phase":
-                action = self._decide_phase(run, obs, messages)
-            elif s.state != "queues":
-                action = self._decide_compact(run, obs, messages)
-            else:
-                action = self._decide_queues(run, obs)
-            run.reward_sum, run.reward_steps = 0.0, 0
-            run.discounted.clear()
-            run.last_decision = time
-            proposals[tls_id] = action
+            if self._record_step(run, obs, time, reward):
+                proposals[tls_id] = self._decide_now(run, obs, self._inbox(tls_id, time), time)
         return proposals
 
     def _inbox(self, tls_id: str, time: float) -> tuple[NeighbourMessage, ...]:
@@ -343,9 +333,14 @@ class QLearningController:
         return tuple(messages)
 
     def _count_fresh(self, inter: Intersection, messages: tuple[NeighbourMessage, ...]) -> None:
+        self._count_neighbour_step(
+            inter, len({m.sender for m in messages if m.sender in inter.neighbours})
+        )
+
+    def _count_neighbour_step(self, inter: Intersection, fresh: int) -> None:
         """Steps on which some neighbour's message had aged out, or every one had (the
-        reward's neighbour term then has nothing: local terms only)."""
-        fresh = len({m.sender for m in messages if m.sender in inter.neighbours})
+        reward's neighbour term then has nothing: local terms only); ``fresh``: how many
+        neighbours' messages arrived in time."""
         counts = self._counts
         counts["neighbour_steps"] += 1
         if fresh < len(inter.neighbours):
