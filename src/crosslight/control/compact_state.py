@@ -49,6 +49,7 @@ from crosslight.control.maxpressure import (
     MaxPressureSettings,
     lane_upstream_queues,
     pressure,
+    stop_lane_loads,
 )
 from crosslight.control.maxpressure_ped import pedestrian_pressure
 from crosslight.control.state import check_bin_edges, discretise
@@ -165,9 +166,7 @@ class SenderLoads(LaneLoadSource):
                 continue
             # a stop-line lane: as lane_upstream_queues(..., "present") counts it
             ap_index, stop = inter.stop_lanes[k]
-            values = [float(by_link[link]) for _, link in stop]
-            total = float(counts[ap_index]) if ap_index < len(counts) else 0.0
-            found[lane] = values[i] + max(0.0, total - sum(values)) / len(stop)
+            found[lane] = stop_lane_loads(by_link, counts, ap_index, stop)[i]
         return found
 
 

@@ -71,13 +71,28 @@ def lane_upstream_queues(
     if len(by_link) != n:
         by_link = (0,) * n
     result: dict[str, float] = {}
+    shared = upstream != "none"
     for ap_index, lanes in inter.stop_lanes:  # precomputed: this runs every step
-        values = [float(by_link[k]) for _, k in lanes]
-        total = float(queues[ap_index]) if ap_index < len(queues) else 0.0
-        share = max(0.0, total - sum(values)) / len(lanes) if upstream != "none" else 0.0
-        for (lane, _), q in zip(lanes, values, strict=True):
-            result[lane] = q + share
+        loads = stop_lane_loads(by_link, queues, ap_index, lanes, shared)
+        for (lane, _), load in zip(lanes, loads, strict=True):
+            result[lane] = load
     return result
+
+
+def stop_lane_loads(
+    by_link: Sequence[int],
+    approach_counts: Sequence[int],
+    ap_index: int,
+    lanes: Sequence[tuple[str, int]],
+    shared: bool = True,
+) -> list[float]:
+    """Per stop-line lane of one approach (``lanes``: (lane, one link leaving it), as
+    ``Intersection.stop_lanes``): the link's count plus, when ``shared``, an equal share of the
+    approach's count upstream of its stop-line lanes."""
+    values = [float(by_link[k]) for _, k in lanes]
+    total = float(approach_counts[ap_index]) if ap_index < len(approach_counts) else 0.0
+    share = max(0.0, total - sum(values)) / len(lanes) if shared else 0.0
+    return [q + share for q in values]
 
 
 def pressure(
