@@ -24,12 +24,8 @@ IntArray = npt.NDArray[np.int64]
 
 
 def _legal_index(legal: Sequence[int], n_actions: int) -> IntArray:
-    if len(legal) == 0:
-        raise ValueError("no legal action to choose from")
-    index = np.asarray(legal, dtype=np.int64)
-    if index.min() < 0 or index.max() >= n_actions:
-        raise ValueError(f"legal actions {tuple(legal)} outside 0..{n_actions - 1}")
-    return index
+    """:func:`_legal_list` as an array, for the strategies that compute on it."""
+    return np.asarray(_legal_list(legal, n_actions), dtype=np.int64)
 
 
 def _argmax_random_tie(
@@ -45,7 +41,7 @@ def _argmax_random_tie(
 
 
 def _legal_list(legal: Sequence[int], n_actions: int) -> list[int]:
-    """:func:`_legal_index` as a plain list (the strategies that need no array arithmetic)."""
+    """The legal actions, checked: none is an error, as is one outside 0..n_actions-1."""
     if len(legal) == 0:
         raise ValueError("no legal action to choose from")
     index = [int(a) for a in legal]
