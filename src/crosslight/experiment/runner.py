@@ -17,8 +17,10 @@ import contextlib
 import csv
 import json
 import math
+import os
 import re
 import shutil
+import socket
 import tempfile
 import time as wallclock
 from collections.abc import Callable, Iterator, Mapping
@@ -858,6 +860,13 @@ class DayOutcome:
     tables: bytes
     wall_s: float
     cpu_s: float
+    process: str = ""  # "host/pid" of the process it ran in (see :func:`this_process`)
+
+
+def this_process() -> str:
+    """This process, as a day's outcome names where it ran: a day simulated in the
+    training's own process is already in that process's CPU time."""
+    return f"{socket.gethostname()}/{os.getpid()}"
 
 
 def simulate_training_day(job: DayJob) -> DayOutcome:
@@ -889,7 +898,7 @@ def simulate_training_day(job: DayJob) -> DayOutcome:
         tables = end.read_bytes()
     return DayOutcome(
         _day_row(result), tables, wallclock.perf_counter() - started,
-        wallclock.process_time() - cpu_started,
+        wallclock.process_time() - cpu_started, this_process(),
     )  # fmt: skip
 
 
@@ -898,7 +907,7 @@ class _Round:
     rows: list[dict[str, Any]]
     last_day: int
     tables: bytes  # merged, as a policy file
-    cpu_s: float
+    cpu_s: float  # of the days simulated in other processes
 
 
 def _training_rounds(
@@ -928,7 +937,9 @@ def _training_rounds(
             shared: Policy | None = policy_from_bytes(start) if start is not None else None
             ends = [policy_from_bytes(o.tables) for o in outcomes]
             start = policy_to_bytes(merge_policies(shared, ends))
-            yield _Round([o.row for o in outcomes], days[-1], start, sum(o.cpu_s for o in outcomes))
+            here = this_process()
+            elsewhere_cpu_s = sum(o.cpu_s for o in outcomes if o.process != here)
+            yield _Round([o.row for o in outcomes], days[-1], start, elsewhere_cpu_s)
 
 
 class _RoundProgress:

@@ -7,11 +7,13 @@ outcomes in job order. That is all a pool is (:class:`TrainingPool`, the shape o
 ``multiprocessing.Pool.map`` and of ``ray.util.multiprocessing.Pool.map``), so another
 backend can supply its own.
 
-:class:`ProcessPool` keeps W *spawned* processes for the whole training (libsumo holds one
-simulation per process; each process imports SUMO and reads the network model once, not
-once per day). As in :mod:`crosslight.experiment.scheduler`: each worker asks the kernel
-to kill it when its parent dies (``PR_SET_PDEATHSIG``), ignores Ctrl-C (the parent stops
-it: a terminal's Ctrl-C reaches the whole process group) and reports over its own pipe.
+:class:`ProcessPool` simulates each round's first day in the training's own process (which
+would otherwise only wait) and the others in W - 1 *spawned* processes kept for the whole
+training (libsumo holds one simulation per process; each process imports SUMO and reads the
+network model once, not once per day). As in :mod:`crosslight.experiment.scheduler`: each
+worker asks the kernel to kill it when its parent dies (``PR_SET_PDEATHSIG``), ignores
+Ctrl-C (the parent stops it: a terminal's Ctrl-C reaches the whole process group) and
+reports over its own pipe.
 Leaving the ``with`` block on an error or a stop terminates the workers.
 """
 
@@ -77,7 +79,8 @@ class _Worker:
 
 
 class ProcessPool:
-    """Up to ``workers`` spawned processes, started on first use, kept until the block ends.
+    """``workers`` processes: this one, and up to ``workers`` - 1 spawned processes, started
+    on first use and kept until the block ends.
 
     ``progress(i, payload)`` receives what job ``i`` of the current round passed to
     :func:`worker_progress`'s sink (called in the parent, while :meth:`map` waits).
@@ -107,37 +110,76 @@ class ProcessPool:
             self.terminate()
 
     def map(self, fn: Callable[[Job], Outcome], jobs: Sequence[Job]) -> list[Outcome]:
+        """The first job runs in this process (which would only wait otherwise), the
+        others in the spawned workers; while it runs, its progress reports drain the
+        workers' pipes (:meth:`_run_here`)."""
         if len(jobs) > self.workers:
             raise ValueError(f"{len(jobs)} jobs for a pool of {self.workers} workers")
-        while len(self._running) < len(jobs):
+        while len(self._running) < len(jobs) - 1:
             self._running.append(self._spawn())
         busy: dict[connection.Connection, int] = {}
-        for i, job in enumerate(jobs):
-            worker = self._running[i]
+        for i, job in enumerate(jobs[1:], start=1):
+            worker = self._running[i - 1]
             worker.pipe.send((fn, job))
             busy[worker.pipe] = i
         results: dict[int, Outcome] = {}
+        if jobs:
+            results[0] = self._run_here(fn, jobs[0], busy, results)
         while busy:
-            for ready in connection.wait(list(busy), timeout=1.0):
-                pipe = ready
-                assert isinstance(pipe, connection.Connection)
-                i = busy[pipe]
-                try:
-                    kind, payload = pipe.recv()
-                except (EOFError, OSError):
-                    code = self._running[i].process.exitcode
-                    raise TrainingWorkerError(
-                        f"training worker {i} died (exit code {code}): see the error above"
-                    ) from None
-                if kind == "step":
-                    if self.progress is not None:
-                        self.progress(i, payload)
-                elif kind == "failed":
-                    raise TrainingWorkerError(f"training worker {i}: {payload}")
-                else:
-                    results[i] = payload
-                    del busy[pipe]
+            self._collect(busy, results, timeout_s=1.0)
         return [results[i] for i in range(len(jobs))]
+
+    def _run_here(
+        self,
+        fn: Callable[[Job], Outcome],
+        job: Job,
+        busy: dict[connection.Connection, int],
+        results: dict[int, Outcome],
+    ) -> Outcome:
+        """``fn(job)`` in this process, its progress reported as job 0's. Each report also
+        takes what the workers have sent meanwhile, so a worker never blocks on a full
+        pipe and a failed worker stops the round at once."""
+        global _progress_sink  # noqa: PLW0603 -- this process's job reports here while it runs
+
+        def report(payload: Any) -> None:
+            if self.progress is not None:
+                self.progress(0, payload)
+            if busy:
+                self._collect(busy, results, timeout_s=0.0)
+
+        previous, _progress_sink = _progress_sink, report
+        try:
+            return fn(job)
+        finally:
+            _progress_sink = previous
+
+    def _collect(
+        self,
+        busy: dict[connection.Connection, int],
+        results: dict[int, Outcome],
+        timeout_s: float,
+    ) -> None:
+        """What the busy workers have sent within ``timeout_s``: progress on, outcomes into
+        ``results`` (the worker is then no longer busy), a failure or a death raised."""
+        for ready in connection.wait(list(busy), timeout=timeout_s):
+            pipe = ready
+            assert isinstance(pipe, connection.Connection)
+            i = busy[pipe]
+            try:
+                kind, payload = pipe.recv()
+            except (EOFError, OSError):
+                code = self._running[i - 1].process.exitcode
+                raise TrainingWorkerError(
+                    f"training worker {i} died (exit code {code}): see the error above"
+                ) from None
+            if kind == "step":
+                if self.progress is not None:
+                    self.progress(i, payload)
+            elif kind == "failed":
+                raise TrainingWorkerError(f"training worker {i}: {payload}")
+            else:
+                results[i] = payload
+                del busy[pipe]
 
     def close(self) -> None:
         """Ask every worker to finish, wait for it; terminate one that does not."""
