@@ -18,7 +18,9 @@ import matplotlib as mpl
 import numpy as np
 import pandas as pd
 from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.image import imsave
 from matplotlib.layout_engine import ConstrainedLayoutEngine
 from matplotlib.lines import Line2D
 from matplotlib.ticker import FuncFormatter, MaxNLocator, MultipleLocator
@@ -506,8 +508,17 @@ def _save(fig: Figure, path: Path, attribution: str) -> Path:
         if isinstance(engine, ConstrainedLayoutEngine):
             engine.set(rect=(0.0, 0.035, 1.0, 0.965))
         fig.text(0.995, 0.005, attribution, ha="right", va="bottom", fontsize=7, color="0.35")
+    # Drawn once, at the file's resolution: the drawing gives both the tick labels the
+    # description lists and the pixels written (``savefig`` would draw it again).
+    fig.set_dpi(DPI)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    description = _axis_labels(fig)
     with store.atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=DPI, format="png", metadata={"Description": axis_labels_json(fig)})
+        imsave(
+            tmp, canvas.buffer_rgba(), format="png", origin="upper", dpi=DPI,
+            metadata={"Description": description},
+        )  # fmt: skip
     return path
 
 
@@ -527,6 +538,11 @@ def axis_labels_json(fig: Figure) -> str:
     units and time axes without looking at pixels.
     """
     fig.draw_without_rendering()  # tick labels exist only once drawn
+    return _axis_labels(fig)
+
+
+def _axis_labels(fig: Figure) -> str:
+    """:func:`axis_labels_json` of a figure already drawn."""
     axes = [
         {
             "title": ax.get_title(),
