@@ -512,13 +512,12 @@ def _save(fig: Figure, path: Path, attribution: str) -> Path:
     # description lists and the pixels written (``savefig`` would draw it again).
     fig.set_dpi(DPI)
     canvas = FigureCanvasAgg(fig)
-    canvas.draw()
+    canvas.draw()  # type: ignore[no-untyped-call]  # (matplotlib's stubs leave it untyped)
     description = _axis_labels(fig)
+    pixels = canvas.buffer_rgba()  # type: ignore[no-untyped-call]
     with store.atomic_path(path) as tmp:
-        imsave(
-            tmp, canvas.buffer_rgba(), format="png", origin="upper", dpi=DPI,
-            metadata={"Description": description},
-        )  # fmt: skip
+        imsave(tmp, pixels, format="png", origin="upper", dpi=DPI,
+               metadata={"Description": description})  # fmt: skip
     return path
 
 
