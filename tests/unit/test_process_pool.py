@@ -10,6 +10,7 @@ from typing import Any
 import pytest
 
 from crosslight.errors import ConfigError
+from crosslight.experiment import training_pool
 from crosslight.experiment.training_pool import ProcessPool, TrainingWorkerError, worker_progress
 
 
@@ -31,7 +32,11 @@ def _job(job: tuple[str, int]) -> tuple[int, int]:
     return number, os.getpid()
 
 
-def test_the_first_job_runs_here_and_the_others_in_kept_workers() -> None:
+@pytest.mark.parametrize("method", ["fork", "spawn"])
+def test_the_first_job_runs_here_and_the_others_in_kept_workers(
+    method: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(training_pool, "_start_method", lambda: method)
     seen: list[tuple[int, Any]] = []
     with ProcessPool(3, progress=lambda i, payload: seen.append((i, payload))) as pool:
         first = pool.map(_job, [("report", 10), ("report", 11), ("report", 12)])
@@ -58,3 +63,24 @@ def test_a_worker_that_fails_stops_the_round_while_the_job_here_still_runs() -> 
         pool.map(_job, [("wait", 0), ("fail", 1)])
     assert time.monotonic() - started < 20.0  # not after the 30 s of the job here
     assert worker_progress() is None  # this process's sink is restored
+
+
+def test_workers_are_forked_only_from_one_thread_without_sumo_loaded(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import sys
+    import threading
+
+    monkeypatch.setattr(sys, "platform", "linux")
+    monkeypatch.delitem(sys.modules, "libsumo", raising=False)
+    monkeypatch.delitem(sys.modules, "traci", raising=False)
+    monkeypatch.setattr(threading, "active_count", lambda: 1)
+    assert training_pool._start_method() == "fork"
+    monkeypatch.setattr(threading, "active_count", lambda: 2)  # e.g. a progress display
+    assert training_pool._start_method() == "spawn"
+    monkeypatch.setattr(threading, "active_count", lambda: 1)
+    monkeypatch.setitem(sys.modules, "libsumo", sys)  # a simulation may be running
+    assert training_pool._start_method() == "spawn"
+    monkeypatch.delitem(sys.modules, "libsumo")
+    monkeypatch.setattr(sys, "platform", "darwin")
+    assert training_pool._start_method() == "spawn"

@@ -8,9 +8,10 @@ outcomes in job order. That is all a pool is (:class:`TrainingPool`, the shape o
 backend can supply its own.
 
 :class:`ProcessPool` simulates each round's first day in the training's own process (which
-would otherwise only wait) and the others in W - 1 *spawned* processes kept for the whole
-training (libsumo holds one simulation per process; each process imports SUMO and reads the
-network model once, not once per day). As in :mod:`crosslight.experiment.scheduler`: each
+would otherwise only wait) and the others in W - 1 processes kept for the whole training,
+forked where that is safe and spawned otherwise (:func:`_start_method`; libsumo holds one
+simulation per process; each process imports SUMO and reads the network model once, not
+once per day). As in :mod:`crosslight.experiment.scheduler`: each
 worker asks the kernel to kill it when its parent dies (``PR_SET_PDEATHSIG``), ignores
 Ctrl-C (the parent stops it: a terminal's Ctrl-C reaches the whole process group) and
 reports over its own pipe.
@@ -22,6 +23,8 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import sys
+import threading
 import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -79,7 +82,7 @@ class _Worker:
 
 
 class ProcessPool:
-    """``workers`` processes: this one, and up to ``workers`` - 1 spawned processes, started
+    """``workers`` processes: this one, and up to ``workers`` - 1 worker processes, started
     on first use and kept until the block ends.
 
     ``progress(i, payload)`` receives what job ``i`` of the current round passed to
@@ -111,7 +114,7 @@ class ProcessPool:
 
     def map(self, fn: Callable[[Job], Outcome], jobs: Sequence[Job]) -> list[Outcome]:
         """The first job runs in this process (which would only wait otherwise), the
-        others in the spawned workers; while it runs, its progress reports drain the
+        others in the workers; while it runs, its progress reports drain the
         workers' pipes (:meth:`_run_here`)."""
         if len(jobs) > self.workers:
             raise ValueError(f"{len(jobs)} jobs for a pool of {self.workers} workers")
@@ -208,7 +211,7 @@ class ProcessPool:
 
         from crosslight.experiment.scheduler import _signals_ignored
 
-        context = multiprocessing.get_context("spawn")
+        context = multiprocessing.get_context(_start_method())
         # compare's run processes are daemonic (so they end with compare) and multiprocessing
         # refuses children to a daemonic process; such a run process already dies with its
         # parent (PR_SET_PDEATHSIG) and this pool stops its workers itself, so the flag
@@ -225,6 +228,20 @@ class ProcessPool:
             process.start()
         child_end.close()
         return _Worker(process, parent_end)
+
+
+def _start_method() -> str:
+    """How a worker starts: ``fork`` where it is safe, which spares the worker Python's
+    start-up and the imports (~0.5 s, which the round's first day would wait for): on Linux,
+    from a process with one thread and no SUMO library loaded yet (a fork copies no other
+    thread and no running simulation). ``spawn`` otherwise."""
+    if (
+        sys.platform == "linux"
+        and threading.active_count() == 1
+        and not {"libsumo", "traci"} & sys.modules.keys()
+    ):
+        return "fork"
+    return "spawn"
 
 
 def _worker_main(
