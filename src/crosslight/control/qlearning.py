@@ -628,7 +628,7 @@ class QLearningController:
         )
 
 
-@dataclass
+@dataclass(slots=True)
 class _Status:
     """One intersection's latest status (Algorithm 1's broadcast), as a message would carry
     it; the message is made when a neighbour first reads it."""

@@ -434,9 +434,10 @@ class Shield:
                 return False
         if self._capped:
             return True
-        return not any(occ[c] for c in self._guard_any[a]) and not any(
-            occ[c] and self._cw_phase[c] != _WALK for c in self._guard_walk_any[a]
-        )
+        guard, guard_walk = self._guard_any[a], self._guard_walk_any[a]
+        if guard and any(occ[c] for c in guard):
+            return False
+        return not guard_walk or not any(occ[c] and self._cw_phase[c] != _WALK for c in guard_walk)
 
     # ------------------------------------------------------------------ changes
     def _startchange_interval(self, t: float, a: int, b: int) -> None:

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from multiprocessing import connection
 from multiprocessing.process import BaseProcess
 from types import TracebackType
-from typing import Any, Protocol, TypeVar
+from typing import Any, Literal, Protocol, TypeVar
 
 from crosslight.control.registry import ControllerEntry, registered_entries, restore_registered
 from crosslight.errors import CrosslightError, error_line
@@ -211,7 +211,8 @@ class ProcessPool:
 
         from crosslight.experiment.scheduler import _signals_ignored
 
-        context = multiprocessing.get_context(_start_method())
+        get = multiprocessing.get_context
+        context = get("fork") if _start_method() == "fork" else get("spawn")
         # compare's run processes are daemonic (so they end with compare) and multiprocessing
         # refuses children to a daemonic process; such a run process already dies with its
         # parent (PR_SET_PDEATHSIG) and this pool stops its workers itself, so the flag
@@ -230,7 +231,7 @@ class ProcessPool:
         return _Worker(process, parent_end)
 
 
-def _start_method() -> str:
+def _start_method() -> Literal["fork", "spawn"]:
     """How a worker starts: ``fork`` where it is safe, which spares the worker Python's
     start-up and the imports (~0.5 s, which the round's first day would wait for): on Linux,
     from a process with one thread and no SUMO library loaded yet (a fork copies no other

@@ -129,6 +129,11 @@ class Observer:
             for p in plans
         )
         self._has_crosswalks = any(self._crosswalks)
+        # what observe() reads of each plan every step, in one tuple
+        self._step_plans = tuple(
+            (p.inter.id, p.approaches, crosswalks)
+            for p, crosswalks in zip(plans, self._crosswalks, strict=True)
+        )
         # Every intersection's per-link and per-outgoing-lane index arrays joined into one,
         # so a step gathers each quantity with one numpy call, not one per intersection;
         # each snapshot takes its slice of the lists.
@@ -208,26 +213,31 @@ class Observer:
             .astype(np.int64)
             .tolist()
         )
-        persons = sim.edge_persons()
-        waiting_for = self._waiting_for(persons)
+        if self._has_crosswalks:
+            persons = sim.edge_persons()
+            waiting_for = self._waiting_for(persons)
         links = _StepLinks(self, halting, vehicles)
         result: dict[str, IntersectionSnapshot] = {}
-        for position, plan in enumerate(self._plans):
-            ped_waiting = tuple(
-                (
-                    waiting_for.get(left, {}).get(crossing, 0),
-                    waiting_for.get(right, {}).get(crossing, 0),
+        make, signal_state = IntersectionSnapshot.from_step, sim.signal_state
+        for position, (tls_id, approaches, crosswalks) in enumerate(self._step_plans):
+            if crosswalks:
+                ped_waiting = tuple(
+                    (
+                        waiting_for.get(left, {}).get(crossing, 0),
+                        waiting_for.get(right, {}).get(crossing, 0),
+                    )
+                    for crossing, left, right in crosswalks
                 )
-                for crossing, (left, right) in zip(plan.crossings, plan.ends, strict=True)
-            )
-            tls_id = plan.inter.id
-            result[tls_id] = IntersectionSnapshot.from_step(
+                ped_crossing = tuple(len(persons.get(c, ())) for c, _, _ in crosswalks)
+            else:  # no crosswalk: nobody waits or crosses (what the two tuples would be)
+                ped_waiting = ped_crossing = ()
+            result[tls_id] = make(
                 now,
                 tls_id,
-                tuple(queue_list[plan.approaches]),
+                tuple(queue_list[approaches]),
                 ped_waiting,
-                tuple(len(persons.get(c, ())) for c in plan.crossings),
-                sim.signal_state(tls_id),
+                ped_crossing,
+                signal_state(tls_id),
                 links,
                 position,
             )
