@@ -278,7 +278,7 @@ def run_compare(plan: ComparePlan, backend: OpenBackend | None = None) -> int:
         return code
     console.print(f"summary: {summary.path} ({_n(len(summary.rows), 'run')})", markup=False)
     if not outcome.interrupted:
-        _build_report(plan.out)
+        _build_report(plan.out, plan.jobs)
     else:
         console.print(f"report not rebuilt (interrupted): run `crosslight report {plan.out}`",
                       markup=False, highlight=False)  # fmt: skip
@@ -313,11 +313,19 @@ def report_command(
     results: Annotated[
         Path, typer.Argument(help="Results folder written by `crosslight compare`.")
     ],
+    jobs: Annotated[
+        int | None,
+        typer.Option(help="Figures drawn at once, one process each. Default: cores."),
+    ] = None,
 ) -> None:
     """Rebuild report.md, report.html and the figures from stored results.
 
     summary.csv is recomputed from the run folders if it is missing.
     """
+    from crosslight.experiment.plan import default_jobs
+
+    if jobs is not None and jobs < 1:
+        raise ConfigError(f"--jobs must be 1 or more, not {jobs}")
     if not results.is_dir():
         raise CrosslightError(f"results folder {results} not found: check the path")
     store.check_writable_folder(results, "results folder")
@@ -333,7 +341,7 @@ def report_command(
             console.print(f"summary: {summary.path} ({_n(len(summary.rows), 'run')}, recomputed)",
                           markup=False)  # fmt: skip
         _check_summary_runs(results, summary_path)
-        _build_report(results)
+        _build_report(results, default_jobs() if jobs is None else jobs)
 
 
 def _check_summary_runs(results: Path, summary_path: Path) -> None:
@@ -351,10 +359,10 @@ def _check_summary_runs(results: Path, summary_path: Path) -> None:
             )
 
 
-def _build_report(results: Path) -> None:
+def _build_report(results: Path, jobs: int) -> None:
     from crosslight.report.build import build_report
 
-    md, html = build_report(results)
+    md, html = build_report(results, jobs=jobs)
     console.print(
         f"report: {html} and {md} (figures in {results / 'figures'})", markup=False, soft_wrap=True
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -151,6 +152,31 @@ def test_report_files_and_figures_exist(built: tuple[Path, Path, Path]) -> None:
     for png in figures:
         data = png.read_bytes()
         assert data.startswith(PNG_SIGNATURE) and len(data) > 10_000
+
+
+def test_figures_drawn_in_processes_are_the_figures_drawn_here(
+    built: tuple[Path, Path, Path], tmp_path: Path
+) -> None:
+    results, md, html = built
+    copy = tmp_path / results.name
+    shutil.copytree(results, copy, ignore=shutil.ignore_patterns("figures", "report.*"))
+    build_report(copy, jobs=2)
+    here = {p.name: p.read_bytes() for p in (results / "figures").glob("*.png")}
+    there = {p.name: p.read_bytes() for p in (copy / "figures").glob("*.png")}
+    assert here and there == here
+    assert (copy / "report.md").read_text() == md.read_text()
+    assert (copy / "report.html").read_text() == html.read_text()
+
+
+def test_a_figure_that_fails_in_a_process_fails_the_report(tmp_path: Path) -> None:
+    from crosslight.report.drawing import figure_drawer
+
+    with pytest.raises(ValueError, match="no figure here"), figure_drawer(2) as drawer:
+        drawer.draw(_failing_figure, tmp_path / "x.png")
+
+
+def _failing_figure(path: Path) -> Path:
+    raise ValueError("no figure here")
 
 
 def test_markdown_references_existing_figures_and_reports_results(

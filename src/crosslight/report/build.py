@@ -38,6 +38,7 @@ from crosslight.experiment.summary import (
     t_quantile_975,
 )
 from crosslight.report.blocks import Block, Bullets, Heading, Image, Paragraph, Table
+from crosslight.report.drawing import FigureDrawer, figure_drawer
 from crosslight.report.faults import faults_section
 from crosslight.report.figures import (
     BAR_FIGURES,
@@ -89,12 +90,15 @@ class StoredRun:
     info: dict[str, Any]
 
 
-def build_report(results_dir: Path, *, attribution: str | None = None) -> tuple[Path, Path]:
+def build_report(
+    results_dir: Path, *, attribution: str | None = None, jobs: int = 1
+) -> tuple[Path, Path]:
     """Write ``report.md``, ``report.html`` and ``figures/*.png``; return the two reports.
 
     ``attribution`` is printed small on every figure; by default it is the ``attribution``
-    stored in the runs' ``run.json`` (top level or in ``settings``), if any. Raises
-    :class:`~crosslight.errors.CrosslightError` if ``summary.csv`` is missing or empty.
+    stored in the runs' ``run.json`` (top level or in ``settings``), if any. ``jobs``: the
+    figures are drawn in up to this many processes (:mod:`crosslight.report.drawing`).
+    Raises :class:`~crosslight.errors.CrosslightError` if ``summary.csv`` is missing or empty.
     """
     summary = read_summary(results_dir / SUMMARY_CSV)
     runs = load_stored_runs(results_dir, summary["run_id"])
@@ -102,7 +106,26 @@ def build_report(results_dir: Path, *, attribution: str | None = None) -> tuple[
         attribution = _stored_attribution(runs.values())
     precision = _Precision(summary)
     figures_dir = results_dir / FIGURES_DIR
-    blocks = [
+    with figure_drawer(jobs) as drawer:
+        blocks = _blocks(results_dir, summary, runs, attribution, precision, figures_dir, drawer)
+    md_path = store.atomic_write_text(
+        results_dir / store.REPORT_MD, render_markdown(blocks, results_dir)
+    )
+    html_path = store.atomic_write_text(results_dir / store.REPORT_HTML, render_html(blocks))
+    return md_path, html_path
+
+
+def _blocks(
+    results_dir: Path,
+    summary: pd.DataFrame,
+    runs: dict[str, StoredRun],
+    attribution: str,
+    precision: _Precision,
+    figures_dir: Path,
+    drawer: FigureDrawer,
+) -> list[Block]:
+    """The whole report, its figures asked of ``drawer``."""
+    return [
         Heading(1, "crosslight results"),
         Paragraph(
             f"Built from the stored results in {results_dir.name}/ ({len(summary)} runs). "
@@ -113,18 +136,13 @@ def build_report(results_dir: Path, *, attribution: str | None = None) -> tuple[
         *_setup_section(summary, runs),
         *_results_section(summary, precision),
         *_improvement_section(summary, precision),
-        *_intersection_section(summary, runs, figures_dir, attribution),
+        *_intersection_section(summary, runs, figures_dir, attribution, drawer),
         *_shield_section(summary, runs),
         *_safety_section(summary),
-        *_figures_section(summary, runs, figures_dir, attribution),
+        *_figures_section(summary, runs, figures_dir, attribution, drawer),
         *faults_section(results_dir),
         *_definitions_section(),
     ]
-    md_path = store.atomic_write_text(
-        results_dir / store.REPORT_MD, render_markdown(blocks, results_dir)
-    )
-    html_path = store.atomic_write_text(results_dir / store.REPORT_HTML, render_html(blocks))
-    return md_path, html_path
 
 
 def _n_sentence(summary: pd.DataFrame) -> str:
@@ -351,7 +369,11 @@ def _improvement_section(summary: pd.DataFrame, precision: _Precision) -> list[B
 
 
 def _intersection_section(
-    summary: pd.DataFrame, runs: dict[str, StoredRun], figures_dir: Path, attribution: str
+    summary: pd.DataFrame,
+    runs: dict[str, StoredRun],
+    figures_dir: Path,
+    attribution: str,
+    drawer: FigureDrawer,
 ) -> list[Block]:
     veh_bounds = ", ".join(
         f"{g} ≤ {b:g} s" for g, b in zip("ABCDE", VEHICLE_LOS_BOUNDS_S, strict=True)
@@ -447,10 +469,8 @@ def _intersection_section(
             ]
             drawing = _network_drawing(runs, group)
             if drawing is not None:
-                path = los_map_figure(
-                    drawing, grades, figures_dir / f"{stem}_los_{kind}.png", title, who,
-                    attribution,
-                )  # fmt: skip
+                path = figures_dir / f"{stem}_los_{kind}.png"
+                drawer.draw(los_map_figure, drawing, grades, path, title, who, attribution)
                 blocks.append(Image(path, f"Level of service of {who} per intersection ({title})."))
     return blocks
 
@@ -627,7 +647,11 @@ def _safety_section(summary: pd.DataFrame) -> list[Block]:
 
 
 def _figures_section(
-    summary: pd.DataFrame, runs: dict[str, StoredRun], figures_dir: Path, attribution: str
+    summary: pd.DataFrame,
+    runs: dict[str, StoredRun],
+    figures_dir: Path,
+    attribution: str,
+    drawer: FigureDrawer,
 ) -> list[Block]:
     blocks: list[Block] = [Heading(2, "Figures")]
     agg = aggregate(summary)
@@ -637,7 +661,7 @@ def _figures_section(
             continue
         title = str(scenario)
         path = figures_dir / f"{_slug(title)}_rates.png"
-        rate_figure(mine, ratios, path, title, attribution)
+        drawer.draw(rate_figure, mine, ratios, path, title, attribution)
         blocks += [
             Heading(3, f"{title}, across pedestrian rates"),
             Image(
@@ -651,21 +675,19 @@ def _figures_section(
         blocks.append(Heading(3, title))
         for kind, (heading, _) in BAR_FIGURES.items():
             path = figures_dir / f"{stem}_{kind}.png"
-            bar_figure(group, kind, path, title, attribution)
+            drawer.draw(bar_figure, group, kind, path, title, attribution)
             blocks.append(Image(path, f"{heading} ({title})."))
         mine = summary[(summary["scenario"] == scenario) & (summary["ped_rate"] == rate)]
         queues = _curves(mine, runs, store.TIMESERIES_PARQUET, "time")
         if queues:
-            path = queue_curve_figure(
-                queues, figures_dir / f"{stem}_queue_time.png", title, attribution,
-                clock_start_s=clock.get(str(scenario)),
-            )  # fmt: skip
+            path = figures_dir / f"{stem}_queue_time.png"
+            drawer.draw(queue_curve_figure, queues, path, title, attribution,
+                        clock_start_s=clock.get(str(scenario)))  # fmt: skip
             blocks.append(Image(path, f"Network queues over time ({title})."))
         learning = _curves(mine, runs, TRAINING_CSV, "day")
         if learning:
-            path = learning_curve_figure(
-                learning, figures_dir / f"{stem}_learning.png", title, attribution
-            )
+            path = figures_dir / f"{stem}_learning.png"
+            drawer.draw(learning_curve_figure, learning, path, title, attribution)
             blocks.append(Image(path, f"Learning curves ({title})."))
     return blocks
 
