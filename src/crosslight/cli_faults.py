@@ -166,7 +166,7 @@ def run_fault_matrix(plan: object) -> int:
     path = write_faults_csv(frame, plan.out)
     console.print(f"faults: {path} ({_n(len(frame), 'row')})", markup=False)
     if summary.path is not None:
-        _build_report(plan.out)
+        _build_report(plan.out, plan.jobs)
     means = frame.groupby(["fault", "controller"], sort=False)["degradation_pct"].mean()
     for row in means.reset_index().to_dict("records"):
         line = f"{row['fault']!s:36s} {row['controller']!s:16s} {row['degradation_pct']:+6.1f} %"
