@@ -192,7 +192,8 @@ def _child_main(
     # default action: no clean-up here; the parent removes a stopped run's .partial folder).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGHUP, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # started ignored (_signals_ignored)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    release_held_signals()  # started with them held (_signals_held)
     from crosslight.experiment.runner import run
 
     restore_registered(registered)
@@ -277,12 +278,42 @@ def execute(
 
 @contextlib.contextmanager
 def _signals_ignored() -> Iterator[None]:
-    """Stop signals ignored in the block: while children start (a terminal's Ctrl-C reaches
-    the whole process group, and a child still importing would die with a traceback; the
-    disposition survives exec, so the child ignores it from its first instruction) and while
-    the parent stops them."""
+    """Stop signals ignored in the block: while the parent stops its children (a second
+    signal must not cut the clean-up short)."""
     with _stop_signals_to(signal.SIG_IGN):
         yield
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Stop signals held back in the block and delivered when it ends: while a child starts.
+
+    The child inherits the blocked mask over fork and exec, so a terminal's Ctrl-C (it
+    reaches the whole process group) cannot kill it with a traceback while it still imports;
+    it unblocks them once its own dispositions are set (:func:`release_held_signals`). Held,
+    not ignored: a SIGTERM to the parent in that moment still stops the study (an ignored one
+    would be lost)."""
+    from multiprocessing import resource_tracker
+
+    # multiprocessing starts its resource tracker with the first spawned child and unblocks
+    # SIGINT and SIGTERM after that: started first, it leaves the mask alone
+    resource_tracker.ensure_running()
+    try:
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    except (AttributeError, ValueError):  # no signal masks here (not POSIX)
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def release_held_signals() -> None:
+    """In a child started under :func:`_signals_held`, after setting its dispositions: take
+    the stop signals (one that arrived meanwhile is delivered now, or dropped if ignored)."""
+    with contextlib.suppress(AttributeError, ValueError):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
 
 
 class _Scheduler:
@@ -418,7 +449,7 @@ class ProcessBackend:
             name=f"crosslight-run-{settings.run_id}",
             daemon=True,  # terminated when the parent exits normally
         )
-        with _signals_ignored():
+        with _signals_held():
             process.start()
         writer.close()  # the child holds its end: EOF here once it exits
         self.running[settings.run_id] = _Child(process, settings, reader)

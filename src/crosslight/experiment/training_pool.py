@@ -209,7 +209,7 @@ class ProcessPool:
     def _spawn(self) -> _Worker:
         import multiprocessing
 
-        from crosslight.experiment.scheduler import _signals_ignored
+        from crosslight.experiment.scheduler import _signals_held
 
         get = multiprocessing.get_context
         context = get("fork") if _start_method() == "fork" else get("spawn")
@@ -225,7 +225,7 @@ class ProcessPool:
             name=f"crosslight-train-worker-{len(self._running)}",
             daemon=True,
         )
-        with _signals_ignored():  # the child starts with stop signals ignored
+        with _signals_held():  # the child starts with stop signals held back
             process.start()
         child_end.close()
         return _Worker(process, parent_end)
@@ -250,13 +250,14 @@ def _worker_main(
 ) -> None:
     """A worker: run ``(fn, job)`` messages until ``None``; report ``step``, ``done`` (the
     outcome) or ``failed`` (an error line, then exit)."""
-    from crosslight.experiment.scheduler import _die_with_parent
+    from crosslight.experiment.scheduler import _die_with_parent, release_held_signals
 
     global _progress_sink  # noqa: PLW0603 -- this process's one job at a time reports here
     _die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGHUP, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    release_held_signals()  # started with them held (scheduler._signals_held)
     restore_registered(registered)
     _progress_sink = lambda payload: pipe.send(("step", payload))  # noqa: E731
     while True:
