@@ -331,6 +331,7 @@ CASES: dict[str, tuple[Args, str]] = {
     ),
     # --- report: every file it reads ------------------------------------------------------
     "report-missing-folder": (lambda p: ["report", str(p.tmp / "nothing")], "not found"),
+    "report-zero-jobs": (lambda p: ["report", str(p.tmp), "--jobs", "0"], "--jobs must be 1"),
     "report-on-a-file": (lambda p: ["report", p.file("f", "x")], "f"),
     "report-empty-folder": (lambda p: ["report", str(p.tmp)], "no finished runs"),
     "report-garbage-summary": (
