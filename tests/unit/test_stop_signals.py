@@ -5,25 +5,39 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import threading
+import time
 from multiprocessing.connection import Connection
 from types import FrameType
+
+import pytest
 
 from crosslight.experiment import scheduler
 
 
-def test_a_stop_signal_while_a_child_starts_is_delivered_after_not_lost() -> None:
+@pytest.mark.parametrize("other_thread", [False, True])
+def test_a_stop_signal_while_a_child_starts_is_delivered_after_not_lost(
+    other_thread: bool,
+) -> None:
+    """Also when another thread (a progress display's) takes it: a mask is per thread."""
     got: list[int] = []
 
     def record(signum: int, frame: FrameType | None) -> None:
         got.append(signum)
 
     previous = signal.signal(signal.SIGHUP, record)
+    done = threading.Event()
+    waiting = threading.Thread(target=done.wait, daemon=True)
+    if other_thread:
+        waiting.start()
     try:
         with scheduler._signals_held():
             os.kill(os.getpid(), signal.SIGHUP)
+            time.sleep(0.05)  # time for another thread to take it and the handler to run
             assert got == []  # held back while the child starts
         assert got == [signal.SIGHUP]  # and delivered once it has
     finally:
+        done.set()
         signal.signal(signal.SIGHUP, previous)
 
 

@@ -288,25 +288,37 @@ def _signals_ignored() -> Iterator[None]:
 def _signals_held() -> Iterator[None]:
     """Stop signals held back in the block and delivered when it ends: while a child starts.
 
-    The child inherits the blocked mask over fork and exec, so a terminal's Ctrl-C (it
-    reaches the whole process group) cannot kill it with a traceback while it still imports;
-    it unblocks them once its own dispositions are set (:func:`release_held_signals`). Held,
-    not ignored: a SIGTERM to the parent in that moment still stops the study (an ignored one
-    would be lost)."""
+    Two things hold them. This thread blocks them, and the child inherits that mask over
+    fork and exec, so a terminal's Ctrl-C (it reaches the whole process group) cannot kill
+    it with a traceback while it still imports; it unblocks them once its own dispositions
+    are set (:func:`release_held_signals`). And the process's handlers only note a signal
+    another thread took (a mask is per thread: a progress display's thread may take it),
+    so the child's start is not cut off halfway. Each signal noted is raised again to the
+    handler before, once the block ends: held, not ignored, a SIGTERM to the parent in that
+    moment still stops the study (an ignored one would be lost)."""
     from multiprocessing import resource_tracker
 
     # multiprocessing starts its resource tracker with the first spawned child and unblocks
     # SIGINT and SIGTERM after that: started first, it leaves the mask alone
     resource_tracker.ensure_running()
-    try:
-        previous = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
-    except (AttributeError, ValueError):  # no signal masks here (not POSIX)
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+    arrived: list[int] = []
+
+    def note(signum: int, frame: object) -> None:
+        del frame
+        arrived.append(signum)
+
+    with _stop_signals_to(note):
+        try:
+            previous = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+        except (AttributeError, ValueError):  # no signal masks here (not POSIX)
+            previous = None
+        try:
+            yield
+        finally:
+            if previous is not None:
+                signal.pthread_sigmask(signal.SIG_SETMASK, previous)  # pending ones: noted
+    for signum in arrived:
+        signal.raise_signal(signum)
 
 
 def release_held_signals() -> None:
