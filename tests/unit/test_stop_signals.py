@@ -43,7 +43,7 @@ def test_a_stop_signal_while_a_child_starts_is_delivered_after_not_lost(
 
 def _report_mask(pipe: Connection) -> None:
     held = set(signal.pthread_sigmask(signal.SIG_BLOCK, []))
-    scheduler.release_held_signals()
+    scheduler.child_stop_signals()
     after = set(signal.pthread_sigmask(signal.SIG_BLOCK, []))
     pipe.send((sorted(held), sorted(after)))
 

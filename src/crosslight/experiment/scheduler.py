@@ -188,12 +188,7 @@ def _child_main(
     Whether a run finished is decided from its folder on disk, not from these messages.
     """
     _die_with_parent(parent_pid)
-    # Ctrl-C, SIGTERM and SIGHUP belong to the parent, which terminates us (SIGTERM's
-    # default action: no clean-up here; the parent removes a stopped run's .partial folder).
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGHUP, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    release_held_signals()  # started with them held (_signals_held)
+    child_stop_signals()  # (the parent removes a stopped run's .partial folder)
     from crosslight.experiment.runner import run
 
     restore_registered(registered)
@@ -291,7 +286,7 @@ def _signals_held() -> Iterator[None]:
     Two things hold them. This thread blocks them, and the child inherits that mask over
     fork and exec, so a terminal's Ctrl-C (it reaches the whole process group) cannot kill
     it with a traceback while it still imports; it unblocks them once its own dispositions
-    are set (:func:`release_held_signals`). And the process's handlers only note a signal
+    are set (:func:`child_stop_signals`). And the process's handlers only note a signal
     another thread took (a mask is per thread: a progress display's thread may take it),
     so the child's start is not cut off halfway. Each signal noted is raised again to the
     handler before, once the block ends: held, not ignored, a SIGTERM to the parent in that
@@ -321,9 +316,14 @@ def _signals_held() -> Iterator[None]:
         signal.raise_signal(signum)
 
 
-def release_held_signals() -> None:
-    """In a child started under :func:`_signals_held`, after setting its dispositions: take
-    the stop signals (one that arrived meanwhile is delivered now, or dropped if ignored)."""
+def child_stop_signals() -> None:
+    """A child's stop signals, set first thing in a child started under
+    :func:`_signals_held`: Ctrl-C and SIGHUP belong to the parent, which stops its children
+    with SIGTERM (its default action: no clean-up in the child). Then the signals held since
+    the start are taken: one that arrived meanwhile is delivered now, or dropped if ignored."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     with contextlib.suppress(AttributeError, ValueError):
         signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
 

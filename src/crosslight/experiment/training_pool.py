@@ -11,10 +11,9 @@ backend can supply its own.
 would otherwise only wait) and the others in W - 1 processes kept for the whole training,
 forked where that is safe and spawned otherwise (:func:`_start_method`; libsumo holds one
 simulation per process; each process imports SUMO and reads the network model once, not
-once per day). As in :mod:`crosslight.experiment.scheduler`: each
-worker asks the kernel to kill it when its parent dies (``PR_SET_PDEATHSIG``), ignores
-Ctrl-C (the parent stops it: a terminal's Ctrl-C reaches the whole process group) and
-reports over its own pipe.
+once per day). As in :mod:`crosslight.experiment.scheduler`: each worker asks the kernel to
+kill it when its parent dies (``PR_SET_PDEATHSIG``), ignores Ctrl-C (the parent stops it: a
+terminal's Ctrl-C reaches the whole process group) and reports over its own pipe.
 Leaving the ``with`` block on an error or a stop terminates the workers.
 """
 
@@ -22,7 +21,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import signal
 import sys
 import threading
 import traceback
@@ -250,14 +248,11 @@ def _worker_main(
 ) -> None:
     """A worker: run ``(fn, job)`` messages until ``None``; report ``step``, ``done`` (the
     outcome) or ``failed`` (an error line, then exit)."""
-    from crosslight.experiment.scheduler import _die_with_parent, release_held_signals
+    from crosslight.experiment.scheduler import _die_with_parent, child_stop_signals
 
     global _progress_sink  # noqa: PLW0603 -- this process's one job at a time reports here
     _die_with_parent(parent_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGHUP, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    release_held_signals()  # started with them held (scheduler._signals_held)
+    child_stop_signals()
     restore_registered(registered)
     _progress_sink = lambda payload: pipe.send(("step", payload))  # noqa: E731
     while True:

@@ -513,7 +513,7 @@ def _save(fig: Figure, path: Path, attribution: str) -> Path:
     fig.set_dpi(DPI)
     canvas = FigureCanvasAgg(fig)
     canvas.draw()  # type: ignore[no-untyped-call]  # (matplotlib's stubs leave it untyped)
-    description = _axis_labels(fig)
+    description = axis_labels_json(fig)
     pixels = canvas.buffer_rgba()  # type: ignore[no-untyped-call]
     with store.atomic_path(path) as tmp:
         imsave(tmp, pixels, format="png", origin="upper", dpi=DPI,
@@ -531,17 +531,12 @@ def _visible_ticks(ax: Axes) -> list[str]:
 
 
 def axis_labels_json(fig: Figure) -> str:
-    """The figure's visible axes' titles, labels and x tick texts, as JSON.
+    """The visible axes' titles, labels and x tick texts of a figure already drawn (tick
+    labels exist only once it is), as JSON.
 
     Stored in every PNG (its ``Description`` text chunk) so tests and readers can check
     units and time axes without looking at pixels.
     """
-    fig.draw_without_rendering()  # tick labels exist only once drawn
-    return _axis_labels(fig)
-
-
-def _axis_labels(fig: Figure) -> str:
-    """:func:`axis_labels_json` of a figure already drawn."""
     axes = [
         {
             "title": ax.get_title(),
