@@ -193,6 +193,82 @@ def downstream_from_messages(
     return tuple(result)
 
 
+# (sender position, stop_lanes index of the sender or -1, lane i in it or approach index,
+# the approach's number of lanes): where one sender counts one of the receiver's outgoing lanes
+_Report = tuple[int, int, int, int]
+
+
+@dataclass(frozen=True)
+class DownstreamPlan:
+    """:func:`downstream_from_messages` for one receiver, worked out once: for each of its
+    outgoing lanes, the senders that report it (in the order of the receiver's inbox) and
+    where the lane sits among each one's incoming lanes. Read from the senders' snapshots
+    directly: the same values as their messages' :class:`SenderLoads` (a test compares them),
+    without a message per sender and decision."""
+
+    senders: tuple[str, ...]  # the inbox's senders, in its order
+    reports: tuple[tuple[int, tuple[_Report, ...]], ...]  # (outgoing lane k, its reports)
+    sender_inters: tuple[Intersection, ...]
+    n_outgoing: int
+
+    @classmethod
+    def build(cls, receiver: Intersection, senders: Sequence[Intersection]) -> DownstreamPlan:
+        reports: list[tuple[int, tuple[_Report, ...]]] = []
+        for k, lane in enumerate(receiver.outgoing_lanes):
+            found: list[_Report] = []
+            for s, sender in enumerate(senders):
+                where = sender.incoming_lanes.get(lane)
+                if sender.id in receiver.neighbours and where is not None:
+                    kk, i, n_lanes = where
+                    found.append((s, kk, i, n_lanes))
+            if found:
+                reports.append((k, tuple(found)))
+        return cls(
+            tuple(s.id for s in senders), tuple(reports), tuple(senders),
+            len(receiver.outgoing_lanes),
+        )  # fmt: skip
+
+    def downstream(
+        self,
+        snapshot: IntersectionSnapshot,
+        fresh: Sequence[IntersectionSnapshot | None],
+    ) -> tuple[int, ...] | None:
+        """Vehicles on each outgoing lane, as :func:`downstream_from_messages` counts them from
+        the messages of the senders whose snapshot is in ``fresh`` (None: no message, too old);
+        None when no sender's message arrived (as with no messages at all)."""
+        if not any(snap is not None for snap in fresh):
+            return None
+        local = snapshot.downstream_present
+        n_local = len(local)
+        result = [local[k] if k < n_local else 0 for k in range(self.n_outgoing)]
+        loads: dict[tuple[int, int], list[float]] = {}
+        for k, found in self.reports:
+            for s, kk, i, n_lanes in reversed(found):  # the last message reporting it wins
+                snap = fresh[s]
+                if snap is None:
+                    continue
+                if kk < 0:  # an upstream detector lane: the approach's mean per lane
+                    counts = snap.veh_approaching
+                    total = float(counts[i]) if i < len(counts) else 0.0
+                    result[k] = round(total / max(1, n_lanes))
+                else:
+                    values = loads.get((s, kk))
+                    if values is None:
+                        values = loads[(s, kk)] = _stop_loads(self.sender_inters[s], snap, kk)
+                    result[k] = round(values[i])
+                break
+        return tuple(result)
+
+
+def _stop_loads(sender: Intersection, snap: IntersectionSnapshot, kk: int) -> list[float]:
+    """:meth:`SenderLoads.some`'s loads of the sender's ``stop_lanes[kk]``."""
+    by_link = snap.veh_present_by_link
+    if len(by_link) != sender.n_links:
+        by_link = (0,) * sender.n_links
+    ap_index, stop = sender.stop_lanes[kk]
+    return stop_lane_loads(by_link, snap.veh_approaching, ap_index, stop)
+
+
 # -- max-pressure, the fallback ---------------------------------------------------------------
 def phase_pressures(
     intersection: Intersection,

@@ -39,7 +39,7 @@ Everything here is a pure function of a snapshot, a signal status and received m
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -189,16 +189,23 @@ def encode_choices(
     messages: Iterable[NeighbourMessage] = (),
     last_green: Sequence[float] = (),
     mp_settings: MaxPressureSettings | None = None,
+    neighbour_loads: Callable[[], tuple[int, ...] | None] | None = None,
 ) -> PhaseChoices:
-    """Every legal candidate's key at a decision point (module docstring), and the fallback."""
+    """Every legal candidate's key at a decision point (module docstring), and the fallback.
+    ``neighbour_loads``: what :func:`downstream_from_messages` would make of the messages,
+    worked out by the caller (:class:`~crosslight.control.compact_state.DownstreamPlan`);
+    ``messages`` are then not read."""
     mp = mp_settings or DEFAULT_MAX_PRESSURE
     current = signal.action
     candidates = tuple(sorted(set(signal.legal_next) or {current}))
     downstream: tuple[int, ...] | None = None
     if settings.neighbour_downstream:
-        messages = tuple(messages)
-        if messages:
-            downstream = downstream_from_messages(intersection, snapshot, messages)
+        if neighbour_loads is not None:
+            downstream = neighbour_loads()
+        else:
+            messages = tuple(messages)
+            if messages:
+                downstream = downstream_from_messages(intersection, snapshot, messages)
     pressures = phase_pressures(
         intersection, action_set, snapshot, candidates, mp,
         settings.ped_pressure if settings.pedestrians else 0.0, downstream_present=downstream,

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,7 @@ from crosslight.control.base import Observation
 from crosslight.control.compact_state import (
     CompactStateSettings,
     Decision,
+    DownstreamPlan,
     GreenClock,
     SenderLoads,
     encode_compact,
@@ -187,6 +189,8 @@ class QLearningController:
         # delay, no loss, no faults): each intersection's latest status, read in place
         self._board: dict[str, _Status] | None = None
         self._senders_to: dict[str, tuple[str, ...]] = {}
+        # direct messages, phase state: each receiver's neighbour loads, worked out once
+        self._downstream: dict[str, DownstreamPlan] = {}
         self._max_age_s = math.inf
 
     # -- Controller protocol -----------------------------------------------------------------
@@ -220,6 +224,13 @@ class QLearningController:
             self._board = {} if direct and self.direct_messages else None
             self._max_age_s = max_age_s
             self._senders_to = _senders_to(network)
+            if self._board is not None and s.state == "phase" and s.phase.neighbour_downstream:
+                self._downstream = {
+                    tls_id: DownstreamPlan.build(
+                        network[tls_id], [network[k] for k in self._senders_to.get(tls_id, ())]
+                    )
+                    for tls_id in network.ids
+                }
         self._day_reward, self._day_steps = 0.0, 0
 
     def decide(self, time: float, observations: Mapping[str, Observation]) -> Mapping[str, int]:
@@ -261,13 +272,19 @@ class QLearningController:
         return time - run.last_decision >= interval and obs.signal.may_switch
 
     def _decide_now(
-        self, run: _AgentRun, obs: Observation, messages: tuple[NeighbourMessage, ...], time: float
+        self,
+        run: _AgentRun,
+        obs: Observation,
+        messages: tuple[NeighbourMessage, ...],
+        time: float,
+        neighbour_loads: Callable[[], tuple[int, ...] | None] | None = None,
     ) -> int:
         """The action chosen at a decision point (the learning update included); a new interval
-        starts."""
+        starts. ``neighbour_loads``: the phase state's loads from the neighbours, read in place
+        (direct messages) instead of from ``messages``."""
         state = self.settings.state
         if state == "phase":
-            action = self._decide_phase(run, obs, messages)
+            action = self._decide_phase(run, obs, messages, neighbour_loads)
         elif state != "queues":
             action = self._decide_compact(run, obs, messages)
         else:
@@ -316,8 +333,28 @@ class QLearningController:
                 snap.ped_waiting if pedestrians else (), weights, per_person=per_person,
             )  # fmt: skip
             if self._record_step(run, obs, time, reward):
-                proposals[tls_id] = self._decide_now(run, obs, self._inbox(tls_id, time), time)
+                plan = self._downstream.get(tls_id)
+                if plan is None:
+                    messages = self._inbox(tls_id, time)
+                    proposals[tls_id] = self._decide_now(run, obs, messages, time)
+                else:
+                    loads = partial(self._neighbour_loads, plan, snap, time)
+                    proposals[tls_id] = self._decide_now(run, obs, (), time, loads)
         return proposals
+
+    def _neighbour_loads(
+        self, plan: DownstreamPlan, snapshot: IntersectionSnapshot, time: float
+    ) -> tuple[int, ...] | None:
+        """What the phase state would read from :meth:`_inbox`'s messages, in place."""
+        board, max_age = self._board, self._max_age_s
+        assert board is not None
+        fresh = []
+        for sender in plan.senders:
+            status = board.get(sender)
+            fresh.append(
+                status.snapshot if status is not None and time - status.sent_at <= max_age else None
+            )
+        return plan.downstream(snapshot, fresh)
 
     def _inbox(self, tls_id: str, time: float) -> tuple[NeighbourMessage, ...]:
         """What the bus's inbox would hold for ``tls_id``: the latest message of every
@@ -410,7 +447,11 @@ class QLearningController:
         return action
 
     def _decide_phase(
-        self, run: _AgentRun, obs: Observation, messages: tuple[NeighbourMessage, ...]
+        self,
+        run: _AgentRun,
+        obs: Observation,
+        messages: tuple[NeighbourMessage, ...],
+        neighbour_loads: Callable[[], tuple[int, ...] | None] | None = None,
     ) -> int:
         """Phase-competition state (control/phase_state.py): Q(s, b) = V(σ) + A(k_b)."""
         s = self.settings
@@ -418,7 +459,7 @@ class QLearningController:
         assert run.situation is not None
         choices: PhaseChoices = encode_choices(
             s.phase, run.intersection, run.action_set, obs.snapshot, obs.signal,
-            messages=messages, last_green=run.clock.last_green,
+            messages=messages, last_green=run.clock.last_green, neighbour_loads=neighbour_loads,
         )  # fmt: skip
         agent, table, v_table = run.agent, run.agent.table, run.situation.table
         # plain lists: a handful of values, read at every decision (numpy only to choose)
