@@ -307,3 +307,41 @@ def test_every_figure_stores_its_labels_and_time_axes_show_the_clock(
                     png.name,
                     ax["ylabel"],
                 )
+
+
+@pytest.mark.parametrize(("side", "labelled"), [(3, True), (15, False)])
+def test_level_of_service_map_labels_what_fits(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, side: int, labelled: bool
+) -> None:
+    """A small map names every intersection and letters its grade; on 225 the markers shrink
+    to the spacing, the names go and one marker collection per panel is drawn."""
+    from matplotlib.collections import PathCollection
+    from matplotlib.figure import Figure
+
+    from crosslight.report import figures
+
+    positions = {f"J{i}_{j}": (i * 200.0, j * 200.0) for i in range(side) for j in range(side)}
+    edge = 200.0 * (side - 1)
+    roads = tuple(((0.0, edge), (y, y)) for _, y in positions.values())
+    drawing = figures.NetworkDrawing(roads, positions)
+    grades = {c: dict.fromkeys(positions, "B") for c in ("maql", "marl")}
+    drawn: list[Figure] = []
+    save = figures._save
+
+    def keep(fig: Figure, path: Path, attribution: str) -> Path:
+        drawn.append(fig)
+        return save(fig, path, attribution)
+
+    monkeypatch.setattr(figures, "_save", keep)
+    path = figures.los_map_figure(drawing, grades, tmp_path / "los.png", "t", "vehicles")
+    assert path.read_bytes().startswith(PNG_SIGNATURE)
+    (fig,) = drawn
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(panels) == 2
+    for ax in panels:
+        (markers,) = [c for c in ax.collections if isinstance(c, PathCollection)]
+        assert np.asarray(markers.get_offsets()).shape == (side * side, 2)
+        names = {t.get_text() for t in ax.texts}
+        assert ("J1_1" in names) is labelled
+        size = float(markers.get_sizes()[0]) ** 0.5
+        assert size == pytest.approx(16.0) if labelled else 3.0 <= size < 16.0

@@ -16,9 +16,11 @@ from typing import Any, Final
 
 import matplotlib as mpl
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.image import imsave
 from matplotlib.layout_engine import ConstrainedLayoutEngine
@@ -379,6 +381,18 @@ def read_network_drawing(
     return NetworkDrawing(tuple(roads), dict(positions))
 
 
+def _marker_diameter(points: npt.NDArray[np.float64], per_unit: float) -> float:
+    """An intersection's marker on a level-of-service map, in points: 16 (a grade letter
+    inside), smaller where intersections lie closer than that on the panel (to 4/5 of
+    the median distance to the nearest other one), at least 3."""
+    if len(points) < 2 or not math.isfinite(per_unit):
+        return 16.0
+    gaps = np.sqrt(((points[:, None, :] - points[None, :, :]) ** 2).sum(axis=-1))
+    np.fill_diagonal(gaps, np.inf)
+    nearest = float(np.median(gaps.min(axis=1)))
+    return float(min(16.0, max(3.0, 0.8 * nearest * per_unit)))
+
+
 def los_map_figure(
     drawing: NetworkDrawing,
     grades: Mapping[str, Mapping[str, str]],
@@ -404,19 +418,34 @@ def los_map_figure(
             layout="constrained",
         )
         axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
+        ids = list(drawing.positions)
+        points = np.array([drawing.positions[t] for t in ids], dtype=float).reshape(-1, 2)
+        per_unit = min(  # points (1/72 in) per metre of the map, roughly, on one panel
+            0.9 * 72 * size / max(1e-9, max(xs) - min(xs)) if xs else math.inf,
+            0.9 * 72 * size * min(1.6, max(0.5, aspect)) / max(1e-9, max(ys) - min(ys))
+            if ys
+            else math.inf,
+        )
+        marker = _marker_diameter(points, per_unit)
+        show_grades = marker >= 11  # a letter fits in the marker
+        show_ids = len(ids) <= 40  # more names than that only cover the map
+        roads = [np.column_stack(road) for road in drawing.roads]
         for ax, controller in zip(axes, controllers, strict=False):
-            for road_x, road_y in drawing.roads:
-                ax.plot(road_x, road_y, color="0.6", linewidth=0.8, zorder=1)
-            for tls_id, (x, y) in drawing.positions.items():
-                grade = grades[controller].get(tls_id, "–")
-                ax.scatter(
-                    [x], [y], s=260, color=LOS_COLOURS.get(grade, "#ffffff"),
-                    edgecolors="black", linewidths=0.8, zorder=2,
-                )  # fmt: skip
-                ax.text(x, y, grade, ha="center", va="center", fontsize=9, weight="bold",
-                        zorder=3)  # fmt: skip
-                ax.annotate(tls_id, (x, y), xytext=(8, 8), textcoords="offset points",
-                            fontsize=7, color="0.3", zorder=3)  # fmt: skip
+            ax.add_collection(LineCollection(roads, colors="0.6", linewidths=0.8, zorder=1))
+            shown = [grades[controller].get(t, "–") for t in ids]
+            ax.scatter(
+                points[:, 0], points[:, 1], s=marker**2,
+                color=[LOS_COLOURS.get(g, "#ffffff") for g in shown],
+                edgecolors="black", linewidths=0.8 if marker >= 8 else 0.4, zorder=2,
+            )  # fmt: skip
+            for tls_id, (x, y), grade in zip(ids, points, shown, strict=True):
+                if show_grades:
+                    ax.text(x, y, grade, ha="center", va="center", fontsize=9, weight="bold",
+                            zorder=3)  # fmt: skip
+                if show_ids:
+                    ax.annotate(tls_id, (x, y), xytext=(8, 8), textcoords="offset points",
+                                fontsize=7, color="0.3", zorder=3)  # fmt: skip
+            ax.autoscale_view()
             ax.set_title(controller)
             ax.set_aspect("equal")
             ax.set_xticks([])
