@@ -240,3 +240,162 @@ def encode_choices(
     return PhaseChoices(
         candidates, tuple(keys), fallback, situation, tuple(pressures[b] for b in candidates)
     )
+
+
+# (upstream link or -1, the outgoing positions of its green links' to-lanes, the weight)
+_PressureTerm = tuple[int, tuple[int | None, ...], float]
+
+
+class PhaseEncoder:
+    """:func:`encode_choices` for one intersection and action set, with everything that
+    depends on them alone worked out once: per action the pressure's terms by link index,
+    the lanes it serves, the links and crosswalks it greens. The same choices, float for
+    float (a test compares them on real runs); a snapshot it was not made for (counts of
+    other lengths) or settings it does not cover go to :func:`encode_choices`."""
+
+    def __init__(
+        self,
+        settings: PhaseStateSettings,
+        intersection: Intersection,
+        action_set: ActionSet,
+        mp_settings: MaxPressureSettings | None = None,
+    ) -> None:
+        self.settings, self.intersection, self.action_set = settings, intersection, action_set
+        self.mp = mp = mp_settings or DEFAULT_MAX_PRESSURE
+        inter = intersection
+        self._n_links = inter.n_links
+        # what the fast path covers: max-pressure's default count, no person in a pressure
+        # (phase_pressures counts a lane once, whatever mp.per_movement says)
+        self._covered = (
+            mp.count == "present"
+            and mp.upstream == "lanes"
+            and not (settings.pedestrians and settings.ped_pressure > 0.0)
+        )
+        last_link = dict(inter.vehicle_links)  # lane_upstream_queues: a lane's last link
+        # the halting queues' lanes, in the order lane_upstream_queues' dict holds them
+        order = list(dict.fromkeys(lane for _, lanes in inter.stop_lanes for lane, _ in lanes))
+        at = {lane: k for k, lane in enumerate(order)}
+        self._queue_lanes = len(order)
+        self._stop_groups = tuple(
+            (ap_index, tuple(k for _, k in lanes), tuple(at[lane] for lane, _ in lanes))
+            for ap_index, lanes in inter.stop_lanes
+        )
+        pw = mp.permissive_weight
+        terms: list[tuple[_PressureTerm, ...]] = []
+        served: list[tuple[int, ...]] = []
+        waits: list[tuple[tuple[int, int], ...]] = []
+        walks: list[tuple[int, ...]] = []
+        for action in action_set.actions:
+            moves = inter.movements(action.green)
+            terms.append(
+                tuple(
+                    (last_link.get(lane, -1), downs, 1.0 if priority else pw)
+                    for lane, downs, priority in moves.lanes
+                )
+            )
+            served.append(tuple(at[lane] for lane in order if lane in moves.served))
+            waits.append(
+                tuple(
+                    (inter.links[i].index, -1 if (c := inter.links[i].crosswalk) is None else c)
+                    for i in moves.links
+                )
+            )
+            walks.append(moves.walk_crosswalks)
+        self._terms, self._served = tuple(terms), tuple(served)
+        self._waits, self._walks = tuple(waits), tuple(walks)
+
+    def encode(
+        self,
+        snapshot: IntersectionSnapshot,
+        signal: SignalStatus,
+        *,
+        downstream: tuple[int, ...] | None,
+        last_green: Sequence[float] = (),
+    ) -> PhaseChoices:
+        """:func:`encode_choices` with the neighbours' loads already worked out
+        (``downstream``: what :func:`downstream_from_messages` makes of the messages)."""
+        s, n = self.settings, self._n_links
+        present, feeding = snapshot.veh_present_by_link, snapshot.veh_upstream_by_link
+        by_link = snapshot.veh_queue_by_link
+        if not self._covered or len(present) != n or len(feeding) != n or len(by_link) != n:
+            return encode_choices(
+                s, self.intersection, self.action_set, snapshot, signal,
+                last_green=last_green, mp_settings=self.mp,
+                neighbour_loads=lambda: downstream,
+            )  # fmt: skip
+        current = signal.action
+        candidates = tuple(sorted(set(signal.legal_next) or {current}))
+        down = snapshot.downstream_present if downstream is None else downstream
+        n_down = len(down)
+        pressures: dict[int, float] = {}
+        for b in candidates:
+            total = 0.0
+            for k, downs, weight in self._terms[b]:
+                up = float(present[k] + feeding[k]) if k >= 0 else 0.0
+                floats = [float(down[d]) if d is not None and d < n_down else 0.0 for d in downs]
+                total += weight * (up - sum(floats) / len(floats))  # once per lane
+            pressures[b] = total
+        advantage = advantages([pressures[b] for b in candidates])
+        queues = [0.0] * self._queue_lanes  # lane_upstream_queues(..., "halting")'s values
+        approach = snapshot.veh_queue
+        for ap_index, links, at in self._stop_groups:
+            values = [float(by_link[k]) for k in links]
+            total = float(approach[ap_index]) if ap_index < len(approach) else 0.0
+            share = max(0.0, total - sum(values)) / len(links)
+            for i, q in zip(at, values, strict=True):
+                queues[i] = q + share
+        elapsed = (discretise(signal.green_elapsed_s, s.elapsed_bins),) if s.elapsed_bins else ()
+        long_check = s.long_wait_s > 0 and len(last_green) == n  # else long_wait is False
+        waiting = snapshot.ped_waiting
+        time, threshold = snapshot.time, s.long_wait_s
+        keys: list[Key] = []
+        for b, adv in zip(candidates, advantage, strict=True):
+            served = max((queues[i] for i in self._served[b]), default=0.0)
+            key = [int(b == current), signed_bin(adv, s.advantage_edges),
+                   discretise(served, s.queue_bins)]  # fmt: skip
+            if s.pedestrians:
+                people = 0
+                for c in self._walks[b]:
+                    if c < len(waiting):
+                        people += sum(waiting[c])
+                key.append(discretise(people, s.ped_bins))
+            if s.long_wait_s > 0:
+                flag = long_check and self._long_wait(
+                    b, time, last_green, threshold, by_link, waiting
+                )
+                key.append(int(flag))
+            keys.append((*key, *elapsed))
+        fallback = max_pressure_choice(current, candidates, pressures, len(self.action_set))
+        situation = [
+            discretise(max(queues, default=0.0), s.queue_bins),
+            discretise(sum(queues), s.total_bins),
+        ]
+        if s.pedestrians:
+            situation.append(discretise(sum(sum(ends) for ends in waiting), s.ped_bins))
+        return PhaseChoices(
+            candidates, tuple(keys), fallback, tuple(situation),
+            tuple(pressures[b] for b in candidates),
+        )  # fmt: skip
+
+    def _long_wait(
+        self,
+        b: int,
+        time: float,
+        last_green: Sequence[float],
+        threshold: float,
+        by_link: Sequence[int],
+        waiting: Sequence[tuple[int, int]],
+    ) -> bool:
+        """:func:`long_wait` on the links action ``b`` greens."""
+        pedestrians = self.settings.pedestrians
+        for index, crosswalk in self._waits[b]:
+            if time - last_green[index] < threshold:
+                continue
+            if crosswalk >= 0:
+                if pedestrians and crosswalk < len(waiting):
+                    left, right = waiting[crosswalk]
+                    if left + right > 0:
+                        return True
+            elif index < len(by_link) and by_link[index] > 0:
+                return True
+        return False

@@ -38,12 +38,13 @@ from crosslight.control.compact_state import (
     DownstreamPlan,
     GreenClock,
     SenderLoads,
+    downstream_from_messages,
     encode_compact,
     invert,
     share_key,
 )
 from crosslight.control.options import STATE_KINDS, ControllerOptions
-from crosslight.control.phase_state import PhaseChoices, PhaseStateSettings, encode_choices
+from crosslight.control.phase_state import PhaseChoices, PhaseEncoder, PhaseStateSettings
 from crosslight.control.reward import (
     RewardWeights,
     equation_1,
@@ -158,6 +159,7 @@ class _AgentRun:
     clock: GreenClock | None = None
     action_set: ActionSet | None = None
     group: str = ""
+    phase_encoder: PhaseEncoder | None = None  # the phase state's, worked out once
 
 
 class QLearningController:
@@ -455,12 +457,19 @@ class QLearningController:
     ) -> int:
         """Phase-competition state (control/phase_state.py): Q(s, b) = V(σ) + A(k_b)."""
         s = self.settings
-        assert run.action_set is not None and run.clock is not None
+        assert run.phase_encoder is not None and run.clock is not None
+        assert run.action_set is not None
         assert run.situation is not None
-        choices: PhaseChoices = encode_choices(
-            s.phase, run.intersection, run.action_set, obs.snapshot, obs.signal,
-            messages=messages, last_green=run.clock.last_green, neighbour_loads=neighbour_loads,
-        )  # fmt: skip
+        downstream: tuple[int, ...] | None = None
+        if not s.phase.neighbour_downstream:
+            pass
+        elif neighbour_loads is not None:
+            downstream = neighbour_loads()
+        elif messages:
+            downstream = downstream_from_messages(run.intersection, obs.snapshot, messages)
+        choices: PhaseChoices = run.phase_encoder.encode(
+            obs.snapshot, obs.signal, downstream=downstream, last_green=run.clock.last_green
+        )
         agent, table, v_table = run.agent, run.agent.table, run.situation.table
         # plain lists: a handful of values, read at every decision (numpy only to choose)
         values = [table.value(k, 0) for k in choices.keys]
@@ -624,6 +633,11 @@ class QLearningController:
                 situation=situation,
                 action_set=action_sets[tls_id],
                 group=group,
+                phase_encoder=(
+                    PhaseEncoder(s.phase, network[tls_id], action_sets[tls_id])
+                    if s.state == "phase"
+                    else None
+                ),
             )
         names = sorted({a.name for a in action_sets.values()})
         self._action_set_name = "+".join(names)
