@@ -154,6 +154,25 @@ class Observer:
             [empty, *(p.feeder_links + int(a) for p, a in zip(plans, starts, strict=True))]
         )
         self._all_feeder_lanes = np.concatenate([empty, *(p.feeder_lanes for p in plans)])
+        # link_lists in two gathers from [halting, vehicles, 0]: the per-link and
+        # per-outgoing-lane counts at once, and the sums (per approach, per link upstream)
+        # with one bincount
+        zero, links = 2 * n_lanes, self._all_link_lanes
+        crossing = links == n_lanes  # a crossing link (its padding): 0 vehicles
+        self._gather = np.concatenate(
+            [
+                np.where(crossing, zero, links),  # halting on each link's from-lane
+                self._all_outgoing,
+                np.where(crossing, zero, links + n_lanes),  # vehicles on it
+                self._all_outgoing + n_lanes,
+            ]
+        )
+        n_out = len(self._all_outgoing)
+        self._gather_ends = tuple(
+            int(e) for e in np.cumsum([self._n_links, n_out, self._n_links, n_out])
+        )
+        self._sum_bins = np.concatenate([self._groups, self._all_feeder_links + self._n_groups])
+        self._sum_lanes = np.concatenate([self._group_lanes, self._all_feeder_lanes])
         # For the totals: which intersections a person standing on a walking area and bound
         # for a crossing waits at (once per crosswalk end it is), and whose crossing is which.
         self._end_owners: dict[tuple[str, str], list[int]] = {}
@@ -249,22 +268,22 @@ class Observer:
         """One step's per-approach vehicles, per-link halting, present and upstream counts,
         and per-outgoing-lane halting and present counts of every intersection, joined (each
         with one numpy call; a snapshot takes its slices)."""
-        present = np.bincount(
-            self._groups, weights=vehicles[self._group_lanes], minlength=self._n_groups
-        ).astype(np.int64)
-        links = self._all_link_lanes
-        upstream_by_link = np.bincount(
-            self._all_feeder_links,
-            weights=vehicles[self._all_feeder_lanes],
-            minlength=self._n_links,
-        ).astype(np.int64)
+        n_groups = self._n_groups
+        weights = vehicles[self._sum_lanes]
+        sums = (
+            np.bincount(self._sum_bins, weights=weights, minlength=n_groups + self._n_links)
+            .astype(np.int64)
+            .tolist()
+        )
+        counts = np.concatenate((halting, vehicles, (0,)))[self._gather].tolist()
+        a, b, c, _ = self._gather_ends
         return (
-            present.tolist(),
-            np.append(halting, 0)[links].tolist(),
-            np.append(vehicles, 0)[links].tolist(),
-            upstream_by_link.tolist(),
-            halting[self._all_outgoing].tolist(),
-            vehicles[self._all_outgoing].tolist(),
+            sums[:n_groups],
+            counts[:a],
+            counts[b:c],
+            sums[n_groups:],
+            counts[a:b],
+            counts[c:],
         )
 
     def link_counts_of(
