@@ -35,6 +35,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 from crosslight.control.actions import ActionSet
 from crosslight.control.audit import OverrideReason, ShieldAudit
@@ -91,6 +92,10 @@ class _Pair:
 class Shield:
     """The safety shield of one intersection (see the module docstring)."""
 
+    # step()'s short way for a green running on at an intersection without crosswalks (False:
+    # always the whole step, for the test that compares the two)
+    short_quiet_steps: ClassVar[bool] = True
+
     def __init__(
         self,
         intersection: Intersection,
@@ -107,6 +112,9 @@ class Shield:
         self.self_check = ShieldCheck(inter, cfg, self.timing)
         n_a, n_cw = len(action_set), len(inter.crosswalks)
         self._n_a, self._n_cw = n_a, n_cw
+        # without crosswalks a green that runs on changes nothing but the time: step() then
+        # takes a short way (a test compares it with the whole step)
+        self.quiet_steps = n_cw == 0 and self.short_quiet_steps
         self._allowed = action_set.allowed
         self._successors = tuple(action_set.successors(a) for a in range(n_a))
         self._cw_links = tuple(c.links for c in inter.crosswalks)
@@ -283,6 +291,22 @@ class Shield:
         """Take a proposal (``None``: no new wish) and return the state to show from ``time``."""
         if self._last_time is not None and time <= self._last_time + EPS:
             raise ValueError(f"{self.intersection.id}: time {time} after {self._last_time}")
+        if (
+            proposal is None
+            and self._stage is Stage.GREEN
+            and self._pending is None
+            and self.quiet_steps
+            and time - self._green_start < self._max_green
+            and self._latched_at is None
+            and self._shown == self.self_check.last_state
+        ):
+            # A green running on, nothing asked, below max green, at an intersection without
+            # crosswalks (quiet_steps): what the whole step below does then, without its
+            # checks that find nothing (no timer ends, no request, the state already checked)
+            self._last_time = time
+            self.last_proposal_illegal = False
+            self.last_override = None
+            return self._shown
         if proposal is not None and not 0 <= proposal < self._n_a:
             raise ValueError(f"{self.intersection.id}: no action {proposal}")
         self._last_time = time

@@ -211,5 +211,11 @@ class ShieldCheck:
         return tuple(found)
 
     @property
+    def last_state(self) -> str | None:
+        """The last state checked without a violation that stops the check (the one a repeat
+        of it is compared with)."""
+        return self._prev
+
+    @property
     def total(self) -> int:
         return sum(self.counts.values())
