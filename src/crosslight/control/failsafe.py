@@ -157,7 +157,8 @@ class Watchdog:
         return self._valid(time, proposals)
 
     def _ask_agent(self, time: float, observations: Mapping[str, Observation]) -> dict[str, int]:
-        started = wallclock.thread_time()
+        budget = self.settings.agent_budget_s
+        started = wallclock.thread_time() if budget is not None else 0.0  # a system call
         try:
             proposals = dict(self.controller.decide(time, observations))
         except AgentFailure as failure:
@@ -170,9 +171,10 @@ class Watchdog:
             for tls_id in observations:
                 self._fail(time, tls_id, "exception", detail)
             return {}
-        budget = self.settings.agent_budget_s
+        if budget is None:
+            return proposals
         took = wallclock.thread_time() - started
-        if budget is not None and took > budget:
+        if took > budget:
             slow = getattr(self.controller, "slow_agents", None)
             named = tuple(slow()) if callable(slow) else ()
             culprits = [t for t in named if t in observations] or list(observations)
