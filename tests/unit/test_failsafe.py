@@ -122,6 +122,26 @@ def test_a_slow_decide_is_a_timeout_and_its_answer_is_thrown_away() -> None:
     assert blocked.summary()["timeouts"] == 0
 
 
+def test_a_controller_that_names_its_slow_agents_loses_only_their_answers() -> None:
+    class _NamesB(_Scripted):
+        def slow_agents(self) -> tuple[str, ...]:
+            return ("B",)
+
+    def script(t: float, obs: Mapping[str, Observation]) -> object:
+        until = time.thread_time() + 0.06  # B's agent spins past the budget
+        while time.thread_time() < until:
+            pass
+        return dict.fromkeys(obs, 3)
+
+    net = _network()
+    dog = Watchdog(_NamesB(script), WatchdogSettings(agent_budget_s=0.03))
+    dog.reset(net, {t: build_action_set(net[t], 4) for t in net.ids}, seed=1)
+    proposals = dog.decide(1.0, _observations(net, 1.0))
+    assert proposals["A"] == 3 and proposals.get("B") != 3
+    assert dog.summary()["timeouts"] == 1
+    assert "B" in dog.summary()["by_intersection"]
+
+
 @pytest.mark.parametrize("bad", [-1, 4, 99, 1.5, "2", None, True])
 def test_an_action_outside_the_set_is_dropped_and_counted(bad: object) -> None:
     dog, _ctrl, net = _watchdog(lambda t, obs: {"A": bad, "B": 1, "nowhere": 0})

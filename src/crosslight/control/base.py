@@ -138,6 +138,14 @@ class CountsTrainingDays(Protocol):
 
 
 @runtime_checkable
+class NamesSlowAgents(Protocol):
+    """A controller that keeps a clock per agent: which agents used up the watchdog's budget
+    in the last ``decide`` (only they fall back; without it, every agent asked does)."""
+
+    def slow_agents(self) -> tuple[str, ...]: ...
+
+
+@runtime_checkable
 class ReportsStats(Protocol):
     """A controller with statistics of its day for ``run.json`` (``controller_stats``)."""
 

@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING, Any, Literal, Protocol
 
 import numpy as np
 
-from crosslight.control.base import Controller, Observation
+from crosslight.control.base import Controller, NamesSlowAgents, Observation
 from crosslight.model.topology import NetworkModel
 
 if TYPE_CHECKING:
@@ -175,8 +175,8 @@ class Watchdog:
             return proposals
         took = wallclock.thread_time() - started
         if took > budget:
-            slow = getattr(self.controller, "slow_agents", None)
-            named = tuple(slow()) if callable(slow) else ()
+            controller = self.controller
+            named = controller.slow_agents() if isinstance(controller, NamesSlowAgents) else ()
             culprits = [t for t in named if t in observations] or list(observations)
             for tls_id in culprits:
                 self._fail(time, tls_id, "timeout", f"decide used {took * 1000:.0f} ms of CPU")
