@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -279,14 +278,14 @@ class QLearningController:
         obs: Observation,
         messages: tuple[NeighbourMessage, ...],
         time: float,
-        neighbour_loads: Callable[[], tuple[int, ...] | None] | None = None,
+        plan: DownstreamPlan | None = None,
     ) -> int:
         """The action chosen at a decision point (the learning update included); a new interval
-        starts. ``neighbour_loads``: the phase state's loads from the neighbours, read in place
+        starts. ``plan``: the phase state's loads from the neighbours are read in place by it
         (direct messages) instead of from ``messages``."""
         state = self.settings.state
         if state == "phase":
-            action = self._decide_phase(run, obs, messages, neighbour_loads)
+            action = self._decide_phase(run, obs, messages, time, plan)
         elif state != "queues":
             action = self._decide_compact(run, obs, messages)
         else:
@@ -336,12 +335,8 @@ class QLearningController:
             )  # fmt: skip
             if self._record_step(run, obs, time, reward):
                 plan = self._downstream.get(tls_id)
-                if plan is None:
-                    messages = self._inbox(tls_id, time)
-                    proposals[tls_id] = self._decide_now(run, obs, messages, time)
-                else:
-                    loads = partial(self._neighbour_loads, plan, snap, time)
-                    proposals[tls_id] = self._decide_now(run, obs, (), time, loads)
+                messages = self._inbox(tls_id, time) if plan is None else ()
+                proposals[tls_id] = self._decide_now(run, obs, messages, time, plan)
         return proposals
 
     def _neighbour_loads(
@@ -453,20 +448,20 @@ class QLearningController:
         run: _AgentRun,
         obs: Observation,
         messages: tuple[NeighbourMessage, ...],
-        neighbour_loads: Callable[[], tuple[int, ...] | None] | None = None,
+        time: float,
+        plan: DownstreamPlan | None = None,
     ) -> int:
         """Phase-competition state (control/phase_state.py): Q(s, b) = V(σ) + A(k_b)."""
         s = self.settings
         assert run.phase_encoder is not None and run.clock is not None
         assert run.action_set is not None
         assert run.situation is not None
-        downstream: tuple[int, ...] | None = None
-        if not s.phase.neighbour_downstream:
-            pass
-        elif neighbour_loads is not None:
-            downstream = neighbour_loads()
-        elif messages:
-            downstream = downstream_from_messages(run.intersection, obs.snapshot, messages)
+        downstream: tuple[int, ...] | None = None  # the outgoing lanes' loads, as reported
+        if s.phase.neighbour_downstream:
+            if plan is not None:
+                downstream = self._neighbour_loads(plan, obs.snapshot, time)
+            elif messages:
+                downstream = downstream_from_messages(run.intersection, obs.snapshot, messages)
         choices: PhaseChoices = run.phase_encoder.encode(
             obs.snapshot, obs.signal, downstream=downstream, last_green=run.clock.last_green
         )
