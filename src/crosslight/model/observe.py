@@ -144,35 +144,31 @@ class Observer:
         self._out_slices = tuple(slice(int(a), int(b)) for a, b in itertools.pairwise(out_starts))
         self._n_links = int(link_starts[-1])
         empty = np.zeros(0, dtype=np.int64)
-        # -1 (a crossing link) reads the padding element appended after the last lane
-        self._all_link_lanes = np.concatenate(
-            [empty, *(np.where(p.link_lanes < 0, n_lanes, p.link_lanes) for p in plans)]
-        )
-        self._all_outgoing = np.concatenate([empty, *(p.outgoing for p in plans)])
+        link_lanes = np.concatenate([empty, *(p.link_lanes for p in plans)])  # -1: crossing
+        outgoing = np.concatenate([empty, *(p.outgoing for p in plans)])
         starts = link_starts[:-1]
-        self._all_feeder_links = np.concatenate(
+        feeder_links = np.concatenate(
             [empty, *(p.feeder_links + int(a) for p, a in zip(plans, starts, strict=True))]
         )
-        self._all_feeder_lanes = np.concatenate([empty, *(p.feeder_lanes for p in plans)])
-        # link_lists in two gathers from [halting, vehicles, 0]: the per-link and
-        # per-outgoing-lane counts at once, and the sums (per approach, per link upstream)
-        # with one bincount
-        zero, links = 2 * n_lanes, self._all_link_lanes
-        crossing = links == n_lanes  # a crossing link (its padding): 0 vehicles
+        feeder_lanes = np.concatenate([empty, *(p.feeder_lanes for p in plans)])
+        # link_lists reads a step's counts in two gathers from [halting, vehicles, 0]: the
+        # per-link and per-outgoing-lane counts at once (a crossing link reads the 0), and
+        # the sums (vehicles per approach, upstream of each link) with one bincount
+        zero = 2 * n_lanes
         self._gather = np.concatenate(
             [
-                np.where(crossing, zero, links),  # halting on each link's from-lane
-                self._all_outgoing,
-                np.where(crossing, zero, links + n_lanes),  # vehicles on it
-                self._all_outgoing + n_lanes,
+                np.where(link_lanes < 0, zero, link_lanes),  # halting on each link's from-lane
+                outgoing,
+                np.where(link_lanes < 0, zero, link_lanes + n_lanes),  # vehicles on it
+                outgoing + n_lanes,
             ]
         )
-        n_out = len(self._all_outgoing)
+        n_out = len(outgoing)
         self._gather_ends = tuple(
             int(e) for e in np.cumsum([self._n_links, n_out, self._n_links, n_out])
         )
-        self._sum_bins = np.concatenate([self._groups, self._all_feeder_links + self._n_groups])
-        self._sum_lanes = np.concatenate([self._group_lanes, self._all_feeder_lanes])
+        self._sum_bins = np.concatenate([self._groups, feeder_links + self._n_groups])
+        self._sum_lanes = np.concatenate([self._group_lanes, feeder_lanes])
         # For the totals: which intersections a person standing on a walking area and bound
         # for a crossing waits at (once per crosswalk end it is), and whose crossing is which.
         self._end_owners: dict[tuple[str, str], list[int]] = {}
