@@ -1,5 +1,6 @@
 """maql's phase-state encoder, worked out once per intersection, makes at every decision of a
-real run the choices :func:`encode_choices` makes from scratch, float for float."""
+real run the choices :func:`choices_with_loads` (encode_choices given the neighbours' loads)
+makes from scratch, float for float."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import pytest
 
 from crosslight.control import phase_state
 from crosslight.control.base import SignalStatus, Stage
-from crosslight.control.phase_state import PhaseChoices, PhaseEncoder, encode_choices
+from crosslight.control.phase_state import PhaseChoices, PhaseEncoder, choices_with_loads
 from crosslight.experiment.runner import RunSettings, train
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import NetworkModel
@@ -44,9 +45,10 @@ def test_the_encoder_chooses_what_encode_choices_does(
         last_green: Any = (),
     ) -> PhaseChoices:
         got = encode(self, snapshot, signal, downstream=downstream, last_green=last_green)
-        expected = encode_choices(
+        expected = choices_with_loads(
             self.settings, self.intersection, self.action_set, snapshot, signal,
-            last_green=last_green, neighbour_loads=lambda: downstream,
+            downstream=downstream if self.settings.neighbour_downstream else None,
+            last_green=last_green,
         )  # fmt: skip
         assert got == expected
         compared.append(got)
@@ -65,11 +67,11 @@ def test_the_encoder_chooses_what_encode_choices_does(
     assert any(any(p != 0.0 for p in c.pressures) for c in compared)
 
 
-def test_a_snapshot_it_was_not_made_for_goes_to_encode_choices(
+def test_a_snapshot_it_was_not_made_for_goes_to_choices_with_loads(
     grid_model: NetworkModel, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Counts of other lengths than the intersection's links (a scripted or faulty source)
-    are encoded by encode_choices itself."""
+    are encoded by choices_with_loads itself."""
     from crosslight.control.actions import build_action_set
 
     inter = grid_model[grid_model.ids[0]]
@@ -83,21 +85,23 @@ def test_a_snapshot_it_was_not_made_for_goes_to_encode_choices(
     )  # fmt: skip
     signal = SignalStatus(0, Stage.GREEN, 20.0, True, (0, 1, 2))
     calls: list[int] = []
-    real = phase_state.encode_choices
+    real = phase_state.choices_with_loads
 
     def counted(*args: Any, **kwargs: Any) -> PhaseChoices:
         calls.append(1)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(phase_state, "encode_choices", counted)
+    monkeypatch.setattr(phase_state, "choices_with_loads", counted)
     got = encoder.encode(snap, signal, downstream=None)
     assert calls == [1]
-    assert got == real(phase_state.PhaseStateSettings(), inter, action_set, snap, signal)
+    assert got == real(
+        phase_state.PhaseStateSettings(), inter, action_set, snap, signal, downstream=None
+    )
     full = replace(
         snap, veh_queue_by_link=(1,) * inter.n_links, veh_present_by_link=(2,) * inter.n_links,
         veh_upstream_by_link=(0,) * inter.n_links,
     )  # fmt: skip
     assert encoder.encode(full, signal, downstream=None) == real(
-        phase_state.PhaseStateSettings(), inter, action_set, full, signal
+        phase_state.PhaseStateSettings(), inter, action_set, full, signal, downstream=None
     )
     assert calls == [1]  # the whole counts: encoded here

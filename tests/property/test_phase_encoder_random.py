@@ -1,5 +1,6 @@
-"""A PhaseEncoder makes encode_choices' choices for any counts, signal, neighbours' loads and
-settings variant (pedestrians, person pressure, long waits, elapsed bins), float for float."""
+"""A PhaseEncoder makes choices_with_loads' (encode_choices') choices for any counts, signal,
+neighbours' loads and settings variant (pedestrians, person pressure, long waits, elapsed
+bins), float for float."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from _hand_made import plus_intersection, shared_lane_plus
 
 from crosslight.control.actions import build_action_set
 from crosslight.control.base import SignalStatus, Stage
-from crosslight.control.phase_state import PhaseEncoder, PhaseStateSettings, encode_choices
+from crosslight.control.phase_state import PhaseEncoder, PhaseStateSettings, choices_with_loads
 from crosslight.model.snapshot import IntersectionSnapshot
 
 # each with the action-set sizes it has: NEMA phases, and one lane each carrying every turn
@@ -23,7 +24,7 @@ SIZES = {"plus": (4, 6, 8), "shared": (4, 6)}
 SETTINGS = {
     "default": PhaseStateSettings(),
     "no pedestrians": PhaseStateSettings(pedestrians=False),
-    "person pressure": PhaseStateSettings(ped_pressure=0.5),  # encode_choices itself
+    "person pressure": PhaseStateSettings(ped_pressure=0.5),  # choices_with_loads itself
     "no long wait, no elapsed": PhaseStateSettings(long_wait_s=0.0, elapsed_bins=()),
     "no neighbours": PhaseStateSettings(neighbour_downstream=False),
 }
@@ -85,16 +86,15 @@ def cases(draw: st.DrawFn) -> Case:
 
 @settings(max_examples=400, deadline=None)
 @given(cases())
-def test_the_encoder_is_encode_choices(case: Case) -> None:
+def test_the_encoder_is_choices_with_loads(case: Case) -> None:
     kind, size, variant, snap, signal, downstream, last_green = case
     inter, phase = INTERSECTIONS[kind], SETTINGS[variant]
     action_set = build_action_set(inter, size)
+    loads = downstream if phase.neighbour_downstream else None  # as maql passes them
     got = PhaseEncoder(phase, inter, action_set).encode(
-        snap, signal, downstream=downstream if phase.neighbour_downstream else None,
-        last_green=last_green,
-    )  # fmt: skip
-    expected = encode_choices(
-        phase, inter, action_set, snap, signal, last_green=last_green,
-        neighbour_loads=lambda: downstream,
-    )  # fmt: skip
+        snap, signal, downstream=loads, last_green=last_green
+    )
+    expected = choices_with_loads(
+        phase, inter, action_set, snap, signal, downstream=loads, last_green=last_green
+    )
     assert got == expected

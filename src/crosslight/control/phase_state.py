@@ -39,7 +39,7 @@ Everything here is a pure function of a snapshot, a signal status and received m
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -189,23 +189,36 @@ def encode_choices(
     messages: Iterable[NeighbourMessage] = (),
     last_green: Sequence[float] = (),
     mp_settings: MaxPressureSettings | None = None,
-    neighbour_loads: Callable[[], tuple[int, ...] | None] | None = None,
 ) -> PhaseChoices:
-    """Every legal candidate's key at a decision point (module docstring), and the fallback.
-    ``neighbour_loads``: what :func:`downstream_from_messages` would make of the messages,
-    worked out by the caller (:class:`~crosslight.control.compact_state.DownstreamPlan`);
-    ``messages`` are then not read."""
+    """Every legal candidate's key at a decision point (module docstring), and the fallback."""
+    downstream: tuple[int, ...] | None = None
+    if settings.neighbour_downstream:
+        messages = tuple(messages)
+        if messages:
+            downstream = downstream_from_messages(intersection, snapshot, messages)
+    return choices_with_loads(
+        settings, intersection, action_set, snapshot, signal,
+        downstream=downstream, last_green=last_green, mp_settings=mp_settings,
+    )  # fmt: skip
+
+
+def choices_with_loads(
+    settings: PhaseStateSettings,
+    intersection: Intersection,
+    action_set: ActionSet,
+    snapshot: IntersectionSnapshot,
+    signal: SignalStatus,
+    *,
+    downstream: tuple[int, ...] | None,
+    last_green: Sequence[float] = (),
+    mp_settings: MaxPressureSettings | None = None,
+) -> PhaseChoices:
+    """:func:`encode_choices` with the outgoing lanes' loads already worked out: what
+    :func:`downstream_from_messages` makes of the messages (e.g. by a
+    :class:`~crosslight.control.compact_state.DownstreamPlan`), None for the snapshot's own."""
     mp = mp_settings or DEFAULT_MAX_PRESSURE
     current = signal.action
     candidates = tuple(sorted(set(signal.legal_next) or {current}))
-    downstream: tuple[int, ...] | None = None
-    if settings.neighbour_downstream:
-        if neighbour_loads is not None:
-            downstream = neighbour_loads()
-        else:
-            messages = tuple(messages)
-            if messages:
-                downstream = downstream_from_messages(intersection, snapshot, messages)
     pressures = phase_pressures(
         intersection, action_set, snapshot, candidates, mp,
         settings.ped_pressure if settings.pedestrians else 0.0, downstream_present=downstream,
@@ -251,7 +264,7 @@ class PhaseEncoder:
     depends on them alone worked out once: per action the pressure's terms by link index,
     the lanes it serves, the links and crosswalks it greens. The same choices, float for
     float (a test compares them on real runs); a snapshot it was not made for (counts of
-    other lengths) or settings it does not cover go to :func:`encode_choices`."""
+    other lengths) or settings it does not cover go to :func:`choices_with_loads`."""
 
     def __init__(
         self,
@@ -312,16 +325,15 @@ class PhaseEncoder:
         downstream: tuple[int, ...] | None,
         last_green: Sequence[float] = (),
     ) -> PhaseChoices:
-        """:func:`encode_choices` with the neighbours' loads already worked out
-        (``downstream``: what :func:`downstream_from_messages` makes of the messages)."""
+        """:func:`choices_with_loads`, with what depends on the intersection alone worked
+        out once."""
         s, n = self.settings, self._n_links
         present, feeding = snapshot.veh_present_by_link, snapshot.veh_upstream_by_link
         by_link = snapshot.veh_queue_by_link
         if not self._covered or len(present) != n or len(feeding) != n or len(by_link) != n:
-            return encode_choices(
+            return choices_with_loads(
                 s, self.intersection, self.action_set, snapshot, signal,
-                last_green=last_green, mp_settings=self.mp,
-                neighbour_loads=lambda: downstream,
+                downstream=downstream, last_green=last_green, mp_settings=self.mp,
             )  # fmt: skip
         current = signal.action
         candidates = tuple(sorted(set(signal.legal_next) or {current}))
