@@ -150,24 +150,38 @@ class SenderLoads(LaneLoadSource):
     def some(self, lanes: Iterable[str]) -> dict[str, float]:
         inter, snap = self.intersection, self.snapshot
         incoming = inter.incoming_lanes
-        counts = snap.veh_approaching
-        by_link = snap.veh_present_by_link
-        if len(by_link) != inter.n_links:
-            by_link = (0,) * inter.n_links
+        stops: dict[int, list[float]] = {}
         found: dict[str, float] = {}
         for lane in lanes:
             where = incoming.get(lane)
-            if where is None:
-                continue
-            k, i, n_lanes = where
-            if k < 0:  # an upstream detector lane: the approach's mean per lane
-                total = float(counts[i]) if i < len(counts) else 0.0
-                found[lane] = total / max(1, n_lanes)
-                continue
-            # a stop-line lane: as lane_upstream_queues(..., "present") counts it
-            ap_index, stop = inter.stop_lanes[k]
-            found[lane] = stop_lane_loads(by_link, counts, ap_index, stop)[i]
+            if where is not None:
+                found[lane] = _incoming_lane_load(inter, snap, where, stops)
         return found
+
+
+def _incoming_lane_load(
+    sender: Intersection,
+    snapshot: IntersectionSnapshot,
+    where: tuple[int, int, int],
+    stops: dict[int, list[float]],
+) -> float:
+    """The load :func:`lane_loads` gives the sender's incoming lane at ``where`` (an entry of
+    ``Intersection.incoming_lanes``); ``stops`` keeps each stop-line group's loads once
+    worked out, for the other lanes of the same snapshot."""
+    k, i, n_lanes = where
+    if k < 0:  # an upstream detector lane: the approach's mean per lane
+        counts = snapshot.veh_approaching
+        total = float(counts[i]) if i < len(counts) else 0.0
+        return total / max(1, n_lanes)
+    # a stop-line lane: as lane_upstream_queues(..., "present") counts it
+    values = stops.get(k)
+    if values is None:
+        by_link = snapshot.veh_present_by_link
+        if len(by_link) != sender.n_links:
+            by_link = (0,) * sender.n_links
+        ap_index, stop = sender.stop_lanes[k]
+        values = stops[k] = stop_lane_loads(by_link, snapshot.veh_approaching, ap_index, stop)
+    return values[i]
 
 
 def downstream_from_messages(
@@ -193,9 +207,9 @@ def downstream_from_messages(
     return tuple(result)
 
 
-# (sender position, stop_lanes index of the sender or -1, lane i in it or approach index,
-# the approach's number of lanes): where one sender counts one of the receiver's outgoing lanes
-_Report = tuple[int, int, int, int]
+# (sender position, where the lane is among the sender's incoming lanes: its entry of
+# Intersection.incoming_lanes): one sender counting one of the receiver's outgoing lanes
+_Report = tuple[int, tuple[int, int, int]]
 
 
 @dataclass(frozen=True)
@@ -219,8 +233,7 @@ class DownstreamPlan:
             for s, sender in enumerate(senders):
                 where = sender.incoming_lanes.get(lane)
                 if sender.id in receiver.neighbours and where is not None:
-                    kk, i, n_lanes = where
-                    found.append((s, kk, i, n_lanes))
+                    found.append((s, where))
             if found:
                 reports.append((k, tuple(found)))
         return cls(
@@ -241,32 +254,17 @@ class DownstreamPlan:
         local = snapshot.downstream_present
         n_local = len(local)
         result = [local[k] if k < n_local else 0 for k in range(self.n_outgoing)]
-        loads: dict[tuple[int, int], list[float]] = {}
+        stops: dict[int, dict[int, list[float]]] = {}  # per sender, its stop groups' loads
         for k, found in self.reports:
-            for s, kk, i, n_lanes in reversed(found):  # the last message reporting it wins
+            for s, where in reversed(found):  # the last message reporting it wins
                 snap = fresh[s]
-                if snap is None:
-                    continue
-                if kk < 0:  # an upstream detector lane: the approach's mean per lane
-                    counts = snap.veh_approaching
-                    total = float(counts[i]) if i < len(counts) else 0.0
-                    result[k] = round(total / max(1, n_lanes))
-                else:
-                    values = loads.get((s, kk))
-                    if values is None:
-                        values = loads[(s, kk)] = _stop_loads(self.sender_inters[s], snap, kk)
-                    result[k] = round(values[i])
-                break
+                if snap is not None:
+                    load = _incoming_lane_load(
+                        self.sender_inters[s], snap, where, stops.setdefault(s, {})
+                    )
+                    result[k] = round(load)
+                    break
         return tuple(result)
-
-
-def _stop_loads(sender: Intersection, snap: IntersectionSnapshot, kk: int) -> list[float]:
-    """:meth:`SenderLoads.some`'s loads of the sender's ``stop_lanes[kk]``."""
-    by_link = snap.veh_present_by_link
-    if len(by_link) != sender.n_links:
-        by_link = (0,) * sender.n_links
-    ap_index, stop = sender.stop_lanes[kk]
-    return stop_lane_loads(by_link, snap.veh_approaching, ap_index, stop)
 
 
 # -- max-pressure, the fallback ---------------------------------------------------------------
