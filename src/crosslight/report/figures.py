@@ -410,21 +410,19 @@ def los_map_figure(
     nrows = math.ceil(len(controllers) / ncols)
     xs = [x for road in drawing.roads for x in road[0]]
     ys = [y for road in drawing.roads for y in road[1]]
-    aspect = (max(ys) - min(ys)) / (max(xs) - min(xs)) if xs and max(xs) > min(xs) else 1.0
-    size = 3.6
+    width = max(xs) - min(xs) if xs else 0.0  # the map's extent, m
+    height = max(ys) - min(ys) if ys else 0.0
+    aspect = height / width if width > 0 else 1.0
+    size = 3.6  # a panel's width, in
+    panel_height = size * min(1.6, max(0.5, aspect))
     with mpl.rc_context(_STYLE):
-        fig = Figure(
-            figsize=(size * ncols + 1.6, size * min(1.6, max(0.5, aspect)) * nrows + 1.2),
-            layout="constrained",
-        )
+        fig = Figure(figsize=(size * ncols + 1.6, panel_height * nrows + 1.2), layout="constrained")
         axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
         ids = list(drawing.positions)
         points = np.array([drawing.positions[t] for t in ids], dtype=float).reshape(-1, 2)
         per_unit = min(  # points (1/72 in) per metre of the map, roughly, on one panel
-            0.9 * 72 * size / max(1e-9, max(xs) - min(xs)) if xs else math.inf,
-            0.9 * 72 * size * min(1.6, max(0.5, aspect)) / max(1e-9, max(ys) - min(ys))
-            if ys
-            else math.inf,
+            0.9 * 72 * size / max(1e-9, width) if xs else math.inf,
+            0.9 * 72 * panel_height / max(1e-9, height) if ys else math.inf,
         )
         marker = _marker_diameter(points, per_unit)
         show_grades = marker >= 11  # a letter fits in the marker
