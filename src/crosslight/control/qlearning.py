@@ -321,7 +321,7 @@ class QLearningController:
             fresh, queues = 0, 0.0  # how many neighbours' T_j arrived, and their sum
             for sender in self._senders_to.get(tls_id, ()):
                 status = board.get(sender)
-                if status is None or time - status.sent_at > max_age:
+                if status is None or time - status.sent_at > max_age:  # _fresh, inline: hot
                     continue
                 if sender in neighbours:
                     fresh += 1
@@ -343,28 +343,21 @@ class QLearningController:
         self, plan: DownstreamPlan, snapshot: IntersectionSnapshot, time: float
     ) -> tuple[int, ...] | None:
         """What the phase state would read from :meth:`_inbox`'s messages, in place."""
-        board, max_age = self._board, self._max_age_s
-        assert board is not None
-        fresh = []
-        for sender in plan.senders:
-            status = board.get(sender)
-            fresh.append(
-                status.snapshot if status is not None and time - status.sent_at <= max_age else None
-            )
-        return plan.downstream(snapshot, fresh)
+        fresh = [self._fresh(sender, time) for sender in plan.senders]
+        return plan.downstream(snapshot, [s.snapshot if s is not None else None for s in fresh])
+
+    def _fresh(self, sender: str, time: float) -> _Status | None:
+        """``sender``'s latest status on the board, unless older than the messages' max age."""
+        assert self._board is not None
+        status = self._board.get(sender)
+        return status if status is not None and time - status.sent_at <= self._max_age_s else None
 
     def _inbox(self, tls_id: str, time: float) -> tuple[NeighbourMessage, ...]:
         """What the bus's inbox would hold for ``tls_id``: the latest message of every
         intersection that sends to it, by sender, if not too old."""
-        board, max_age = self._board, self._max_age_s
-        assert board is not None
         compact = self.settings.state != "queues"
-        messages = []
-        for sender in self._senders_to.get(tls_id, ()):
-            status = board.get(sender)
-            if status is not None and time - status.sent_at <= max_age:
-                messages.append(status.message(compact))
-        return tuple(messages)
+        fresh = (self._fresh(sender, time) for sender in self._senders_to.get(tls_id, ()))
+        return tuple(status.message(compact) for status in fresh if status is not None)
 
     def _count_fresh(self, inter: Intersection, messages: tuple[NeighbourMessage, ...]) -> None:
         self._count_neighbour_step(
