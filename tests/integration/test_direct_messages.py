@@ -9,6 +9,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from crosslight.control.options import ControllerOptions
 from crosslight.control.qlearning import QLearningController
 from crosslight.experiment.runner import RunSettings, run
 from crosslight.scenarios.base import PedRate
@@ -16,10 +17,12 @@ from crosslight.scenarios.base import PedRate
 pytestmark = pytest.mark.integration
 
 
-def _run(tmp_path: Path, name: str) -> tuple[dict[str, int], pd.DataFrame, pd.DataFrame, bytes]:
+def _run(
+    tmp_path: Path, name: str, options: ControllerOptions
+) -> tuple[dict[str, int], pd.DataFrame, pd.DataFrame, bytes]:
     settings = RunSettings(
         controller="maql", ped_rate=PedRate.HIGH, seed=3, duration_s=300, train_days=1,
-        save_policy=tmp_path / f"{name}.npz",
+        save_policy=tmp_path / f"{name}.npz", options=options,
     )  # fmt: skip
     run_dir = run(settings, tmp_path / name)
     meta = json.loads((run_dir / "run.json").read_text())
@@ -31,12 +34,21 @@ def _run(tmp_path: Path, name: str) -> tuple[dict[str, int], pd.DataFrame, pd.Da
     )
 
 
+@pytest.mark.parametrize(
+    "options",
+    [
+        ControllerOptions(),
+        # the in-place step writes equation (1) out: its other weights and per-person form
+        ControllerOptions(weights="0.5,0.2,0.3", per_person=True),
+    ],
+    ids=["defaults", "weights-per-person"],
+)
 def test_reading_the_status_in_place_is_the_bus_run(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, options: ControllerOptions
 ) -> None:
-    direct = _run(tmp_path, "direct")
+    direct = _run(tmp_path, "direct", options)
     monkeypatch.setattr(QLearningController, "direct_messages", False)
-    through_bus = _run(tmp_path, "bus")
+    through_bus = _run(tmp_path, "bus", options)
     stats, training, series, policy = direct
     assert stats["neighbour_steps"] > 0 and stats["decisions"] > 0  # messages were read
     assert stats == through_bus[0]

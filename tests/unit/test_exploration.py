@@ -176,3 +176,20 @@ def test_the_plain_float_choice_is_the_array_one_draw_for_draw(
         index = _legal_index(legal, len(q))
         assert _best_of(values, legal, plain) == _argmax_random_tie(values[index], index, array)
     assert plain.random() == array.random()
+
+
+@given(
+    options=st.lists(st.integers(-5, 50), min_size=1, max_size=12),
+    seed=st.integers(0, 2**32 - 1),
+)
+@settings(max_examples=200, deadline=None)
+def test_a_uniform_pick_is_numpys_choice_draw_for_draw(options: list[int], seed: int) -> None:
+    """The learners' uniform draw gives what ``rng.choice`` gives and leaves the generator
+    where it leaves it: a NumPy release that changed ``choice`` fails here, not in a
+    training that silently stops reproducing."""
+    from crosslight.learn.exploration import uniform_pick
+
+    ours, numpys = np.random.default_rng(seed), np.random.default_rng(seed)
+    for _ in range(4):
+        assert uniform_pick(options, ours) == int(numpys.choice(options))
+    assert ours.bit_generator.state == numpys.bit_generator.state

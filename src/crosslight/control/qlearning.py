@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from crosslight.comm.bus import InProcessBus, MessageBus, NeighbourMessage, mean_incoming_queue
+from crosslight.comm.bus import InProcessBus, MessageBus, NeighbourMessage
 from crosslight.control.actions import ActionSet
 from crosslight.control.base import Observation
 from crosslight.control.compact_state import (
@@ -46,14 +46,13 @@ from crosslight.control.options import STATE_KINDS, ControllerOptions
 from crosslight.control.phase_state import PhaseChoices, PhaseEncoder, PhaseStateSettings
 from crosslight.control.reward import (
     RewardWeights,
-    equation_1,
     pedestrian_aware_reward,
     vehicle_queue_reward,
 )
 from crosslight.control.state import StateEncoder, parse_bin_edges
 from crosslight.errors import ConfigError
 from crosslight.learn.agent import QAgent, spawn_rngs
-from crosslight.learn.exploration import Exploration, make_exploration
+from crosslight.learn.exploration import Exploration, make_exploration, uniform_pick
 from crosslight.learn.policy import load_policy, save_policy
 from crosslight.learn.qtable import QTable
 from crosslight.learn.schedules import day_epsilon, make_learning_rate
@@ -190,6 +189,8 @@ class QLearningController:
         # delay, no loss, no faults): each intersection's latest status, read in place
         self._board: dict[str, _Status] | None = None
         self._senders_to: dict[str, tuple[str, ...]] = {}
+        # per receiver, its senders that are its neighbours (whose T_j eq. (1) counts)
+        self._neighbour_senders: dict[str, tuple[str, ...]] = {}
         # direct messages, phase state: each receiver's neighbour loads, worked out once
         self._downstream: dict[str, DownstreamPlan] = {}
         self._max_age_s = math.inf
@@ -225,6 +226,12 @@ class QLearningController:
             self._board = {} if direct and self.direct_messages else None
             self._max_age_s = max_age_s
             self._senders_to = _senders_to(network)
+            self._neighbour_senders = {
+                tls_id: tuple(
+                    k for k in self._senders_to.get(tls_id, ()) if k in network[tls_id].neighbours
+                )
+                for tls_id in network.ids
+            }
             if self._board is not None and s.state == "phase" and s.phase.neighbour_downstream:
                 self._downstream = {
                     tls_id: DownstreamPlan.build(
@@ -301,42 +308,73 @@ class QLearningController:
         """:meth:`decide` where the bus has no delay, loss or faults: the same messages,
         rewards and counts as publishing to and reading from it (a test runs both), but a
         step reads each neighbour's latest status in place, and the messages themselves are
-        made only for an intersection that decides."""
+        made only for an intersection that decides.
+
+        Every intersection-step passes here, so the step's work is written out in one loop:
+        equation (1) as :func:`~crosslight.control.reward.equation_1` computes it (the same
+        operations in the same order: the same floats), :meth:`_record_step`'s bookkeeping,
+        the neighbour-step counts of :meth:`_count_neighbour_step`."""
         board = self._board
         assert board is not None
+        agents = self._agents
+        local_queues: list[int] = []  # Σ_j q_ji of each intersection, in observation order
         for tls_id, obs in observations.items():
             snap = obs.snapshot
-            inter = self._agents[tls_id].intersection
-            board[tls_id] = _Status(
-                snap.time, mean_incoming_queue(snap, inter.degree), obs.signal.action, snap, inter
-            )
+            inter = agents[tls_id].intersection
+            local = sum(snap.veh_queue)
+            local_queues.append(local)
+            # T_j = (1/|N_j|) Σ_k q_kj, as mean_incoming_queue computes it
+            board[tls_id] = _Status(snap.time, local / inter.degree, obs.signal.action, snap, inter)
         s = self.settings
-        weights, per_person, pedestrians = s.weights, s.per_person, s.pedestrians
+        w1, w2, w3 = s.weights.w1, s.weights.w2, s.weights.w3
+        pedestrians, per_person = s.pedestrians, s.per_person
+        interval = s.decision_interval_s
         max_age = self._max_age_s
+        neighbour_senders = self._neighbour_senders
+        neighbour_steps = stale_steps = local_only_steps = 0
+        day_reward, day_steps = self._day_reward, self._day_steps
         proposals: dict[str, int] = {}
-        for tls_id, obs in observations.items():
-            run = self._agents[tls_id]
-            inter = run.intersection
-            neighbours = inter.neighbours
-            fresh, queues = 0, 0.0  # how many neighbours' T_j arrived, and their sum
-            for sender in self._senders_to.get(tls_id, ()):
-                status = board.get(sender)
-                if status is None or time - status.sent_at > max_age:  # _fresh, inline: hot
-                    continue
-                if sender in neighbours:
+        try:  # what the loop counted stays counted if a decision raises (the watchdog goes on)
+            for (tls_id, obs), local in zip(observations.items(), local_queues, strict=True):
+                run = agents[tls_id]
+                inter = run.intersection
+                degree = inter.degree
+                fresh, queues = 0, 0.0  # how many neighbours' T_j arrived, and their sum
+                senders = neighbour_senders[tls_id]
+                for sender in senders:
+                    status = board.get(sender)
+                    if status is None or time - status.sent_at > max_age:  # _fresh, inline: hot
+                        continue
                     fresh += 1
                     queues += status.mean_queue
-            if neighbours:
-                self._count_neighbour_step(inter, fresh)
-            snap = obs.snapshot
-            reward = equation_1(
-                inter.degree, snap.veh_queue, (queues,),
-                snap.ped_waiting if pedestrians else (), weights, per_person=per_person,
-            )  # fmt: skip
-            if self._record_step(run, obs, time, reward):
-                plan = self._downstream.get(tls_id)
-                messages = self._inbox(tls_id, time) if plan is None else ()
-                proposals[tls_id] = self._decide_now(run, obs, messages, time, plan)
+                if inter.neighbours:  # _count_neighbour_step
+                    neighbour_steps += 1
+                    if fresh < len(inter.neighbours):
+                        stale_steps += 1
+                        if fresh == 0:
+                            local_only_steps += 1
+                snap = obs.snapshot
+                people = sum(left + right for left, right in snap.ped_waiting) if pedestrians else 0
+                ped_divisor = degree if per_person else 2 * degree
+                reward = -(w1 * local / degree + w2 * queues / degree + w3 * people / ped_divisor)
+                # _record_step
+                run.reward_sum += reward
+                run.reward_steps += 1
+                run.discounted.add(reward)
+                day_reward += reward
+                day_steps += 1
+                if run.clock is not None:
+                    run.clock.update(time, snap.signal_state)
+                if time - run.last_decision >= interval and obs.signal.may_switch:
+                    plan = self._downstream.get(tls_id)
+                    messages = self._inbox(tls_id, time) if plan is None else ()
+                    proposals[tls_id] = self._decide_now(run, obs, messages, time, plan)
+        finally:
+            self._day_reward, self._day_steps = day_reward, day_steps
+            counts = self._counts
+            counts["neighbour_steps"] += neighbour_steps
+            counts["stale_neighbour_steps"] += stale_steps
+            counts["local_only_steps"] += local_only_steps
         return proposals
 
     def _neighbour_loads(
@@ -510,7 +548,7 @@ class QLearningController:
         rng = self._explore_rng
         if not self.settings.greedy and rng is not None and rng.random() < self._epsilon_today:
             self._counts["explored"] += 1
-            return int(rng.choice(options))
+            return uniform_pick(options, rng)
         return None
 
     def end_day(self) -> None:

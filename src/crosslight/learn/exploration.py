@@ -40,6 +40,14 @@ def _argmax_random_tie(
     return int(legal[best[0] if best.size == 1 else rng.choice(best)])
 
 
+def uniform_pick(options: Sequence[int], rng: np.random.Generator) -> int:
+    """One of ``options`` uniformly at random: ``int(rng.choice(options))``, the same value and
+    the same draw from ``rng`` (a test checks both), without ``choice``'s conversion of the
+    options to an array (about 5 µs against 1 µs: a learner draws thousands of times a
+    simulated hour)."""
+    return int(options[int(rng.integers(0, len(options)))])
+
+
 def _legal_list(legal: Sequence[int], n_actions: int) -> list[int]:
     """The legal actions, checked: none is an error, as is one outside 0..n_actions-1."""
     if len(legal) == 0:
@@ -58,7 +66,7 @@ def _best_of(q_values: npt.NDArray[np.float64], legal: list[int], rng: np.random
     scores = [row[a] for a in legal]
     top = max(scores)
     best = [k for k, v in enumerate(scores) if v == top]
-    return legal[best[0] if len(best) == 1 else int(rng.choice(best))]
+    return legal[best[0] if len(best) == 1 else uniform_pick(best, rng)]
 
 
 class Exploration(Protocol):
@@ -116,7 +124,7 @@ class EpsilonGreedy:
     ) -> int:
         index = _legal_list(legal, q_values.shape[0])
         if rng.random() < self.epsilon(step):
-            return int(rng.choice(index))
+            return uniform_pick(index, rng)
         return _best_of(q_values, index, rng)
 
 
