@@ -1,5 +1,6 @@
 """The observer's totals (what a run of SUMO's own programs records) agree with its
-snapshots on real SUMO, through both backends' adapters."""
+snapshots on real SUMO, through both backends' adapters, and so do the totals it works out
+while making them (what a driven run records)."""
 
 from __future__ import annotations
 
@@ -29,5 +30,6 @@ def test_totals_add_up_the_snapshots_every_step(
             assert totals.veh_queue == [snaps[i].total_veh_queue for i in ids]
             assert totals.ped_waiting == [snaps[i].total_ped_waiting for i in ids]
             assert totals.ped_crossing == [sum(snaps[i].ped_crossing) for i in ids]
+            assert observer.step_totals == totals  # the same, worked out while observing
             queued += sum(totals.veh_queue)
     assert queued > 100  # real queues, not an empty network

@@ -157,6 +157,7 @@ def test_observer_totals_add_up_the_snapshots() -> None:
         assert totals.veh_queue == [snaps["C"].total_veh_queue]
         assert totals.ped_waiting == [snaps["C"].total_ped_waiting] == [1]
         assert totals.ped_crossing == [sum(snaps["C"].ped_crossing)]
+        assert observer.step_totals == totals
 
 
 def test_the_time_series_parquet_reads_back_as_its_frame(tmp_path: Path) -> None:

@@ -283,8 +283,9 @@ class Shield:
             return SignalStatus(self._target, self._stage, 0.0, False, (self._target,))
         a = self._current
         elapsed = time - self._green_start
-        occ = self._occupancy(snapshot) if snapshot is not None else self._occ
-        may = elapsed >= self._min_green and self._free_to_leave(a, time, occ)
+        may = elapsed >= self._min_green and self._free_to_leave(
+            a, time, self._occupancy(snapshot) if snapshot is not None else self._occ
+        )  # the crossings' occupancy read only once min green is over
         return SignalStatus(a, Stage.GREEN, elapsed, may, self._successors[a])
 
     def step(self, time: float, proposal: int | None, snapshot: IntersectionSnapshot) -> str:

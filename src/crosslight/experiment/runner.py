@@ -457,9 +457,8 @@ class Day:
                 now = sim.time
                 if drives:
                     snaps = observer.observe()
-                    veh = [snaps[i].total_veh_queue for i in ids]
-                    ped = [snaps[i].total_ped_waiting for i in ids]
-                    crossing = [sum(snaps[i].ped_crossing) for i in ids] if keep else veh
+                    totals = observer.step_totals
+                    veh, ped, crossing = totals.veh_queue, totals.ped_waiting, totals.ped_crossing
                 else:  # SUMO runs its programs: the time series needs only the totals
                     totals = observer.totals()
                     veh, ped, crossing = totals.veh_queue, totals.ped_waiting, totals.ped_crossing

@@ -178,6 +178,7 @@ class Observer:
                 for area in (left, right):
                     self._end_owners.setdefault((area, crossing), []).append(position)
                 self._crossing_owners.append((position, crossing))
+        self._step_totals: NetworkTotals | None = None
         sim.watch(list(lanes), edges)
 
     def totals(self) -> NetworkTotals:
@@ -234,6 +235,9 @@ class Observer:
         links = _StepLinks(self, halting, vehicles)
         result: dict[str, IntersectionSnapshot] = {}
         make, signal_state = IntersectionSnapshot.from_step, sim.signal_state
+        veh_totals: list[int] = []
+        ped_totals = [0] * self._n_inters
+        crossing_totals = [0] * self._n_inters
         for position, (tls_id, approaches, crosswalks) in enumerate(self._step_plans):
             if crosswalks:
                 ped_waiting = tuple(
@@ -244,19 +248,26 @@ class Observer:
                     for crossing, left, right in crosswalks
                 )
                 ped_crossing = tuple(len(persons.get(c, ())) for c, _, _ in crosswalks)
+                ped_totals[position] = sum(left + right for left, right in ped_waiting)
+                crossing_totals[position] = sum(ped_crossing)
             else:  # no crosswalk: nobody waits or crosses (what the two tuples would be)
                 ped_waiting = ped_crossing = ()
+            queue = tuple(queue_list[approaches])
+            veh_totals.append(sum(queue))
             result[tls_id] = make(
-                now,
-                tls_id,
-                tuple(queue_list[approaches]),
-                ped_waiting,
-                ped_crossing,
-                signal_state(tls_id),
-                links,
-                position,
+                now, tls_id, queue, ped_waiting, ped_crossing, signal_state(tls_id), links, position
             )
+        self._step_totals = NetworkTotals(veh_totals, ped_totals, crossing_totals)
         return result
+
+    @property
+    def step_totals(self) -> NetworkTotals:
+        """The last :meth:`observe`'s per-intersection totals, in network order: the sums
+        of its snapshots' ``total_veh_queue``, ``total_ped_waiting`` and ``ped_crossing``,
+        worked out while they were made."""
+        if self._step_totals is None:
+            raise RuntimeError("step_totals before the first observe()")
+        return self._step_totals
 
     def link_lists(
         self, halting: npt.NDArray[np.int64], vehicles: npt.NDArray[np.int64]
