@@ -359,14 +359,19 @@ class LibsumoSimulation(Simulation):
         """(halting, vehicles) on every watched lane, in :meth:`watch` order, as arrays.
 
         Calls the compiled getters directly: the Python wrappers around them cost as much as
-        the calls themselves at 200+ lanes per step.
+        the calls themselves at 200+ lanes per step. The halting count is asked only of a
+        lane with a vehicle on it: SUMO counts a lane's halting vehicles among the vehicles
+        its vehicle count counts (both walk the lane's own vehicles), so an empty lane has
+        none, and about four lane-steps in five are empty on the RESCO maps (a test reads
+        both counts of every lane against the getters on a real run).
         """
         lanes = self._watched_lanes
-        n = len(lanes)
-        return (
-            np.fromiter(map(self._lane_halting, lanes), np.int64, n),
-            np.fromiter(map(self._lane_vehicles, lanes), np.int64, n),
-        )
+        vehicles = list(map(self._lane_vehicles, lanes))
+        occupied = itertools.compress(lanes, vehicles)  # the lanes with a vehicle, in order
+        where = np.fromiter(itertools.compress(range(len(lanes)), vehicles), dtype=np.int64)
+        halting = np.zeros(len(lanes), dtype=np.int64)
+        halting[where] = np.fromiter(map(self._lane_halting, occupied), np.int64, len(where))
+        return halting, np.array(vehicles, dtype=np.int64)
 
     def halting_sums(self, groups: Sequence[Sequence[str]]) -> list[int]:
         """Halting vehicles summed over each group of lanes, one compiled getter per lane
