@@ -318,6 +318,7 @@ class LibsumoSimulation(Simulation):
         self._lane_vehicles = self._getter("lane", "getLastStepVehicleNumber")
         self._next_switch = self._getter("trafficlight", "getNextSwitch")
         self._get_time = self._getter("simulation", "getTime")
+        self._watched_array = np.array(self._watched_lanes, dtype=object)  # see watch
         # tls id -> (state shown, when SUMO next runs its switch): see signal_state
         self._shown: dict[str, tuple[str, float]] = {}
         self._now = float(self._get_time())
@@ -366,12 +367,16 @@ class LibsumoSimulation(Simulation):
         both counts of every lane against the getters on a real run).
         """
         lanes = self._watched_lanes
-        vehicles = list(map(self._lane_vehicles, lanes))
-        occupied = itertools.compress(lanes, vehicles)  # the lanes with a vehicle, in order
-        where = np.fromiter(itertools.compress(range(len(lanes)), vehicles), dtype=np.int64)
+        vehicles = np.fromiter(map(self._lane_vehicles, lanes), np.int64, len(lanes))
+        where = np.flatnonzero(vehicles)  # the lanes with a vehicle on them
         halting = np.zeros(len(lanes), dtype=np.int64)
+        occupied = self._watched_array[where]
         halting[where] = np.fromiter(map(self._lane_halting, occupied), np.int64, len(where))
-        return halting, np.array(vehicles, dtype=np.int64)
+        return halting, vehicles
+
+    def watch(self, lanes: Sequence[str], edges: Sequence[str]) -> None:
+        super().watch(lanes, edges)
+        self._watched_array = np.array(self._watched_lanes, dtype=object)  # for lane_counts
 
     def halting_sums(self, groups: Sequence[Sequence[str]]) -> list[int]:
         """Halting vehicles summed over each group of lanes, one compiled getter per lane
