@@ -7,8 +7,8 @@ one invocation, whole processes alternating run by run:
   training day of 3,600 s (``role="train"``, ``--train-days 1``): the path ``compare`` trains
   on. The day writes no SUMO outputs (no tripinfo, no detectors, no time series); it does
   write the training run's checkpoint, policy and ``training.csv``. SUMO runs with
-  crosslight's own settings (emissions device on every vehicle, junction collision checks,
-  teleport after 300 s).
+  crosslight's settings for a day without outputs (teleport after 300 s, collisions warned;
+  no emissions device and no junction collision checks, which only feed the outputs).
 - **sumo-rl QL, one episode**: the loop of sumo-rl's own tabular Q-learning example
   (``SumoEnvironment`` through libsumo, ``LIBSUMO_AS_TRACI=1``; one ``QLAgent`` per traffic
   light with ``EpsilonGreedy``; ``delta_time`` 5, ``min_green`` 5, its default reward and
