@@ -193,3 +193,25 @@ def test_a_uniform_pick_is_numpys_choice_draw_for_draw(options: list[int], seed:
     for _ in range(4):
         assert uniform_pick(options, ours) == int(numpys.choice(options))
     assert ours.bit_generator.state == numpys.bit_generator.state
+
+
+@given(
+    q=st.lists(st.sampled_from([-2.0, -0.5, 0.0, 0.0, 1.5, 3.0]), min_size=1, max_size=8),
+    epsilon=st.sampled_from([0.0, 0.05, 0.3, 1.0]),
+    seed=st.integers(0, 2**32 - 1),
+)
+@settings(max_examples=200, deadline=None)
+def test_epsilon_greedy_among_a_list_is_its_array_choice_draw_for_draw(
+    q: list[float], epsilon: float, seed: int
+) -> None:
+    from crosslight.learn.exploration import EpsilonGreedy
+    from crosslight.learn.schedules import Constant
+
+    strategy = EpsilonGreedy(Constant(epsilon))
+    listed, array = np.random.default_rng(seed), np.random.default_rng(seed)
+    visits = np.zeros(len(q), dtype=np.int64)
+    for step in range(6):  # ties (equal values) and exploring draws alike
+        assert strategy.choose_among(q, step, listed) == strategy.choose(
+            np.array(q), visits, range(len(q)), step, array
+        )
+    assert listed.bit_generator.state == array.bit_generator.state

@@ -52,7 +52,12 @@ from crosslight.control.reward import (
 from crosslight.control.state import StateEncoder, parse_bin_edges
 from crosslight.errors import ConfigError
 from crosslight.learn.agent import QAgent, spawn_rngs
-from crosslight.learn.exploration import Exploration, make_exploration, uniform_pick
+from crosslight.learn.exploration import (
+    EpsilonGreedy,
+    Exploration,
+    make_exploration,
+    uniform_pick,
+)
 from crosslight.learn.policy import load_policy, save_policy
 from crosslight.learn.qtable import QTable
 from crosslight.learn.schedules import day_epsilon, make_learning_rate
@@ -522,10 +527,14 @@ class QLearningController:
                 best = [i for i in tried if values[i] == top]
                 chosen = choices.max_pressure_among(best, obs.signal.action, len(run.action_set))
         else:
-            chosen = agent.exploration.choose(
-                np.array(values), np.array(visits, dtype=np.int64), positions, agent.decisions,
-                agent.rng,
-            )  # fmt: skip
+            exploration = agent.exploration
+            if isinstance(exploration, EpsilonGreedy):  # the default: no arrays to make
+                chosen = exploration.choose_among(values, agent.decisions, agent.rng)
+            else:
+                chosen = exploration.choose(
+                    np.array(values), np.array(visits, dtype=np.int64), positions,
+                    agent.decisions, agent.rng,
+                )  # fmt: skip
             agent.decisions += 1
         if chosen is None:
             counts["fallback"] += 1

@@ -127,6 +127,18 @@ class EpsilonGreedy:
             return uniform_pick(index, rng)
         return _best_of(q_values, index, rng)
 
+    def choose_among(self, values: Sequence[float], step: int, rng: np.random.Generator) -> int:
+        """:meth:`choose` with every one of ``values`` legal, on plain floats: the position
+        ``choose(np.array(values), …, range(len(values)), step, rng)`` returns, with the same
+        draws (a test checks both), for a learner that has its values as a list."""
+        if not values:
+            raise ValueError("no legal action to choose from")
+        if rng.random() < self.epsilon(step):
+            return int(rng.integers(0, len(values)))  # uniform_pick over range(len(values))
+        top = max(values)
+        best = [k for k, v in enumerate(values) if v == top]
+        return best[0] if len(best) == 1 else uniform_pick(best, rng)
+
 
 def q_spread(q_values: npt.NDArray[np.float64], legal: Sequence[int]) -> float:
     """max − min of Q(s, ·) over the legal actions: the scale exploration is measured in."""
