@@ -318,6 +318,8 @@ class LibsumoSimulation(Simulation):
         self._lane_vehicles = self._getter("lane", "getLastStepVehicleNumber")
         self._next_switch = self._getter("trafficlight", "getNextSwitch")
         self._get_time = self._getter("simulation", "getTime")
+        self._min_expected = self._getter("simulation", "getMinExpectedNumber")
+        self._emergency_stops = self._getter("simulation", "getEmergencyStoppingVehiclesNumber")
         self._watched_array = np.array(self._watched_lanes, dtype=object)  # see watch
         # tls id -> (state shown, when SUMO next runs its switch): see signal_state
         self._shown: dict[str, tuple[str, float]] = {}
@@ -327,6 +329,16 @@ class LibsumoSimulation(Simulation):
     def step(self) -> None:
         self.conn.simulationStep()
         self._now = float(self._get_time())
+
+    def is_done(self) -> bool:
+        if self._conn is None:
+            return super().is_done()  # not running: the base class's error
+        return self._now >= self.config.end_s or self._min_expected() <= 0
+
+    def emergency_stops(self) -> int:
+        if self._conn is None:
+            return super().emergency_stops()  # not running: the base class's error
+        return int(self._emergency_stops())
 
     @property
     def time(self) -> float:
