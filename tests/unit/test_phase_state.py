@@ -15,6 +15,8 @@ from _hand_made import (
     reset_on_plus_pair,
     snapshot_for,
 )
+from hypothesis import given
+from hypothesis import strategies as st
 
 from crosslight.control.actions import build_action_set
 from crosslight.control.base import Observation, SignalStatus, Stage
@@ -237,3 +239,13 @@ def test_a_frozen_policy_that_values_every_candidate_alike_acts_as_max_pressure(
         assert proposals == expected
         assert set(expected.values()) == {EW_THROUGH}  # and not NS_LEFTS, the lowest
     assert frozen.stats()["fallback"] == 0  # decided by the table, not the fallback
+
+
+@given(st.lists(st.sampled_from([-3.5, -1.0, 0.0, 0.5, 2.0, 2.0, 7.25]), max_size=6))
+def test_advantages_are_each_pressure_over_the_largest_other(pressures: list[float]) -> None:
+    """The one-pass advantages are the definition's: p_i − max_{j≠i} p_j, float for float."""
+    expected = tuple(
+        p - max(q for j, q in enumerate(pressures) if j != i) if len(pressures) > 1 else 0.0
+        for i, p in enumerate(pressures)
+    )
+    assert advantages(pressures) == expected

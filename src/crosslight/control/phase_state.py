@@ -135,12 +135,17 @@ class PhaseChoices:
 
 
 def advantages(pressures: Sequence[float]) -> tuple[float, ...]:
-    """Each candidate's pressure minus the largest of the others' (0 for a lone candidate)."""
-    result = []
-    for i, p in enumerate(pressures):
-        others = [q for j, q in enumerate(pressures) if j != i]
-        result.append(p - max(others) if others else 0.0)
-    return tuple(result)
+    """Each candidate's pressure minus the largest of the others' (0 for a lone candidate).
+
+    The largest of the others is the largest of all, but for the (first) candidate that has
+    it, whose others' largest is the second largest: one pass, not one per candidate."""
+    n = len(pressures)
+    if n < 2:
+        return (0.0,) * n
+    first = max(range(n), key=pressures.__getitem__)
+    top = pressures[first]
+    second = max(p for j, p in enumerate(pressures) if j != first)
+    return tuple(p - (second if i == first else top) for i, p in enumerate(pressures))
 
 
 def served_queue(queues: dict[str, float], intersection: Intersection, green: str) -> float:
@@ -344,8 +349,15 @@ class PhaseEncoder:
             total = 0.0
             for k, downs, weight in self._terms[b]:
                 up = float(present[k] + feeding[k]) if k >= 0 else 0.0
-                floats = [float(down[d]) if d is not None and d < n_down else 0.0 for d in downs]
-                total += weight * (up - sum(floats) / len(floats))  # once per lane
+                if len(downs) == 1:  # the usual lane: one to-lane, its count is the mean
+                    d = downs[0]
+                    mean = float(down[d]) if d is not None and d < n_down else 0.0
+                else:
+                    floats = [
+                        float(down[x]) if x is not None and x < n_down else 0.0 for x in downs
+                    ]
+                    mean = sum(floats) / len(floats)
+                total += weight * (up - mean)  # once per lane
             pressures[b] = total
         advantage = advantages([pressures[b] for b in candidates])
         queues = [0.0] * self._queue_lanes  # lane_upstream_queues(..., "halting")'s values
