@@ -458,10 +458,9 @@ class Day:
                 if drives:
                     snaps = observer.observe()
                     totals = observer.step_totals
-                    veh, ped, crossing = totals.veh_queue, totals.ped_waiting, totals.ped_crossing
                 else:  # SUMO runs its programs: the time series needs only the totals
                     totals = observer.totals()
-                    veh, ped, crossing = totals.veh_queue, totals.ped_waiting, totals.ped_crossing
+                veh, ped, crossing = totals.veh_queue, totals.ped_waiting, totals.ped_crossing
                 t2 = clock()
                 if drives:
                     actions = self._control(sim, now, snaps, last_state)

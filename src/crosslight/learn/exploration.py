@@ -63,10 +63,14 @@ def _best_of(q_values: npt.NDArray[np.float64], legal: list[int], rng: np.random
     the same draws from ``rng`` (a test checks both), without numpy's per-call cost on a
     handful of values (a learner chooses thousands of times a simulated hour)."""
     row = q_values.tolist()
-    scores = [row[a] for a in legal]
+    return legal[_best_position([row[a] for a in legal], rng)]
+
+
+def _best_position(scores: Sequence[float], rng: np.random.Generator) -> int:
+    """The position of the highest of ``scores``; ties broken uniformly at random."""
     top = max(scores)
     best = [k for k, v in enumerate(scores) if v == top]
-    return legal[best[0] if len(best) == 1 else uniform_pick(best, rng)]
+    return best[0] if len(best) == 1 else uniform_pick(best, rng)
 
 
 class Exploration(Protocol):
@@ -135,9 +139,7 @@ class EpsilonGreedy:
             raise ValueError("no legal action to choose from")
         if rng.random() < self.epsilon(step):
             return int(rng.integers(0, len(values)))  # uniform_pick over range(len(values))
-        top = max(values)
-        best = [k for k, v in enumerate(values) if v == top]
-        return best[0] if len(best) == 1 else uniform_pick(best, rng)
+        return _best_position(values, rng)
 
 
 def q_spread(q_values: npt.NDArray[np.float64], legal: Sequence[int]) -> float:
