@@ -9,7 +9,7 @@ import pytest
 from _shield_fixtures import plus, snapshot
 
 from crosslight.control.actions import build_action_set
-from crosslight.control.base import Stage
+from crosslight.control.base import Observation, Stage
 from crosslight.control.shield import (
     Shield,
     ShieldCheck,
@@ -360,3 +360,20 @@ def test_timing_profile_parses_and_rejects() -> None:
     assert parse_timing(" Program ") is TimingProfile.PROGRAM
     with pytest.raises(ConfigError, match="--timing must be one of mutcd, program"):
         parse_timing("fast")
+
+
+def test_a_deferred_observation_reads_the_status_before_the_step_and_never_after() -> None:
+    inter = plus()
+    shield = Shield(inter, build_action_set(inter, 4), ShieldConfig())
+    crossing = snapshot(inter, 0.0, crossing=(1, 0, 0, 0))
+    for t in range(40):  # through a green and a change, with someone on a crossing
+        now, snap = float(t), (crossing if t % 7 == 0 else snapshot(inter, t))
+        deferred = Observation.deferred(snap, shield.status_action, shield, now)
+        eager = Observation(snap, shield.status(now, snap))
+        assert deferred.action == eager.action == eager.signal.action
+        assert deferred.signal == eager.signal and deferred == eager
+        late = Observation.deferred(snap, shield.status_action, shield, now)
+        shield.step(now, EW_THROUGH if t == 12 else None, snap)
+        assert deferred.signal == eager.signal  # read before the step: kept
+        with pytest.raises(RuntimeError, match="after the shield stepped"):
+            _ = late.signal

@@ -48,12 +48,64 @@ class SignalStatus:
     legal_next: tuple[int, ...]  # actions the shield accepts as the next green (incl. current)
 
 
-@dataclass(frozen=True, slots=True)
-class Observation:
-    """A controller's whole view of one intersection at one step."""
+class StatusSource(Protocol):
+    """Where an :class:`Observation` made by :meth:`Observation.deferred` reads its status:
+    the intersection's shield, before it takes the step's proposal."""
 
-    snapshot: IntersectionSnapshot
-    signal: SignalStatus
+    def status_before_step(self, time: float, snapshot: IntersectionSnapshot) -> SignalStatus:
+        """``status(time, snapshot)``; an error once the shield has stepped at ``time``."""
+        ...
+
+
+class Observation:
+    """A controller's whole view of one intersection at one step: the snapshot, and what the
+    shield tells (``signal``) with the action it shows or changes to (``action``, the same
+    as ``signal.action``).
+
+    The runner makes each step's observations with :meth:`deferred`: the shield's status is
+    worked out when a controller first reads ``signal``. A learner between decisions reads
+    only the action (its neighbours' messages carry it), so most intersection-steps need
+    no status at all. The status is the one before the shield takes the step's proposal:
+    reading it after the shield has stepped is an error, never a later status.
+    """
+
+    __slots__ = ("_signal", "_source", "_time", "action", "snapshot")
+
+    def __init__(self, snapshot: IntersectionSnapshot, signal: SignalStatus) -> None:
+        self.snapshot = snapshot
+        self.action = signal.action
+        self._signal: SignalStatus | None = signal
+        self._source: StatusSource | None = None
+        self._time = 0.0
+
+    @classmethod
+    def deferred(
+        cls, snapshot: IntersectionSnapshot, action: int, source: StatusSource, time: float
+    ) -> Observation:
+        """An observation whose status ``source`` gives at ``time`` when first read;
+        ``action``: what that status's action will be."""
+        obs = cls.__new__(cls)
+        obs.snapshot, obs.action = snapshot, action
+        obs._signal, obs._source, obs._time = None, source, time
+        return obs
+
+    @property
+    def signal(self) -> SignalStatus:
+        signal = self._signal
+        if signal is None:
+            assert self._source is not None
+            signal = self._signal = self._source.status_before_step(self._time, self.snapshot)
+        return signal
+
+    def __repr__(self) -> str:
+        return f"Observation({self.snapshot!r}, {self.signal!r})"
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Observation):
+            return NotImplemented
+        return (self.snapshot, self.signal) == (other.snapshot, other.signal)
+
+    __hash__ = None  # type: ignore[assignment]
 
 
 @runtime_checkable

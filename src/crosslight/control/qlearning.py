@@ -256,7 +256,7 @@ class QLearningController:
                 inter = self._agents[tls_id].intersection
                 loads = SenderLoads(inter, obs.snapshot) if compact else ()
                 message = NeighbourMessage.from_snapshot(
-                    obs.snapshot, inter.degree, obs.signal.action, loads
+                    obs.snapshot, inter.degree, obs.action, loads
                 )
                 bus.publish(message, inter.neighbours)
         proposals: dict[str, int] = {}
@@ -328,8 +328,14 @@ class QLearningController:
             inter = agents[tls_id].intersection
             local = sum(snap.veh_queue)
             local_queues.append(local)
-            # T_j = (1/|N_j|) Σ_k q_kj, as mean_incoming_queue computes it
-            board[tls_id] = _Status(snap.time, local / inter.degree, obs.signal.action, snap, inter)
+            # T_j = (1/|N_j|) Σ_k q_kj, as mean_incoming_queue computes it; the intersection's
+            # entry renewed in place (what a new _Status would hold)
+            status = board.get(tls_id)
+            if status is None:
+                board[tls_id] = _Status(snap.time, local / inter.degree, obs.action, snap, inter)
+            else:
+                status.sent_at, status.mean_queue = snap.time, local / inter.degree
+                status.action, status.snapshot, status._message = obs.action, snap, None
         s = self.settings
         w1, w2, w3 = s.weights.w1, s.weights.w2, s.weights.w3
         pedestrians, per_person = s.pedestrians, s.per_person
@@ -359,7 +365,10 @@ class QLearningController:
                         if fresh == 0:
                             local_only_steps += 1
                 snap = obs.snapshot
-                people = sum(left + right for left, right in snap.ped_waiting) if pedestrians else 0
+                waiting = snap.ped_waiting  # () at an intersection without crosswalks
+                people = (
+                    sum(left + right for left, right in waiting) if waiting and pedestrians else 0
+                )
                 ped_divisor = degree if per_person else 2 * degree
                 reward = -(w1 * local / degree + w2 * queues / degree + w3 * people / ped_divisor)
                 # _record_step

@@ -275,6 +275,23 @@ class Shield:
             return -1
         return self._current if self._stage is Stage.GREEN else self._target
 
+    @property
+    def status_action(self) -> int:
+        """``status(...).action``, without the rest of the status."""
+        return (
+            self._current
+            if self._latched_at is not None or self._stage is Stage.GREEN
+            else (self._target)
+        )
+
+    def status_before_step(self, time: float, snapshot: IntersectionSnapshot) -> SignalStatus:
+        """:meth:`status` at ``time``, which must come before the step at ``time``."""
+        if self._last_time is not None and time <= self._last_time + EPS:
+            raise RuntimeError(
+                f"{self.intersection.id}: the status of {time} read after the shield stepped"
+            )
+        return self.status(time, snapshot)
+
     def status(self, time: float, snapshot: IntersectionSnapshot | None = None) -> SignalStatus:
         """What a controller may know before proposing at ``time``."""
         if self._latched_at is not None:

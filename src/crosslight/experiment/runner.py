@@ -42,7 +42,6 @@ from crosslight.control.base import (
     ReportsStats,
     RunsSumoProgram,
     ShapesShield,
-    SignalStatus,
 )
 from crosslight.control.failsafe import WatchdogSettings
 from crosslight.control.options import (
@@ -570,10 +569,12 @@ class Day:
         # diagnostics); the metrics and the monitor keep the true snapshots.
         cabinet = self.cabinet
         seen = cabinet.observe(snaps) if cabinet is not None else snaps
-        observations: dict[str, Observation] = {}
-        for tls_id, shield in self.shields.items():
-            status: SignalStatus = shield.status(now, seen[tls_id])
-            observations[tls_id] = Observation(seen[tls_id], status)
+        # each status worked out only if the controller reads it (Observation.deferred)
+        deferred = Observation.deferred
+        observations = {
+            tls_id: deferred(seen[tls_id], shield.status_action, shield, now)
+            for tls_id, shield in self.shields.items()
+        }
         decide = cabinet.decide if cabinet is not None else self.controller.decide
         proposals = decide(now, observations)
         actions: dict[str, int] = {}
