@@ -1,5 +1,6 @@
-"""The shield's short way for a green running on (no crosswalk, nothing asked, below max
-green) is the whole step's outcome: whole training days with and without it are the same."""
+"""The shield's short way for a step where nothing happens (no crosswalk, nothing asked, a
+green below max green or a yellow or all-red whose time is not over) is the whole step's
+outcome: whole training days with and without it are the same."""
 
 from __future__ import annotations
 
@@ -48,7 +49,7 @@ def test_short_quiet_steps_change_nothing(
 
     monkeypatch.setattr(Shield, "step", counted)
     short = one("short")
-    assert calls["short"] > 1000  # most steps are a green running on
+    assert calls["short"] > 1000  # most steps are a green running on or a change's timer
     monkeypatch.setattr(Shield, "short_quiet_steps", False)
     whole = one("whole")
     assert short[0] == whole[0]

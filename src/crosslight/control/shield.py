@@ -311,16 +311,24 @@ class Shield:
             raise ValueError(f"{self.intersection.id}: time {time} after {self._last_time}")
         if (
             proposal is None
-            and self._stage is Stage.GREEN
-            and self._pending is None
             and self.quiet_steps
-            and time - self._green_start < self._max_green
             and self._latched_at is None
             and self._shown == self.self_check.last_state
+            and (
+                (  # a green running on below max green, nothing pending
+                    self._pending is None and time - self._green_start < self._max_green
+                )
+                if self._stage is Stage.GREEN
+                else (  # a yellow or all-red whose time is not over (as _change_step reads it)
+                    self._started
+                    and time - self._change_start
+                    < (self._yellow_dur if self._stage is Stage.YELLOW else self._all_red_dur) - EPS
+                )
+            )
         ):
-            # A green running on, nothing asked, below max green, at an intersection without
-            # crosswalks (quiet_steps): what the whole step below does then, without its
-            # checks that find nothing (no timer ends, no request, the state already checked)
+            # Nothing asked at an intersection without crosswalks (quiet_steps), and no timer
+            # ends: what the whole step below does then, without its checks that find nothing
+            # (no request, no change, the state already checked)
             self._last_time = time
             self.last_proposal_illegal = False
             self.last_override = None
