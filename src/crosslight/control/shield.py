@@ -309,23 +309,7 @@ class Shield:
         """Take a proposal (``None``: no new wish) and return the state to show from ``time``."""
         if self._last_time is not None and time <= self._last_time + EPS:
             raise ValueError(f"{self.intersection.id}: time {time} after {self._last_time}")
-        if (
-            proposal is None
-            and self.quiet_steps
-            and self._latched_at is None
-            and self._shown == self.self_check.last_state
-            and (
-                (  # a green running on below max green, nothing pending
-                    self._pending is None and time - self._green_start < self._max_green
-                )
-                if self._stage is Stage.GREEN
-                else (  # a yellow or all-red whose time is not over (as _change_step reads it)
-                    self._started
-                    and time - self._change_start
-                    < (self._yellow_dur if self._stage is Stage.YELLOW else self._all_red_dur) - EPS
-                )
-            )
-        ):
+        if proposal is None and self.quiet_steps and self._nothing_due(time):
             # Nothing asked at an intersection without crosswalks (quiet_steps), and no timer
             # ends: what the whole step below does then, without its checks that find nothing
             # (no request, no change, the state already checked)
@@ -510,6 +494,18 @@ class Shield:
         self._stage = Stage.YELLOW
         self._change_start = t
         self._shown = self._yellow_state
+
+    def _nothing_due(self, time: float) -> bool:
+        """Whether a step at ``time`` without a proposal and without crosswalks (no request
+        can come) has nothing to do: the signal not latched, the state shown already
+        checked, and a green below max green with nothing pending, or a yellow or all-red
+        whose time is not over (as :meth:`_change_step` reads it)."""
+        if self._latched_at is not None or self._shown != self.self_check.last_state:
+            return False
+        if self._stage is Stage.GREEN:
+            return self._pending is None and time - self._green_start < self._max_green
+        duration = self._yellow_dur if self._stage is Stage.YELLOW else self._all_red_dur
+        return self._started and time - self._change_start < duration - EPS
 
     def _change_step(self, t: float) -> None:
         if self._stage is Stage.YELLOW:
