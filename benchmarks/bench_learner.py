@@ -20,6 +20,12 @@ simulation), one warm-up round not counted, the median of ``--repeat`` runs each
 is crosslight's median over sumo-rl's, both measured in the same invocation. The same for
 each process's CPU time (user + system), which moves less when other jobs share the cores.
 
+Then ``--split`` more runs of each side (default 3, alternating) time SUMO's steps inside
+the process (a wrapper around libsumo's ``simulationStep``, on both sides, set up after the
+imports): a second table gives their seconds and the rest of the whole process (start-up,
+imports, the controller's Python, tear-down). The two sides' controllers make different
+traffic, and SUMO's own work moves with it: the split shows how much of a ratio is SUMO's.
+
     .venv/bin/python benchmarks/bench_learner.py --repeat 5
 """
 
@@ -43,20 +49,40 @@ from crosslight.sim.sumo_home import sumo_home, sumo_version
 
 DEFAULT_SCENARIOS = "resco:cologne8,resco:ingolstadt7,resco:grid4x4"
 CROSSLIGHT = "crosslight maql, 1 training day"
+TIME_SUMO_STEPS = "CROSSLIGHT_BENCH_TIME_SUMO_STEPS"  # set: a child times SUMO's steps
 SUMO_RL = "sumo-rl QL, 1 episode (libsumo)"
 
 # One training day of maql, in a fresh process (the path compare trains on).
+_SUMO_TIMER = """
+import os, sys, time
+sumo_s = [0.0]
+if os.environ.get(TIME_SUMO_STEPS):  # the split runs: SUMO's steps timed apart
+    import libsumo
+    _step = libsumo.simulationStep
+    def _timed_step(*args):
+        t = time.perf_counter()
+        try:
+            return _step(*args)
+        finally:
+            sumo_s[0] += time.perf_counter() - t
+    for _module in (libsumo, sys.modules.get("traci")):  # traci: libsumo's alias (sumo-rl)
+        if getattr(_module, "simulationStep", None) is _step:
+            _module.simulationStep = _timed_step
+"""
+
 _CROSSLIGHT_CHILD = """
 import sys, tempfile, time
 start = time.perf_counter()
+timer = sys.argv.pop(1)
 from pathlib import Path
 from crosslight.experiment.runner import RunSettings, train
 from crosslight.scenarios.base import PedRate
+exec(timer)  # _SUMO_TIMER, after the imports (their order as in the timed runs)
 scenario, duration, seed, out = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
 settings = RunSettings(scenario=scenario, controller="maql", ped_rate=PedRate.NONE, seed=seed,
                        duration_s=duration, train_days=1, role="train")
 train(settings, Path(tempfile.mkdtemp(dir=out)))  # fresh: no resume
-print(time.perf_counter() - start)
+print(time.perf_counter() - start, sumo_s[0])
 """
 
 # sumo-rl's tabular Q-learning example loop, one episode, libsumo.
@@ -64,9 +90,11 @@ _SUMO_RL_CHILD = """
 import os, sys, time
 start = time.perf_counter()
 os.environ["LIBSUMO_AS_TRACI"] = "1"
+timer = sys.argv.pop(1)
 from sumo_rl import SumoEnvironment
 from sumo_rl.agents import QLAgent
 from sumo_rl.exploration import EpsilonGreedy
+exec(timer)  # _SUMO_TIMER, after the imports (libsumo first would break traci's alias of it)
 net, routes = sys.argv[1], sys.argv[2]
 begin, duration, seed = (int(a) for a in sys.argv[3:6])
 env = SumoEnvironment(net_file=net, route_file=routes, use_gui=False, begin_time=begin,
@@ -88,7 +116,7 @@ while not done["__all__"]:
     for ts in s:
         agents[ts].learn(next_state=env.encode(s[ts], ts), reward=r[ts])
 env.close()
-print(time.perf_counter() - start)
+print(time.perf_counter() - start, sumo_s[0])
 """
 
 
@@ -97,20 +125,35 @@ def _cpu_of_children() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def timed(name: str, cmd: list[str]) -> tuple[float, float]:
+def timed(name: str, cmd: list[str], *, sumo_steps: bool = False) -> tuple[float, float]:
     """Wall and CPU seconds (user + system) of one whole process, start-up included. CPU
     time moves less than wall time when other jobs share the cores. A command starting
-    with ``PYTHONPATH=DIR`` runs with that crosslight source tree."""
-    env = None
+    with ``PYTHONPATH=DIR`` runs with that crosslight source tree. ``sumo_steps``: the
+    process times SUMO's steps, and the second number is their seconds instead."""
+    env = dict(os.environ)
     if cmd[0].startswith("PYTHONPATH="):
-        env = {**os.environ, "PYTHONPATH": cmd[0].removeprefix("PYTHONPATH=")}
+        env["PYTHONPATH"] = cmd[0].removeprefix("PYTHONPATH=")
         cmd = cmd[1:]
+    if sumo_steps:
+        env[TIME_SUMO_STEPS] = "1"
     cpu, start = _cpu_of_children(), time.perf_counter()
     done = subprocess.run(cmd, check=False, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - start
     if done.returncode != 0:
         raise SystemExit(f"error: {name} failed: {done.stderr[-2000:]}")
+    if sumo_steps:
+        return wall, float(done.stdout.split()[-1])
     return wall, _cpu_of_children() - cpu
+
+
+def split(cmds: dict[str, list[str]], runs: int) -> dict[str, list[tuple[float, float]]]:
+    """Every command ``runs`` more times, alternating, timing SUMO's steps inside the
+    process (a wrapper around ``simulationStep``, on both sides): (wall, SUMO) seconds."""
+    times: dict[str, list[tuple[float, float]]] = {name: [] for name in cmds}
+    for _ in range(runs):
+        for name, cmd in cmds.items():
+            times[name].append(timed(name, cmd, sumo_steps=True))
+    return times
 
 
 def commands(
@@ -118,11 +161,12 @@ def commands(
 ) -> dict[str, list[str]]:
     files = resco_files(scenario.removeprefix("resco:"))
     routes = ",".join(str(p) for p in files.route_files)
-    crosslight = [sys.executable, "-c", _CROSSLIGHT_CHILD, scenario, str(duration), str(seed),
-                  str(work / "crosslight")]  # fmt: skip
+    timer = _SUMO_TIMER.replace("TIME_SUMO_STEPS", repr(TIME_SUMO_STEPS))
+    crosslight = [sys.executable, "-c", _CROSSLIGHT_CHILD, timer, scenario, str(duration),
+                  str(seed), str(work / "crosslight")]  # fmt: skip
     cmds = {
         CROSSLIGHT: crosslight,
-        SUMO_RL: [sys.executable, "-c", _SUMO_RL_CHILD, str(files.net_file), routes,
+        SUMO_RL: [sys.executable, "-c", _SUMO_RL_CHILD, timer, str(files.net_file), routes,
                   str(files.begin_s), str(duration), str(seed)],
     }  # fmt: skip
     if other_src is not None:  # e.g. the code before a change, alternating with this one
@@ -145,7 +189,13 @@ def bench(cmds: dict[str, list[str]], repeat: int) -> dict[str, list[tuple[float
 def main() -> None:
     parser = timing_parser(__doc__, DEFAULT_SCENARIOS)
     parser.add_argument("--json", type=Path, help="also write the raw times here")
+    parser.add_argument(
+        "--split", type=int, default=3,
+        help="runs more of each variant timing SUMO's steps apart (0: none)",
+    )  # fmt: skip
     args = parse_timing_args(parser)
+    if args.split < 0:
+        parser.exit(2, "error: --split must be 0 or more\n")
     os.environ["SUMO_HOME"] = str(sumo_home())  # sumo-rl needs it; crosslight finds it itself
     scenarios = [s for s in args.scenarios.split(",") if s]
     bad = [s for s in scenarios if not s.startswith("resco:")]
@@ -159,11 +209,14 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|")
     raw: dict[str, dict[str, list[tuple[float, float]]]] = {}
+    splits: dict[str, dict[str, list[tuple[float, float]]]] = {}
     for scenario in scenarios:
         with tempfile.TemporaryDirectory(prefix="crosslight-bench-learner-") as tmp:
             (Path(tmp) / "crosslight").mkdir()
             cmds = commands(scenario, args.duration, args.seed, Path(tmp), args.other_src)
             times = bench(cmds, args.repeat)
+            if args.split:
+                splits[scenario] = split(cmds, args.split)
         raw[scenario] = times
         base = statistics.median(w for w, _ in times[SUMO_RL])
         base_cpu = statistics.median(c for _, c in times[SUMO_RL])
@@ -173,9 +226,28 @@ def main() -> None:
             print(f"| {scenario} | {name} | {med:.2f} s | {med / base:.2f}x | "
                   f"{min(wall):.2f}–{max(wall):.2f} s | {cpu:.2f} s | {cpu / base_cpu:.2f}x |",
                   flush=True)  # fmt: skip
+    if splits:
+        print_split(splits)
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
     if args.json is not None:
-        args.json.write_text(json.dumps(raw, indent=1))
+        args.json.write_text(json.dumps({"runs": raw, "split": splits}, indent=1))
+
+
+def print_split(splits: dict[str, dict[str, list[tuple[float, float]]]]) -> None:
+    """Where each side's time goes: SUMO's steps, and the rest of the whole process
+    (start-up, imports, the controller's Python, tear-down)."""
+    print()
+    print("| map | variant | SUMO's steps | the rest of the process | runs (wall) |")
+    print("|---|---|---|---|---|")
+    for scenario, times in splits.items():
+        for name, runs in times.items():
+            sumo = [s for _, s in runs]
+            rest = [w - s for w, s in runs]
+            wall = [w for w, _ in runs]
+            print(f"| {scenario} | {name} | {statistics.median(sumo):.2f} s "
+                  f"({min(sumo):.2f}–{max(sumo):.2f}) | {statistics.median(rest):.2f} s "
+                  f"({min(rest):.2f}–{max(rest):.2f}) | {min(wall):.2f}–{max(wall):.2f} s |",
+                  flush=True)  # fmt: skip
 
 
 if __name__ == "__main__":
