@@ -377,3 +377,8 @@ def test_a_deferred_observation_reads_the_status_before_the_step_and_never_after
         assert deferred.signal == eager.signal  # read before the step: kept
         with pytest.raises(RuntimeError, match="after the shield stepped"):
             _ = late.signal
+    shield.latch(40.0)  # the signal monitor drives it now: the status's action is kept
+    snap = snapshot(inter, 41)
+    latched = Observation.deferred(snap, shield.status_action, shield, 41.0)
+    assert latched.signal.stage is Stage.FALLBACK
+    assert latched.action == latched.signal.action == shield.status(41.0, snap).action

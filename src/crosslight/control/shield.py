@@ -278,11 +278,9 @@ class Shield:
     @property
     def status_action(self) -> int:
         """``status(...).action``, without the rest of the status."""
-        return (
-            self._current
-            if self._latched_at is not None or self._stage is Stage.GREEN
-            else (self._target)
-        )
+        if self._latched_at is not None or self._stage is Stage.GREEN:
+            return self._current
+        return self._target
 
     def status_before_step(self, time: float, snapshot: IntersectionSnapshot) -> SignalStatus:
         """:meth:`status` at ``time``, which must come before the step at ``time``."""
