@@ -284,7 +284,7 @@ class Shield:
 
     def status_before_step(self, time: float, snapshot: IntersectionSnapshot) -> SignalStatus:
         """:meth:`status` at ``time``, which must come before the step at ``time``."""
-        if self._last_time is not None and time <= self._last_time + EPS:
+        if self._stepped_at(time):
             raise RuntimeError(
                 f"{self.intersection.id}: the status of {time} read after the shield stepped"
             )
@@ -305,7 +305,7 @@ class Shield:
 
     def step(self, time: float, proposal: int | None, snapshot: IntersectionSnapshot) -> str:
         """Take a proposal (``None``: no new wish) and return the state to show from ``time``."""
-        if self._last_time is not None and time <= self._last_time + EPS:
+        if self._stepped_at(time):
             raise ValueError(f"{self.intersection.id}: time {time} after {self._last_time}")
         if proposal is None and self.quiet_steps and self._nothing_due(time):
             # Nothing asked at an intersection without crosswalks (quiet_steps), and no timer
@@ -502,19 +502,27 @@ class Shield:
             return False
         if self._stage is Stage.GREEN:
             return self._pending is None and time - self._green_start < self._max_green
+        return self._started and self._change_running(time)
+
+    def _stepped_at(self, time: float) -> bool:
+        """The shield has already stepped at ``time`` (or later)."""
+        return self._last_time is not None and time <= self._last_time + EPS
+
+    def _change_running(self, t: float) -> bool:
+        """The yellow or all-red being shown has time left at ``t``."""
         duration = self._yellow_dur if self._stage is Stage.YELLOW else self._all_red_dur
-        return self._started and time - self._change_start < duration - EPS
+        return t - self._change_start < duration - EPS
+
+    def _enter_all_red(self, t: float) -> None:
+        self._stage = Stage.ALL_RED
+        self._change_start = t
+        self._shown = self._all_red_state
 
     def _change_step(self, t: float) -> None:
-        if self._stage is Stage.YELLOW:
-            if t - self._change_start < self._yellow_dur - EPS:
-                return
-            if self._all_red_dur > 0:
-                self._stage = Stage.ALL_RED
-                self._change_start = t
-                self._shown = self._all_red_state
-                return
-        elif t - self._change_start < self._all_red_dur - EPS:
+        if self._change_running(t):
+            return
+        if self._stage is Stage.YELLOW and self._all_red_dur > 0:
+            self._enter_all_red(t)
             return
         pair = (
             self._pairs[self._from, self._target]
@@ -526,9 +534,7 @@ class Shield:
                 self._extended = True
                 self._audit.all_red_extensions += 1
             if self._stage is Stage.YELLOW:
-                self._stage = Stage.ALL_RED
-                self._change_start = t
-                self._shown = self._all_red_state
+                self._enter_all_red(t)
             return
         self._begin_green(t, self._target)
 
