@@ -368,17 +368,17 @@ def test_a_deferred_observation_reads_the_status_before_the_step_and_never_after
     crossing = snapshot(inter, 0.0, crossing=(1, 0, 0, 0))
     for t in range(40):  # through a green and a change, with someone on a crossing
         now, snap = float(t), (crossing if t % 7 == 0 else snapshot(inter, t))
-        deferred = Observation.deferred(snap, shield.status_action, shield, now)
+        deferred = Observation.deferred(snap, shield, now)
         eager = Observation(snap, shield.status(now, snap))
         assert deferred.action == eager.action == eager.signal.action
         assert deferred.signal == eager.signal and deferred == eager
-        late = Observation.deferred(snap, shield.status_action, shield, now)
+        late = Observation.deferred(snap, shield, now)
         shield.step(now, EW_THROUGH if t == 12 else None, snap)
         assert deferred.signal == eager.signal  # read before the step: kept
         with pytest.raises(RuntimeError, match="after the shield stepped"):
             _ = late.signal
     shield.latch(40.0)  # the signal monitor drives it now: the status's action is kept
     snap = snapshot(inter, 41)
-    latched = Observation.deferred(snap, shield.status_action, shield, 41.0)
+    latched = Observation.deferred(snap, shield, 41.0)
     assert latched.signal.stage is Stage.FALLBACK
     assert latched.action == latched.signal.action == shield.status(41.0, snap).action

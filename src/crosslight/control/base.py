@@ -52,6 +52,11 @@ class StatusSource(Protocol):
     """Where an :class:`Observation` made by :meth:`Observation.deferred` reads its status:
     the intersection's shield, before it takes the step's proposal."""
 
+    @property
+    def status_action(self) -> int:
+        """The action of the status, known without the rest of it."""
+        ...
+
     def status_before_step(self, time: float, snapshot: IntersectionSnapshot) -> SignalStatus:
         """``status(time, snapshot)``; an error once the shield has stepped at ``time``."""
         ...
@@ -80,12 +85,12 @@ class Observation:
 
     @classmethod
     def deferred(
-        cls, snapshot: IntersectionSnapshot, action: int, source: StatusSource, time: float
+        cls, snapshot: IntersectionSnapshot, source: StatusSource, time: float
     ) -> Observation:
-        """An observation whose status ``source`` gives at ``time`` when first read;
-        ``action``: what that status's action will be."""
+        """An observation whose status ``source`` gives at ``time`` when first read (its
+        action now)."""
         obs = cls.__new__(cls)
-        obs.snapshot, obs.action = snapshot, action
+        obs.snapshot, obs.action = snapshot, source.status_action
         obs._signal, obs._source, obs._time = None, source, time
         return obs
 

@@ -572,8 +572,7 @@ class Day:
         # each status worked out only if the controller reads it (Observation.deferred)
         deferred = Observation.deferred
         observations = {
-            tls_id: deferred(seen[tls_id], shield.status_action, shield, now)
-            for tls_id, shield in self.shields.items()
+            tls_id: deferred(seen[tls_id], shield, now) for tls_id, shield in self.shields.items()
         }
         decide = cabinet.decide if cabinet is not None else self.controller.decide
         proposals = decide(now, observations)
