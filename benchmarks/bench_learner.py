@@ -146,16 +146,6 @@ def timed(name: str, cmd: list[str], *, sumo_steps: bool = False) -> tuple[float
     return wall, _cpu_of_children() - cpu
 
 
-def split(cmds: dict[str, list[str]], runs: int) -> dict[str, list[tuple[float, float]]]:
-    """Every command ``runs`` more times, alternating, timing SUMO's steps inside the
-    process (a wrapper around ``simulationStep``, on both sides): (wall, SUMO) seconds."""
-    times: dict[str, list[tuple[float, float]]] = {name: [] for name in cmds}
-    for _ in range(runs):
-        for name, cmd in cmds.items():
-            times[name].append(timed(name, cmd, sumo_steps=True))
-    return times
-
-
 def commands(
     scenario: str, duration: int, seed: int, work: Path, other_src: Path | None = None
 ) -> dict[str, list[str]]:
@@ -174,15 +164,20 @@ def commands(
     return cmds
 
 
-def bench(cmds: dict[str, list[str]], repeat: int) -> dict[str, list[tuple[float, float]]]:
-    """Every command ``repeat`` times, alternating (one warm-up round not counted): (wall,
-    CPU) seconds of each run."""
-    for name, cmd in cmds.items():
-        timed(name, cmd)
+def bench(
+    cmds: dict[str, list[str]], repeat: int, *, sumo_steps: bool = False
+) -> dict[str, list[tuple[float, float]]]:
+    """Every command ``repeat`` times, alternating: (wall, CPU) seconds of each run, after
+    one warm-up round not counted. ``sumo_steps`` (the split runs, after the timed ones):
+    no warm-up, and (wall, SUMO's steps) seconds, SUMO's timed inside the process by a
+    wrapper around ``simulationStep`` on both sides."""
+    if not sumo_steps:
+        for name, cmd in cmds.items():
+            timed(name, cmd)
     times: dict[str, list[tuple[float, float]]] = {name: [] for name in cmds}
     for _ in range(repeat):
         for name, cmd in cmds.items():
-            times[name].append(timed(name, cmd))
+            times[name].append(timed(name, cmd, sumo_steps=sumo_steps))
     return times
 
 
@@ -216,7 +211,7 @@ def main() -> None:
             cmds = commands(scenario, args.duration, args.seed, Path(tmp), args.other_src)
             times = bench(cmds, args.repeat)
             if args.split:
-                splits[scenario] = split(cmds, args.split)
+                splits[scenario] = bench(cmds, args.split, sumo_steps=True)
         raw[scenario] = times
         base = statistics.median(w for w, _ in times[SUMO_RL])
         base_cpu = statistics.median(c for _, c in times[SUMO_RL])
