@@ -16,8 +16,18 @@ variants alternating run by run so a drift in machine speed hits both; the media
 invocation, and each variant's median peak memory (resident set, from ``wait4``) and CPU
 time (user + system, which moves less than wall time when other jobs share the cores).
 
+With ``--floor``, two more variants. libsumo alone: a bare Python loop stepping the same
+configuration through libsumo until crosslight's loop would stop (the window's end, or no
+vehicle left to come), then closing it (SUMO writes the same outputs). No crosslight is
+imported: it is the floor any in-process controller starts from, Python and libsumo's own
+cost included, and the ratio of ``crosslight run`` to it is crosslight's own part. And plain
+``sumo -c`` without its schema checks (``--xml-validation never``): the binary checks the route
+and additional files against SUMO's XML schemas as it reads them, libsumo does not (not even
+when told to), so this is the binary doing libsumo's work.
+
     .venv/bin/python benchmarks/bench_run.py --repeat 5
     .venv/bin/python benchmarks/bench_run.py --scenarios grid --duration 5400 --traci
+    .venv/bin/python benchmarks/bench_run.py --scenarios resco:ingolstadt21 --floor
 """
 
 from __future__ import annotations
@@ -36,10 +46,23 @@ from crosslight.experiment.runner import _noise_additional
 from crosslight.scenarios.base import DemandSpec, PedRate
 from crosslight.scenarios.registry import get_source
 from crosslight.sim.simulation import SimConfig
-from crosslight.sim.sumo_home import sumo_binary, sumo_version
+from crosslight.sim.sumo_home import sumo_binary, sumo_home, sumo_version
 
 DEFAULT_SCENARIOS = "resco:ingolstadt21,resco:cologne8,grid"
 PLAIN = "plain `sumo -c`"
+FLOOR = "libsumo alone (a bare stepping loop)"
+UNCHECKED = "plain `sumo -c`, no schema checks"
+
+# --floor: the same configuration stepped through libsumo with nothing else in the process
+_FLOOR_CHILD = """
+import sys
+import libsumo
+config, end = sys.argv[1], float(sys.argv[2])
+libsumo.start(["sumo", "-c", config])
+while libsumo.simulation.getTime() < end and libsumo.simulation.getMinExpectedNumber() > 0:
+    libsumo.simulationStep()
+libsumo.close()
+"""
 
 
 @dataclass
@@ -105,7 +128,12 @@ def timed(cmd: list[str]) -> tuple[float, float]:
 
 
 def variants(
-    scenario_name: str, duration: int, seed: int, traci: bool, other_src: Path | None = None
+    scenario_name: str,
+    duration: int,
+    seed: int,
+    traci: bool,
+    other_src: Path | None = None,
+    floor: bool = False,
 ) -> dict[str, list[str]]:
     """The commands to time on one scenario: plain SUMO first."""
     source = get_source(scenario_name)
@@ -138,6 +166,10 @@ def variants(
     if other_src is not None:  # e.g. the code before a change, alternating with this one
         commands[f"crosslight run (libsumo), {other_src}"] = [
             f"PYTHONPATH={other_src}", *crosslight, "--out", str(work / "other")]  # fmt: skip
+    if floor:
+        commands[FLOOR] = [sys.executable, "-c", _FLOOR_CHILD, str(sumocfg), str(scenario.end_s)]
+        commands[UNCHECKED] = [*commands[PLAIN], "--xml-validation", "never",
+                               "--xml-validation.routes", "never"]  # fmt: skip
     if traci:
         commands["crosslight run (traci)"] = [*crosslight, "--backend", "traci", "--out",
                                               str(work / "traci")]  # fmt: skip
@@ -199,7 +231,10 @@ def parse_timing_args(parser: argparse.ArgumentParser) -> argparse.Namespace:
 def main() -> None:
     parser = timing_parser(__doc__, DEFAULT_SCENARIOS)
     parser.add_argument("--traci", action="store_true", help="also time the traci backend")
+    parser.add_argument("--floor", action="store_true",
+                        help="also time libsumo alone (a bare stepping loop)")  # fmt: skip
     args = parse_timing_args(parser)
+    os.environ["SUMO_HOME"] = str(sumo_home())  # for libsumo alone (crosslight sets its own)
     load = os.getloadavg()[0]
     print(f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, {args.duration} s simulated, seed "
           f"{args.seed}, SUMO {sumo_version()}, {os.cpu_count()} cores, load average at the "
@@ -210,7 +245,9 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|---|")
     for scenario in args.scenarios.split(","):
-        commands = variants(scenario, args.duration, args.seed, args.traci, args.other_src)
+        commands = variants(
+            scenario, args.duration, args.seed, args.traci, args.other_src, args.floor
+        )
         times = bench(commands, args.repeat)
         print("\n".join(table_rows(scenario, times)), flush=True)
     print(f"load average at the end {os.getloadavg()[0]:.1f}")
