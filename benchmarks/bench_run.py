@@ -234,7 +234,8 @@ def main() -> None:
     parser.add_argument("--floor", action="store_true",
                         help="also time libsumo alone (a bare stepping loop)")  # fmt: skip
     args = parse_timing_args(parser)
-    os.environ["SUMO_HOME"] = str(sumo_home())  # for libsumo alone (crosslight sets its own)
+    if args.floor:  # libsumo alone needs it (crosslight sets its own, the binary finds its data)
+        os.environ["SUMO_HOME"] = str(sumo_home())
     load = os.getloadavg()[0]
     print(f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, {args.duration} s simulated, seed "
           f"{args.seed}, SUMO {sumo_version()}, {os.cpu_count()} cores, load average at the "

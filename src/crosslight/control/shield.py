@@ -273,11 +273,12 @@ class Shield:
         """
         if self._latched_at is not None:
             return -1
-        return self._current if self._stage is Stage.GREEN else self._target
+        return self.status_action
 
     @property
     def status_action(self) -> int:
-        """``status(...).action``, without the rest of the status."""
+        """``status(...).action``, without the rest of the status (latched: the action
+        shown before, where :attr:`action` records -1)."""
         if self._latched_at is not None or self._stage is Stage.GREEN:
             return self._current
         return self._target
