@@ -6,6 +6,7 @@ is printed as one ``error: ...`` line on stderr with exit code 2, and no traceba
 
 from __future__ import annotations
 
+import math
 import signal
 import sys
 from pathlib import Path
@@ -323,11 +324,20 @@ def run_result_line(run_dir: Path) -> str:
     except (CrosslightError, OSError, ValueError) as exc:
         return f"wrote {run_dir} (metrics unreadable: {exc})"
     return (
-        f"result: vehicle wait {m.veh_wait_mean_s:.1f} s, pedestrian wait "
-        f"{m.ped_wait_mean_s:.1f} s, vehicle delay {m.veh_delay_mean_s:.1f} s per trip; "
+        f"result: vehicle wait {_per_trip(m.veh_wait_mean_s, 'vehicle')}, pedestrian wait "
+        f"{_per_trip(m.ped_wait_mean_s, 'pedestrian')}, vehicle delay "
+        f"{_per_trip(m.veh_delay_mean_s, 'vehicle')} per trip; "
         f"teleports {m.teleports}, collisions {m.collisions}, shield violations "
         f"{m.shield_violations}, monitor latches {m.monitor_latches}; files in {run_dir}"
     )
+
+
+def _per_trip(seconds: float, who: str) -> str:
+    """A mean per trip in seconds, or why there is none (a map without pedestrians, a
+    window in which no vehicle finished a trip): a mean of no trips is not a number."""
+    if math.isnan(seconds):
+        return f"- (no {who} trips)"
+    return f"{seconds:.1f} s"
 
 
 def _version_callback(value: bool) -> None:

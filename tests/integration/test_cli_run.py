@@ -6,6 +6,7 @@ import ast
 import importlib.util
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -45,6 +46,20 @@ def test_run_static_writes_outputs(tmp_path: Path) -> None:
     assert series["time"].max() == 300
     assert len(series) == 9 * 300
     assert series["veh_queue"].sum() > 0 and series["ped_waiting"].sum() > 0
+
+
+def test_result_line_of_a_run_without_pedestrians_says_so(tmp_path: Path) -> None:
+    """A mean over no pedestrian trips is not a number: the line says why there is none
+    instead of printing ``nan s``."""
+    proc = crosslight(
+        "run", "--scenario", "grid", "--controller", "sumo-static", "--ped-rate", "none",
+        "--duration", "300", "--out", str(tmp_path),
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    result = proc.stdout.strip().splitlines()[-1]
+    assert re.match(r"result: vehicle wait \d+\.\d s, pedestrian wait - \(no pedestrian trips\), "
+                    r"vehicle delay \d+\.\d s per trip;", result), result  # fmt: skip
+    assert "nan" not in result
 
 
 # Runs `crosslight run` in this interpreter and prints which of MODULES it loaded.
