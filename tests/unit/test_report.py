@@ -68,9 +68,12 @@ def _row(controller: str, rate: str, seed: int) -> RunMetrics:
     )
 
 
-def _store_run(results: Path, m: RunMetrics) -> None:
+def _store_run(results: Path, m: RunMetrics, detectors: str | None = None) -> None:
+    """A stored run of ``m``; ``detectors``: the text of its ``detectors.xml``."""
     run_dir = results / "runs" / m.run_id
     run_dir.mkdir(parents=True)
+    if detectors is not None:
+        (run_dir / store.DETECTORS_XML).write_text(detectors)
     learning = m.controller in LEARNING
     run = {
         "run_id": m.run_id,
@@ -235,6 +238,24 @@ def test_report_without_run_folders_or_maql_still_builds(tmp_path: Path) -> None
     assert "OpenStreetMap" not in text
     assert html.read_text().count("data:image/png") == 4  # one rate, no series: bars only
     assert "Not measured in these runs" in text  # no per-intersection counts stored
+
+
+def test_a_rate_without_pedestrians_grades_no_pedestrian_delay(tmp_path: Path) -> None:
+    """Where no pedestrian was counted (a map without pedestrians), the section says so
+    instead of a table of dashes and a map of ungraded intersections."""
+    counted = "".join(
+        f'<interval begin="0" end="600" id="crosslight.veh.0.{tls}" nVehContrib="120"/>'
+        for tls in ("A0", "B1")
+    )
+    rows = [dataclasses.replace(_row(c, "high", 1), ped_rate="none") for c in ("fixed-4", "maql")]
+    for m in rows:
+        _store_run(tmp_path, m, detectors=f"<detector>{counted}</detector>")
+    write_summary(rows, tmp_path / "summary.csv")
+    md, _ = build_report(tmp_path, attribution="")
+    text = md.read_text()
+    assert "Delay per vehicle (s) and LOS, grid2, none pedestrian rate:" in text
+    assert "No pedestrian was counted at a signal in these runs (grid2, none" in text
+    assert "Delay per pedestrian (s) and LOS" not in text
 
 
 def test_controller_order_and_colours_are_stable() -> None:

@@ -442,6 +442,14 @@ def _intersection_section(
             ("vehicles", "veh", vehicle_los),
             ("pedestrians", "ped", pedestrian_los),
         ):
+            if not group[f"{kind}_served"].any():  # e.g. a map without pedestrians
+                blocks.append(
+                    Paragraph(
+                        f"No {who[:-1]} was counted at a signal in these runs ({title}): "
+                        f"no {who[:-1]} delay or level of service to grade."
+                    )
+                )
+                continue
             means = group.groupby(["controller", "tls_id"])[f"{kind}_delay_s"].mean()
             network = group.groupby(["controller", "run_id"])[
                 [f"{kind}_delay_total", f"{kind}_served"]
