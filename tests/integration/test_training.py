@@ -110,6 +110,10 @@ def test_compare_trains_once_and_evaluates_the_frozen_policy_on_every_seed(
         assert info["train_days"] == 0
     report = (tmp_path / "report.md").read_text()
     assert "Training budget, maql: 2 training runs × 1 days = 240 simulated s" in report
+    assert (
+        "Training days before the measured day: none (the learners act on frozen policies "
+        "trained in separate runs)" in report
+    )
     again = subprocess.run(args, capture_output=True, text=True, timeout=600, check=False)
     assert again.returncode == 0, again.stderr
     assert "0 runs finished" in again.stderr and "8 already finished before" in again.stderr

@@ -163,7 +163,8 @@ def _n_sentence(summary: pd.DataFrame) -> str:
         )
     if ns[0] < 5:
         text += (
-            f" With as few as {ns[0]} seeds the intervals are wide: treat a difference as real "
+            f" With as few as {ns[0]} seed{'s' if ns[0] > 1 else ''} the intervals are wide: "
+            "treat a difference as real "
             'only where it is not marked "n.s." (not significant: the 95 % interval of the '
             "difference includes zero)."
         )
@@ -196,6 +197,13 @@ def _setup_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Bl
     train_days = sorted({f"{i['controller']}: {i['train_days']}" for i in learning})
     versions = [i.get("versions", {}) for i in infos]
     settings = [i.get("settings", {}) for i in infos]
+    budget = training_budget(runs)
+    if train_days:
+        before = ", ".join(train_days)
+    elif budget:  # frozen policies, trained in runs of their own (the budget's lines)
+        before = "none (the learners act on frozen policies trained in separate runs)"
+    else:
+        before = "none (no learning controllers)"
     blocks: list[Block] = [
         Heading(2, "Setup"),
         Bullets(
@@ -205,9 +213,8 @@ def _setup_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Bl
                 f"Pedestrian rates: {', '.join(ordered_ped_rates(summary['ped_rate']))}",
                 f"Seeds: {', '.join(sorted(map(str, summary['seed'].unique()), key=_natural))}",
                 f"Measured window: {_window_text(infos)}",
-                "Training days before the measured day: "
-                + (", ".join(train_days) if train_days else "none (no learning controllers)"),
-                *(f"Training budget, {line}" for line in training_budget(runs)),
+                f"Training days before the measured day: {before}",
+                *(f"Training budget, {line}" for line in budget),
                 f"Change intervals (--timing): {values('timing', settings)} (mutcd: yellow and "
                 "all-red from ITE's formulas within MUTCD's limits; program: those of the "
                 "network's own signal programs; every other safety rule is the same under both)",
