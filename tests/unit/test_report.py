@@ -247,7 +247,10 @@ def test_a_rate_without_pedestrians_grades_no_pedestrian_delay(tmp_path: Path) -
         f'<interval begin="0" end="600" id="crosslight.veh.0.{tls}" nVehContrib="120"/>'
         for tls in ("A0", "B1")
     )
-    rows = [dataclasses.replace(_row(c, "high", 1), ped_rate="none") for c in ("fixed-4", "maql")]
+    rows = [
+        dataclasses.replace(_row(c, "high", 1), ped_rate="none", ped_loaded=0, ped_queue_cum=0)
+        for c in ("fixed-4", "maql")
+    ]
     for m in rows:
         _store_run(tmp_path, m, detectors=f"<detector>{counted}</detector>")
     write_summary(rows, tmp_path / "summary.csv")
@@ -256,6 +259,11 @@ def test_a_rate_without_pedestrians_grades_no_pedestrian_delay(tmp_path: Path) -
     assert "Delay per vehicle (s) and LOS, grid2, none pedestrian rate:" in text
     assert "No pedestrian was counted at a signal in these runs (grid2, none" in text
     assert "Delay per pedestrian (s) and LOS" not in text
+    # the results table: no persons' values (nor a best among zeros) where nobody walks
+    maql_row = next(line for line in text.splitlines() if line.startswith("| maql | "))
+    cells = [c.strip() for c in maql_row.strip("|").split("|")]
+    assert cells[2] == cells[4] == cells[6] == "–", cells  # ped queue, wait, travel
+    assert cells[1] != "–" and cells[3] != "–", cells
 
 
 def test_controller_order_and_colours_are_stable() -> None:

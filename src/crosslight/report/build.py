@@ -79,6 +79,7 @@ RESULT_METRICS: Final[tuple[tuple[str, str], ...]] = (
     ("fuel_l", "fuel (l)"),
     ("noise_db", "noise (dB(A))"),
 )
+PEDESTRIAN_METRICS: Final = frozenset({"ped_queue_cum", "ped_wait_mean_s", "ped_travel_mean_s"})
 SIGNIFICANT_DIGITS: Final = 3
 
 
@@ -279,14 +280,20 @@ def _results_section(summary: pd.DataFrame, precision: _Precision) -> list[Block
         mine = summary[(summary["scenario"] == scenario) & (summary["ped_rate"] == rate)]
         controllers = ordered_controllers(group["controller"])
         offset = 1 if uniform_n else 2
+        # nobody walks here (a map without pedestrians): the persons' columns have no values,
+        # not a best of zeros
+        nobody = not (mine["ped_loaded"] > 0).any()
         rows = []
         bold: set[tuple[int, int]] = set()
         for controller in controllers:
             row = group[group["controller"] == controller].iloc[0]
-            cells = [precision.mean_ci(metric, row) for metric, _ in RESULT_METRICS]
+            cells = [
+                "–" if nobody and metric in PEDESTRIAN_METRICS else precision.mean_ci(metric, row)
+                for metric, _ in RESULT_METRICS
+            ]
             rows.append([controller, *([] if uniform_n else [str(int(row["n"]))]), *cells])
         for j, (metric, _) in enumerate(RESULT_METRICS):
-            best = _best(mine, metric)
+            best = None if nobody and metric in PEDESTRIAN_METRICS else _best(mine, metric)
             if best is None:
                 continue
             for i, controller in enumerate(controllers):
