@@ -29,9 +29,10 @@ def _movements(network: NetworkModel, n: int) -> list[tuple[str, str]]:
     return pairs
 
 
-def _route_file(path: Path, pairs: list[tuple[str, str]], per_flow: int) -> Path:
+def _route_file(path: Path, pairs: list[tuple[str, str]], per_flow: int, begin: int = 0) -> Path:
     flows = "\n".join(
-        f'    <flow id="f{k}" begin="0" end="150" number="{per_flow}" from="{a}" to="{b}" '
+        f'    <flow id="f{k}" begin="{begin}" end="{begin + 150}" number="{per_flow}" '
+        f'from="{a}" to="{b}" '
         'departLane="best"/>'
         for k, (a, b) in enumerate(pairs)
     )
@@ -55,6 +56,24 @@ def test_own_route_file(scenario: str, tmp_path: Path) -> None:
     }
     assert "mine.rou.xml" in result.meta["scenario_description"]
     assert result.meta["settings"]["user_demand"]["routes"] == [str(routes.resolve())]
+
+
+def test_route_file_in_seconds_of_the_day_starts_the_day_at_its_first_departure(
+    tmp_path: Path,
+) -> None:
+    """Departures from 7:00 (25,200 s) and a 180 s day: without the shift nothing would
+    depart in [0, 180) and the run would measure an empty network."""
+    pairs = _movements(crosslight.load_network("grid"), 3)
+    routes = _route_file(tmp_path / "mine.rou.xml", pairs, per_flow=8, begin=25200)
+    result = crosslight.run("grid", "fixed-4", ped_rate="high", duration_s=180,
+                            routes=[routes], out=tmp_path / "out")  # fmt: skip
+    assert result.meta["begin_s"] == 25200
+    assert result.summary["veh_loaded"] == 3 * 8
+    assert result.summary["ped_loaded"] > 0  # generated in the same window
+    trips = result.trips
+    vehicles = trips[trips["kind"] == "vehicle"]
+    assert len(vehicles) == 3 * 8 and (vehicles["depart_s"] >= 25200).all()
+    assert "from the first departure, 25,200 s" in result.meta["scenario_description"]
 
 
 @pytest.mark.parametrize("scenario", ["grid", "sunnyvale"])

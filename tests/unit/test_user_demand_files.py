@@ -13,6 +13,7 @@ from crosslight.scenarios.user_demand import (
     counts_to_edgedata,
     read_counts,
     vehicle_rates,
+    window_begin,
 )
 
 
@@ -55,6 +56,31 @@ def test_vehicle_rates_per_slice_count_vehicles_and_flows(tmp_path: Path) -> Non
     )
     rates = vehicle_rates([routes], 1200)
     assert rates == [pytest.approx(10 * 4), pytest.approx(1 * 3600 / 300)]
+
+
+def test_the_day_starts_at_the_first_departure_only_when_none_falls_in_it(
+    tmp_path: Path,
+) -> None:
+    late = tmp_path / "late.rou.xml"  # seconds of the day: 7:00 onwards
+    late.write_text(
+        "<routes>"
+        '<trip id="t1" depart="25230.5" from="a" to="b"/>'
+        '<flow id="f" begin="25800" end="26700" number="9" from="a" to="b"/>'
+        '<person id="p" depart="100"><walk edges="a"/></person>'
+        "</routes>"
+    )
+    assert window_begin([late], 600) == 25230
+    # its departures counted from there, per 15-minute slice
+    # slice 1: t1 and the flow at 25800-26100; slice 2 (300 s): the flow at 26200-26400
+    assert vehicle_rates([late], 1200, 25230) == [pytest.approx(5 * 4), pytest.approx(3 * 12)]
+    assert window_begin([late], 26000) == 0  # a vehicle departs in [0, 26000): from 0
+    early = tmp_path / "early.rou.xml"
+    early.write_text('<routes><trip id="t" depart="599" from="a" to="b"/></routes>')
+    assert window_begin([early], 600) == 0
+    assert window_begin([tmp_path / "late.rou.xml", early], 600) == 0
+    nobody = tmp_path / "nobody.rou.xml"
+    nobody.write_text('<routes><person id="p" depart="9000"><walk edges="a"/></person></routes>')
+    assert window_begin([nobody], 600) == 0  # no vehicle at all: nothing to follow
 
 
 def test_user_demand_needs_exactly_one_existing_source(tmp_path: Path) -> None:

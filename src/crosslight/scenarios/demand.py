@@ -87,11 +87,12 @@ def expected_count(rates: Sequence[float], duration_s: int) -> float:
     return total
 
 
-def _rate_args(rates: Sequence[float], duration_s: int) -> list[str]:
+def _rate_args(rates: Sequence[float], duration_s: int, begin_s: int = 0) -> list[str]:
     # randomTrips splits [begin, end) into equal parts, one per rate; pad the last slice so
     # every part is SLICE_S long, then cut the end back to the window.
     positive = [f"{max(r, 1e-6):.6f}" for r in rates]
-    return ["--begin", "0", "--end", str(len(rates) * SLICE_S), "--insertion-rate", *positive]
+    end = begin_s + len(rates) * SLICE_S
+    return ["--begin", str(begin_s), "--end", str(end), "--insertion-rate", *positive]
 
 
 def vehicle_trips(
@@ -133,8 +134,10 @@ def pedestrian_trips(
     max_distance_m: float = 900.0,
     min_distance_m: float = 150.0,
     prefix: str = "ped",
+    begin_s: int = 0,
 ) -> Path:
-    """Random walks along sidewalks and crosswalks at the given 15-min rates."""
+    """Random walks along sidewalks and crosswalks at the given 15-min rates, departing in
+    ``[begin_s, begin_s + duration_s)``."""
     run_tool(
         "randomTrips.py",
         [
@@ -142,16 +145,16 @@ def pedestrian_trips(
             "--seed", str(seed + 7919), "--prefix", prefix, "--pedestrians",
             "--max-distance", str(max_distance_m), "--min-distance", str(min_distance_m),
             "--random-depart",
-            *_rate_args(rates, duration_s),
+            *_rate_args(rates, duration_s, begin_s),
         ],
         cwd=out.parent,
         what="generating pedestrian trips",
     )  # fmt: skip
-    _truncate(out, duration_s)
+    _truncate(out, begin_s + duration_s)
     return out
 
 
-def _truncate(route_file: Path, duration_s: int) -> None:
+def _truncate(route_file: Path, end_s: int) -> None:
     """Drop departures at or after the window's end (the last slice was padded)."""
     import xml.etree.ElementTree as ET
 
@@ -159,7 +162,7 @@ def _truncate(route_file: Path, duration_s: int) -> None:
     root = tree.getroot()
     for child in list(root):
         depart = child.get("depart")
-        if depart is not None and float(depart) >= duration_s:
+        if depart is not None and float(depart) >= end_s:
             root.remove(child)
     tree.write(route_file, encoding="utf-8", xml_declaration=True)
 

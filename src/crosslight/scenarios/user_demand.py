@@ -5,7 +5,9 @@ Pedestrians come from the user's route files when they hold any person; otherwis
 generated as for the built-in scenarios, at the pedestrian rate's ratio of the vehicle
 departures of every 15-minute slice (high 1:1, medium 3:5, low 1:10,
 :mod:`crosslight.scenarios.demand`). Times are SUMO seconds: the simulated day is
-``[0, duration)`` and departures after it are never inserted.
+``[0, duration)`` and departures after it are never inserted, unless no vehicle departs in
+it at all: then the day starts at the first vehicle's departure (whole seconds), as for
+route files written in seconds of the day (7:00 is 25,200 s).
 
 The counts file is a CSV with a header and one row per counted edge and interval::
 
@@ -136,31 +138,37 @@ class UserDemandSource:
         key = params_key({"net": str(net), "demand": self.content_key()})
         folder = cache_root() / "user-demand" / key
         out = folder / f"{demand.ped_rate.value}-s{demand.seed}-d{demand.duration_s}"
-        routes = _materialise(net, out, self.demand, demand)
+        routes, begin = _materialise(net, out, self.demand, demand)
         has_persons = bool(self.demand.routes) and _count(self.demand.routes, PERSON_TAGS) > 0
         peds = "persons from the route files" if has_persons else (
             f"pedestrians at {demand.ped_rate.value} ({demand.ped_rate.ratio:g} per vehicle)"
         )  # fmt: skip
+        window = f"; from the first departure, {begin:,} s" if begin else ""
         return Scenario(
             name=self.name,
             net_file=net,
             route_files=routes,
+            begin_s=begin,
             duration_s=demand.duration_s,
             demand=demand,
-            description=f"{self.description}; {peds}",
+            description=f"{self.description}; {peds}{window}",
             attribution=self.attribution,
             vehicles_only=demand.ped_rate.ratio == 0 and not has_persons,
         )
 
 
-def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> tuple[Path, ...]:
-    """The route files of one (demand, pedestrian rate, seed, duration), built once."""
+def _materialise(
+    net: Path, out: Path, user: UserDemand, spec: DemandSpec
+) -> tuple[tuple[Path, ...], int]:
+    """The route files of one (demand, pedestrian rate, seed, duration), built once, and the
+    day's first second (:func:`window_begin`)."""
     vehicles = out / "vehicles.rou.xml"
     pedestrians = out / "pedestrians.rou.xml"
 
-    def result() -> tuple[Path, ...]:
+    def result() -> tuple[tuple[Path, ...], int]:
         own = user.routes if user.routes else (vehicles,)
-        return (*own, *((pedestrians,) if pedestrians.exists() else ()))
+        files = (*own, *((pedestrians,) if pedestrians.exists() else ()))
+        return files, window_begin(own, spec.duration_s)
 
     if cache_complete(out):
         return result()
@@ -176,10 +184,13 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> tu
             vehicle_files = user.routes
         own_persons = bool(user.routes) and _count(user.routes, PERSON_TAGS) > 0
         if spec.ped_rate.ratio > 0 and not own_persons:
-            rates = vehicle_rates(vehicle_files, spec.duration_s)
+            begin = window_begin(vehicle_files, spec.duration_s)
+            rates = vehicle_rates(vehicle_files, spec.duration_s, begin)
             if sum(rates) > 0:
                 ped = [r * spec.ped_rate.ratio for r in rates]
-                pedestrian_trips(net, work / pedestrians.name, ped, spec.duration_s, spec.seed)
+                pedestrian_trips(
+                    net, work / pedestrians.name, ped, spec.duration_s, spec.seed, begin_s=begin
+                )
         mark_complete(work)
         try:
             work.rename(out)
@@ -239,13 +250,24 @@ def _count(paths: Iterable[Path], tags: tuple[str, ...]) -> int:
     return len(_departures(paths, tags))
 
 
-def vehicle_rates(route_files: Iterable[Path], duration_s: int) -> list[float]:
-    """Vehicle departures per hour in each 15-minute slice of ``[0, duration_s)``."""
+def window_begin(route_files: Iterable[Path], duration_s: int) -> int:
+    """The simulated day's first second: 0, unless no vehicle of ``route_files`` departs
+    in ``[0, duration_s)`` and one departs later; then the first vehicle's departure, in
+    whole seconds (route files written in seconds of the day: 7:00 is 25,200 s)."""
+    times = _departures(route_files, VEHICLE_TAGS)
+    if not times or any(0 <= t < duration_s for t in times):
+        return 0
+    return max(0, int(min(times)))
+
+
+def vehicle_rates(route_files: Iterable[Path], duration_s: int, begin_s: int = 0) -> list[float]:
+    """Vehicle departures per hour in each 15-minute slice of ``[begin_s, begin_s +
+    duration_s)``."""
     n = max(1, -(-duration_s // SLICE_S))
     counts = [0] * n
     for t in _departures(route_files, VEHICLE_TAGS):
-        if 0 <= t < duration_s:
-            counts[int(t // SLICE_S)] += 1
+        if 0 <= t - begin_s < duration_s:
+            counts[int((t - begin_s) // SLICE_S)] += 1
     return [c * 3600 / max(1, min(SLICE_S, duration_s - k * SLICE_S)) for k, c in enumerate(counts)]
 
 
