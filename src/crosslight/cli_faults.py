@@ -52,9 +52,13 @@ def faults_command(
     ] = "maql,max-pressure",
     seeds: Annotated[int, typer.Option(help="Number of seeds N: runs seeds 1..N.")] = 3,
     duration: Annotated[int, typer.Option(help="Simulated seconds of each day.")] = 900,
-    ped_rate: Annotated[str, typer.Option(help="Pedestrian rate: high, medium, low, none.")] = (
-        "high"
-    ),
+    ped_rate: Annotated[
+        str | None,
+        typer.Option(
+            help="Pedestrian rate: high, medium, low, none. Default: high (none on "
+            "vehicle-only maps)."
+        ),
+    ] = None,
     fault: Annotated[
         list[str] | None,
         typer.Option(
@@ -81,13 +85,13 @@ def faults_command(
     report with a section per fault kind and controller."""
     from crosslight.control.options import ControllerOptions
     from crosslight.control.registry import resolve_factory
+    from crosslight.experiment.checks import ped_rate_for
     from crosslight.experiment.fault_matrix import (
         DEFAULT_FAULTS,
         FaultMatrixPlan,
         parse_faults,
     )
     from crosslight.experiment.plan import default_jobs, parse_list
-    from crosslight.scenarios.base import PedRate
     from crosslight.scenarios.registry import get_source
 
     get_source(scenario)
@@ -111,7 +115,7 @@ def faults_command(
     plan = FaultMatrixPlan(
         scenario=scenario,
         controllers=names,
-        ped_rates=(PedRate.parse(ped_rate),),
+        ped_rates=(ped_rate_for(scenario, ped_rate),),
         seeds=tuple(range(1, seeds + 1)),
         duration_s=duration,
         train_days=train_days,

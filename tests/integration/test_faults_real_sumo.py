@@ -156,9 +156,25 @@ def test_the_fault_matrix_command(tmp_path: Path) -> None:
     assert all(r["failsafe"]["agents"]["exceptions"] >= 1 for r in thrown)
 
 
+def test_the_fault_matrix_on_a_map_without_pedestrians(tmp_path: Path) -> None:
+    """A vehicle-only map runs without pedestrians by default, and the degradation is that
+    of the vehicles' waiting (no pedestrian trip: nothing to add), not NaN."""
+    out = tmp_path / "matrix"
+    proc = crosslight(
+        "faults", "--scenario", "resco:cologne1", "--controllers", "max-pressure",
+        "--seeds", "1", "--duration", "300", "--fault", "stuck-off:share=1", "--jobs", "1",
+        "--out", str(out),
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    frame = pd.read_csv(out / "faults.csv")
+    assert len(frame) == 1 and frame["degradation_pct"].notna().all(), frame
+    assert all("_none_" in p.name for p in (out / "runs").iterdir())
+
+
 @pytest.mark.parametrize(
     ("args", "words"),
     [
+        (("faults", "--scenario", "resco:cologne1", "--ped-rate", "high"), ("vehicle-only",)),
         (("run", "--fault", "bogus"), ("unknown fault 'bogus'",)),
         (("run", "--fault", "stuck-on:share=2"), ("share",)),
         (("run", "--controller", "fixed-4", "--fault", "stuck-on:at=Q7"), ("no traffic light Q7",)),

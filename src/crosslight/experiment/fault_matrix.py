@@ -15,6 +15,7 @@ included) has the same watchdog, with an agent time budget so ``agent-hang`` is 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -146,7 +147,9 @@ def _measure(out: Path, settings: RunSettings, failed: set[str]) -> dict[str, An
     metrics = compute_run_metrics(folder)
     info = store.read_record(folder).as_dict()
     failsafe = info.get("failsafe") or {}
-    combined = metrics.veh_wait_mean_s + (metrics.ped_wait_mean_s or 0.0)
+    # a run without pedestrian trips (a map without pedestrians) waits for vehicles only
+    ped_wait = metrics.ped_wait_mean_s
+    combined = metrics.veh_wait_mean_s + (0.0 if math.isnan(ped_wait) else ped_wait)
     stats = info.get("controller_stats") or {}
     return {
         "combined": combined,
