@@ -58,7 +58,7 @@ def scenario_source(
 def load_scenario(
     name: str = "grid",
     *,
-    ped_rate: str | PedRate = "high",
+    ped_rate: str | PedRate | None = None,
     seed: int = 1,
     duration_s: int = 3600,
     demand_scale: float = 1.0,
@@ -67,11 +67,12 @@ def load_scenario(
 ) -> Scenario:
     """Build (or find in the cache) scenario ``name`` for one pedestrian rate and seed.
 
-    The result names its SUMO files (``net_file``, ``route_files``) and what the report says
-    about it (``description``, ``attribution``).
+    ``ped_rate`` defaults to ``high`` (``none`` on vehicle-only maps). The result names its
+    SUMO files (``net_file``, ``route_files``) and what the report says about it
+    (``description``, ``attribution``).
     """
     source = scenario_source(name, routes=routes, counts=counts)
-    rate = ped_rate if isinstance(ped_rate, PedRate) else PedRate.parse(ped_rate)
+    rate = ped_rate_for(name, ped_rate)
     return source.materialise(DemandSpec(rate, seed, duration_s, demand_scale))
 
 

@@ -15,6 +15,7 @@ from pettingzoo.test import parallel_api_test
 
 from crosslight.env import SingleIntersectionEnv, parallel_env
 from crosslight.errors import ConfigError
+from crosslight.scenarios.base import PedRate
 
 pytestmark = pytest.mark.integration
 
@@ -98,6 +99,12 @@ def test_render_and_argument_handling(monkeypatch: pytest.MonkeyPatch) -> None:
         parallel_env("grid", reward="speed")
     with pytest.raises(ConfigError, match="agents"):
         parallel_env("grid", agents=["Z9"])
+    # the pedestrian rate as run and compare take it: high by default, none on a
+    # vehicle-only map, where another rate is refused
+    assert parallel_env("grid", duration_s=60).settings.ped_rate is PedRate.HIGH
+    assert parallel_env("resco:cologne1", duration_s=60).settings.ped_rate is PedRate.NONE
+    with pytest.raises(ConfigError, match="vehicle-only"):
+        parallel_env("resco:cologne1", "high")
     env = parallel_env("grid", "low", duration_s=60, render_mode="human")
     assert env.settings.gui
     env.render()  # human mode: sumo-gui draws, nothing is returned

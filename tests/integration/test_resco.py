@@ -38,6 +38,20 @@ def test_map_loads_with_its_own_window(name: str, begin: int) -> None:
 
 @needs_sumo_rl
 @pytest.mark.integration
+def test_the_api_builds_a_map_without_pedestrians_by_default() -> None:
+    import crosslight
+    from crosslight.errors import ConfigError
+    from crosslight.scenarios.base import PedRate
+
+    scenario = crosslight.load_scenario("resco:cologne1", duration_s=300)
+    assert scenario.demand.ped_rate is PedRate.NONE and scenario.vehicles_only
+    assert crosslight.load_scenario("grid", duration_s=60).demand.ped_rate is PedRate.HIGH
+    with pytest.raises(ConfigError, match="vehicle-only"):
+        crosslight.load_scenario("resco:cologne1", ped_rate="low")
+
+
+@needs_sumo_rl
+@pytest.mark.integration
 @pytest.mark.parametrize("name", ["cologne8", "ingolstadt7"])
 def test_map_runs_300_s(name: str, tmp_path: Path) -> None:
     scenario = resco_source(name).materialise(DemandSpec(duration_s=300))

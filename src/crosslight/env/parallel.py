@@ -30,6 +30,7 @@ from crosslight.control.registry import make_controller
 from crosslight.control.reward import RewardWeights, equation_1, vehicle_queue_reward
 from crosslight.control.timing import parse_timing
 from crosslight.errors import ConfigError
+from crosslight.experiment.checks import ped_rate_for
 from crosslight.experiment.runner import Day, RunSettings
 from crosslight.model.build import build_network_model
 from crosslight.model.observe import Observer
@@ -210,7 +211,8 @@ class CrosslightParallelEnv(ParallelEnv[str, npt.NDArray[np.float32], int]):  # 
       ``pressure``, ``waiting`` (:func:`reward_function`) or your own
       ``Callable[[RewardContext], float]``.
     - **episode**: ``duration_s`` simulated seconds of the scenario's demand for
-      ``ped_rate`` and the seed; it ends with every agent *truncated* (a time limit).
+      ``ped_rate`` (default ``high``, ``none`` on vehicle-only maps) and the seed; it
+      ends with every agent *truncated* (a time limit).
       ``reset(seed=s)`` uses demand seed ``s``; ``reset()`` continues with fresh seeds
       ``1000·(s+1)+k`` (the runner's training days).
     - **render**: ``render_mode="human"`` opens sumo-gui (traci; needs a display).
@@ -228,7 +230,7 @@ class CrosslightParallelEnv(ParallelEnv[str, npt.NDArray[np.float32], int]):  # 
     def __init__(
         self,
         scenario: str | ScenarioSource = "grid",
-        ped_rate: str | PedRate = "high",
+        ped_rate: str | PedRate | None = None,
         duration_s: int = 3600,
         seed: int = 1,
         *,
@@ -258,7 +260,7 @@ class CrosslightParallelEnv(ParallelEnv[str, npt.NDArray[np.float32], int]):  # 
         self.render_mode = render_mode
         self.source = get_source(scenario) if isinstance(scenario, str) else scenario
         self.network = build_network_model(self.source.network())
-        rate = ped_rate if isinstance(ped_rate, PedRate) else PedRate.parse(ped_rate)
+        rate = ped_rate_for(self.source.name, ped_rate)  # high; none on vehicle-only maps
         options = ControllerOptions(actions=parse_actions(actions))
         self.settings = RunSettings(
             scenario=self.source.name,
@@ -452,7 +454,7 @@ class CrosslightParallelEnv(ParallelEnv[str, npt.NDArray[np.float32], int]):  # 
 
 def parallel_env(
     scenario: str | ScenarioSource = "grid",
-    ped_rate: str | PedRate = "high",
+    ped_rate: str | PedRate | None = None,
     duration_s: int = 3600,
     seed: int = 1,
     **kwargs: Any,

@@ -28,7 +28,7 @@ class SingleIntersectionEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
         self,
         scenario: str = "grid",
         tls_id: str | None = None,
-        ped_rate: str = "high",
+        ped_rate: str | None = None,
         duration_s: int = 3600,
         seed: int = 1,
         **kwargs: Any,
