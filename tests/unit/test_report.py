@@ -7,6 +7,7 @@ import json
 import re
 import shutil
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -240,6 +241,16 @@ def test_report_without_run_folders_or_maql_still_builds(tmp_path: Path) -> None
     assert "Not measured in these runs" in text  # no per-intersection counts stored
 
 
+def _panels(png: Path) -> dict[str, dict[str, Any]]:
+    """A figure's panels by title, as its PNG describes them (axis_labels_json)."""
+    from PIL import Image
+    from PIL.PngImagePlugin import PngImageFile
+
+    image = Image.open(png)
+    assert isinstance(image, PngImageFile)
+    return {ax["title"]: ax for ax in json.loads(image.text["Description"])["axes"]}
+
+
 def test_a_rate_without_pedestrians_grades_no_pedestrian_delay(tmp_path: Path) -> None:
     """Where no pedestrian was counted (a map without pedestrians), the section says so
     instead of a table of dashes and a map of ungraded intersections."""
@@ -264,6 +275,15 @@ def test_a_rate_without_pedestrians_grades_no_pedestrian_delay(tmp_path: Path) -
     cells = [c.strip() for c in maql_row.strip("|").split("|")]
     assert cells[2] == cells[4] == cells[6] == "–", cells  # ped queue, wait, travel
     assert cells[1] != "–" and cells[3] != "–", cells
+    # the bar figures: the persons' panels say nobody walked, the vehicles' have their bars
+    panels = _panels(tmp_path / "figures" / "grid2_none_times.png")
+    assert panels["Pedestrian waiting time"]["ylabel"] == ""
+    assert panels["Pedestrian waiting time"]["xticks"] == []
+    assert panels["Vehicle waiting time"]["ylabel"] == "mean per vehicle (s)"
+    assert panels["Vehicle waiting time"]["xticks"] == ["fixed-4", "maql"]
+    panels = _panels(tmp_path / "figures" / "grid2_none_queue_time.png")
+    assert panels["Pedestrians waiting at crosswalks"]["ylabel"] == ""
+    assert panels["Vehicles halting at signalised approaches"]["ylabel"].startswith("halting")
 
 
 def test_controller_order_and_colours_are_stable() -> None:

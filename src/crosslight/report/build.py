@@ -704,7 +704,8 @@ def _figures_section(
         if queues:
             path = figures_dir / f"{stem}_queue_time.png"
             drawer.draw(queue_curve_figure, queues, path, title, attribution,
-                        clock_start_s=clock.get(str(scenario)))  # fmt: skip
+                        clock_start_s=clock.get(str(scenario)),
+                        pedestrians=bool((mine["ped_loaded"] > 0).any()))  # fmt: skip
             blocks.append(Image(path, f"Network queues over time ({title})."))
         learning = _curves(mine, runs, TRAINING_CSV, "day")
         if learning:

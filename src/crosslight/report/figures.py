@@ -151,8 +151,14 @@ def bar_figure(
     with mpl.rc_context(_STYLE):
         fig = Figure(figsize=(10, 4.2 * nrows), layout="constrained")
         axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
+        # nobody walks here (a map without pedestrians): the persons' panels say so instead
+        # of showing bars of nothing on an axis around zero
+        nobody = "ped_loaded_mean" in rows.columns and not (rows["ped_loaded_mean"] > 0).any()
         for ax, panel in zip(axes, panels, strict=False):
-            _draw_bars(ax, rows, controllers, panel)
+            if nobody and panel.metric.startswith("ped_"):
+                _no_pedestrians(ax, panel.title)
+            else:
+                _draw_bars(ax, rows, controllers, panel)
         for ax in axes[len(panels) :]:
             ax.set_visible(False)
         n_runs = ", ".join(sorted({str(int(n)) for n in rows["n"]}))
@@ -189,12 +195,14 @@ def queue_curve_figure(
     attribution: str = "",
     window_s: float = ROLLING_WINDOW_S,
     clock_start_s: int | None = None,
+    pedestrians: bool = True,
 ) -> Path:
     """Network-total vehicle queue and waiting pedestrians over time, one line per controller.
 
     Each curve has columns ``time`` (simulation s), ``veh_queue`` and ``ped_waiting`` (network
     totals per step, e.g. from :func:`network_queue_curve`); lines show a ``window_s`` rolling
     mean. With ``clock_start_s`` (the clock time of simulation time 0) the axis shows hh:mm.
+    ``pedestrians=False`` (nobody walked in these runs): the pedestrians' panel says so.
     """
     panels = (
         ("veh_queue", "Vehicles halting at signalised approaches", "halting vehicles (count)"),
@@ -205,6 +213,9 @@ def queue_curve_figure(
         fig = Figure(figsize=(10, 4.2), layout="constrained")
         axes = fig.subplots(1, 2, squeeze=False).ravel()
         for ax, (column, subtitle, ylabel) in zip(axes, panels, strict=True):
+            if column == "ped_waiting" and not pedestrians:
+                _no_pedestrians(ax, subtitle)
+                continue
             all_times: list[float] = []
             for controller in ordered_controllers(curves):
                 curve = curves[controller].sort_values("time")
@@ -508,6 +519,14 @@ def _draw_bars(ax: Axes, rows: pd.DataFrame, controllers: list[str], panel: BarP
         top = float(np.nanmax(means + np.nan_to_num(cis)))
         ax.set_ylim(max(0.0, float(finite.min()) - 10.0), top + 2.0)
         ax.set_ylabel(f"{panel.ylabel}, axis not from 0")
+
+
+def _no_pedestrians(ax: Axes, title: str) -> None:
+    ax.set_title(title)
+    ax.text(0.5, 0.5, "no pedestrians in these runs", ha="center", va="center",
+            transform=ax.transAxes, color="0.35")  # fmt: skip
+    ax.set_xticks([])
+    ax.set_yticks([])
 
 
 def _value(rows: pd.DataFrame, controller: str, column: str) -> float:
