@@ -384,9 +384,12 @@ def main() -> None:
         signal.signal(signum, _stop_on_signal)
     try:
         _register_commands(sys.argv)
-        # Without standalone mode typer returns (not raises) the code of typer.Exit and 130
-        # on Ctrl-C; pass it on.
+        # Without standalone mode typer returns (not raises) the code of typer.Exit, and 130
+        # for any KeyboardInterrupt out of a command, a SIGTERM's or SIGHUP's Stopped too
+        # (typer.core turns it into Exit(130)): the signal received decides the code.
         code = app(standalone_mode=False)
+        if code == 130 and _received:
+            code = 128 + _received[0]
         if isinstance(code, int) and code:
             sys.exit(code)
     except CrosslightError as exc:

@@ -151,6 +151,29 @@ def test_a_damaged_run_in_a_compare_is_redone_and_said_so(tmp_path: Path) -> Non
     assert list(read_summary(tmp_path / "summary.csv")["run_id"]) == [run.name]
 
 
+# A SIGTERM taken while typer runs the command (here: while the run's inputs are checked):
+# typer turns every KeyboardInterrupt out of a command into exit code 130.
+_STOP_WHILE_CHECKING = """
+import signal, sys
+from crosslight import cli
+import crosslight.experiment.checks as checks
+def check_run_inputs(*args, **kwargs):
+    cli._stop_on_signal(signal.SIGTERM, None)  # what the handler does on a SIGTERM
+checks.check_run_inputs = check_run_inputs
+sys.argv = ["crosslight", "run", "--scenario", "grid", "--duration", "10", "--out", sys.argv[1]]
+cli.main()
+"""
+
+
+def test_a_sigterm_inside_a_command_exits_143_not_ctrl_c_s_130(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-c", _STOP_WHILE_CHECKING, str(tmp_path)],
+        capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 128 + signal.SIGTERM, proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
 @pytest.mark.parametrize("delay_s", [0.3, 1.0, 2.0])
 def test_a_stop_during_start_up_gives_no_traceback(tmp_path: Path, delay_s: float) -> None:
     proc = _popen(*COMPARE, "--jobs", "1", "--out", str(tmp_path))
