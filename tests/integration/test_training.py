@@ -109,7 +109,7 @@ def test_compare_trains_once_and_evaluates_the_frozen_policy_on_every_seed(
         assert info["settings"]["trained_by"] in trainings
         assert info["train_days"] == 0
     report = (tmp_path / "report.md").read_text()
-    assert "Training budget, maql: 2 training runs × 1 days = 240 simulated s" in report
+    assert "Training budget, maql: 2 training runs × 1 day = 240 simulated s" in report
     assert (
         "Training days before the measured day: none (the learners act on frozen policies "
         "trained in separate runs)" in report

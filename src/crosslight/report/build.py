@@ -835,7 +835,8 @@ def training_budget(runs: dict[str, StoredRun]) -> list[str]:
         simulated = sum(float(m.get("simulated_s", 0)) for m in metas)
         wall = sum(float(m.get("wall_s", 0)) for m in metas)
         lines.append(
-            f"{controller}: {len(metas)} training runs × {'/'.join(map(str, days))} days "
+            f"{controller}: {len(metas)} training run{'s' if len(metas) != 1 else ''} × "
+            f"{'/'.join(map(str, days))} day{'s' if days != [1] else ''} "
             f"= {simulated:,.0f} simulated s in {wall:,.0f} s wall time"
             f"{training_throughput(metas)}; each frozen policy evaluated on every seed "
             "(no learning, no exploration)"
