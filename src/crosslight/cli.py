@@ -83,7 +83,8 @@ def scenario_show(
     for tls_id in model.ids:
         inter = model[tls_id]
         approaches = "\n".join(
-            f"{a.compass}: {len(a.lanes)} lanes, {'/'.join(t.value for t in a.turns)}, "
+            f"{a.compass}: {len(a.lanes)} lane{'' if len(a.lanes) == 1 else 's'}, "
+            f"{'/'.join(t.value for t in a.turns)}, "
             f"from {a.upstream or 'border'}"
             for a in inter.approaches
         )

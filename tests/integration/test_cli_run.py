@@ -197,6 +197,7 @@ def test_scenario_show_says_why_a_set_differs_from_the_request() -> None:
     show = crosslight("scenario", "show", "resco:cologne8")
     assert show.returncode == 0, show.stderr
     assert "247379907: nema-4, 2 actions (NS-through" in show.stdout
+    assert "1 lane," in show.stdout and "1 lanes" not in show.stdout  # single-lane approaches
     assert "left turns share a lane with the through" in show.stdout
     assert "nema-4 needs a '+' intersection, this is 'T'" in show.stdout
 
