@@ -267,8 +267,9 @@ def test_a_rate_without_pedestrians_grades_no_pedestrian_delay(tmp_path: Path) -
     write_summary(rows, tmp_path / "summary.csv")
     md, _ = build_report(tmp_path, attribution="")
     text = md.read_text()
-    assert "Delay per vehicle (s) and LOS, grid2, none pedestrian rate:" in text
-    assert "No pedestrian was counted at a signal in these runs (grid2, none" in text
+    assert "Delay per vehicle (s) and LOS, grid2, no pedestrians:" in text
+    assert "### grid2, no pedestrians" in text and "none pedestrian rate" not in text
+    assert "No pedestrian was counted at a signal in these runs (grid2, no pedestrians)" in text
     assert "Delay per pedestrian (s) and LOS" not in text
     # the results table: no persons' values (nor a best among zeros) where nobody walks
     maql_row = next(line for line in text.splitlines() if line.startswith("| maql | "))

@@ -307,10 +307,17 @@ def _results_section(summary: pd.DataFrame, precision: _Precision) -> list[Block
             *(label for _, label in RESULT_METRICS),
         )
         blocks += [
-            Heading(3, f"{scenario}, {rate} pedestrian rate"),
+            Heading(3, _rate_title(scenario, rate)),
             Table(header, tuple(tuple(r) for r in rows), frozenset(bold)),
         ]
     return blocks
+
+
+def _rate_title(scenario: object, rate: object) -> str:
+    """``grid, high pedestrian rate``; ``resco:cologne8, no pedestrians`` for rate none."""
+    return (
+        f"{scenario}, no pedestrians" if rate == "none" else f"{scenario}, {rate} pedestrian rate"
+    )
 
 
 def _best(runs: pd.DataFrame, metric: str) -> str | None:
@@ -447,7 +454,7 @@ def _intersection_section(
         ]
     frame = pd.DataFrame(per_run)
     for (scenario, rate), group in _by_scenario_rate(frame):
-        title = f"{scenario}, {rate} pedestrian rate"
+        title = _rate_title(scenario, rate)
         stem = f"{_slug(scenario)}_{_slug(rate)}"
         controllers = ordered_controllers(group["controller"])
         tls_ids = sorted(group["tls_id"].unique(), key=_natural_id)
@@ -692,7 +699,7 @@ def _figures_section(
         ]
     clock = _clock_starts(runs)
     for (scenario, rate), group in _by_scenario_rate(agg):
-        title = f"{scenario}, {rate} pedestrian rate"
+        title = _rate_title(scenario, rate)
         stem = f"{_slug(scenario)}_{_slug(rate)}"
         blocks.append(Heading(3, title))
         for kind, (heading, _) in BAR_FIGURES.items():
