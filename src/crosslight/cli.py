@@ -18,7 +18,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 from typer.exceptions import TyperException
 
-from crosslight.cli_options import with_controller_options
+from crosslight.cli_options import PedRateOption, with_controller_options
 from crosslight.errors import ConfigError, CrosslightError, Stopped
 
 app = typer.Typer(
@@ -148,13 +148,7 @@ def run_command(
     ctx: typer.Context,
     scenario: Annotated[str, typer.Option(help="Scenario name (see `scenario list`).")] = "grid",
     controller: Annotated[str, typer.Option(help="Controller name.")] = "sumo-static",
-    ped_rate: Annotated[
-        str | None,
-        typer.Option(
-            help="Pedestrian rate: high, medium, low, none. Default: high (none on "
-            "vehicle-only maps)."
-        ),
-    ] = None,
+    ped_rate: PedRateOption = None,
     seed: Annotated[int, typer.Option(help="Seed of demand and SUMO.")] = 1,
     duration: Annotated[int, typer.Option(help="Simulated seconds of the measured day.")] = 5400,
     train_days: Annotated[int, typer.Option(help="Training days before the measured day.")] = 0,

@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
+from crosslight.cli_options import PedRateOption
 from crosslight.control.failsafe import WatchdogSettings
 from crosslight.errors import ConfigError
 from crosslight.faults.plan import FaultPlan, load_fault_file, plan_from_flags
@@ -52,13 +53,7 @@ def faults_command(
     ] = "maql,max-pressure",
     seeds: Annotated[int, typer.Option(help="Number of seeds N: runs seeds 1..N.")] = 3,
     duration: Annotated[int, typer.Option(help="Simulated seconds of each day.")] = 900,
-    ped_rate: Annotated[
-        str | None,
-        typer.Option(
-            help="Pedestrian rate: high, medium, low, none. Default: high (none on "
-            "vehicle-only maps)."
-        ),
-    ] = None,
+    ped_rate: PedRateOption = None,
     fault: Annotated[
         list[str] | None,
         typer.Option(

@@ -20,6 +20,14 @@ import typer
 from crosslight.control.options import OptionSpec, option_specs
 
 PARAMETER = "controller_options"
+
+# ``--ped-rate`` of ``run`` and ``faults`` (one rate; ``ped_rate_for`` resolves the default)
+PedRateOption = Annotated[
+    str | None,
+    typer.Option(
+        help="Pedestrian rate: high, medium, low, none. Default: high (none on vehicle-only maps)."
+    ),
+]
 Command = TypeVar("Command", bound=Callable[..., Any])
 
 

@@ -79,7 +79,6 @@ RESULT_METRICS: Final[tuple[tuple[str, str], ...]] = (
     ("fuel_l", "fuel (l)"),
     ("noise_db", "noise (dB(A))"),
 )
-PEDESTRIAN_METRICS: Final = frozenset({"ped_queue_cum", "ped_wait_mean_s", "ped_travel_mean_s"})
 SIGNIFICANT_DIGITS: Final = 3
 
 
@@ -282,18 +281,18 @@ def _results_section(summary: pd.DataFrame, precision: _Precision) -> list[Block
         offset = 1 if uniform_n else 2
         # nobody walks here (a map without pedestrians): the persons' columns have no values,
         # not a best of zeros
-        nobody = not (mine["ped_loaded"] > 0).any()
+        nobody = not _anyone_walks(mine)
         rows = []
         bold: set[tuple[int, int]] = set()
         for controller in controllers:
             row = group[group["controller"] == controller].iloc[0]
             cells = [
-                "–" if nobody and metric in PEDESTRIAN_METRICS else precision.mean_ci(metric, row)
+                "–" if nobody and metric.startswith("ped_") else precision.mean_ci(metric, row)
                 for metric, _ in RESULT_METRICS
             ]
             rows.append([controller, *([] if uniform_n else [str(int(row["n"]))]), *cells])
         for j, (metric, _) in enumerate(RESULT_METRICS):
-            best = None if nobody and metric in PEDESTRIAN_METRICS else _best(mine, metric)
+            best = None if nobody and metric.startswith("ped_") else _best(mine, metric)
             if best is None:
                 continue
             for i, controller in enumerate(controllers):
@@ -311,6 +310,11 @@ def _results_section(summary: pd.DataFrame, precision: _Precision) -> list[Block
             Table(header, tuple(tuple(r) for r in rows), frozenset(bold)),
         ]
     return blocks
+
+
+def _anyone_walks(runs: pd.DataFrame) -> bool:
+    """Whether any of these runs (summary rows) had a pedestrian in its demand."""
+    return bool((runs["ped_loaded"] > 0).any())
 
 
 def _rate_title(scenario: object, rate: object) -> str:
@@ -702,17 +706,18 @@ def _figures_section(
         title = _rate_title(scenario, rate)
         stem = f"{_slug(scenario)}_{_slug(rate)}"
         blocks.append(Heading(3, title))
+        mine = summary[(summary["scenario"] == scenario) & (summary["ped_rate"] == rate)]
+        walks = _anyone_walks(mine)
         for kind, (heading, _) in BAR_FIGURES.items():
             path = figures_dir / f"{stem}_{kind}.png"
-            drawer.draw(bar_figure, group, kind, path, title, attribution)
+            drawer.draw(bar_figure, group, kind, path, title, attribution, pedestrians=walks)
             blocks.append(Image(path, f"{heading} ({title})."))
-        mine = summary[(summary["scenario"] == scenario) & (summary["ped_rate"] == rate)]
         queues = _curves(mine, runs, store.TIMESERIES_PARQUET, "time")
         if queues:
             path = figures_dir / f"{stem}_queue_time.png"
             drawer.draw(queue_curve_figure, queues, path, title, attribution,
                         clock_start_s=clock.get(str(scenario)),
-                        pedestrians=bool((mine["ped_loaded"] > 0).any()))  # fmt: skip
+                        pedestrians=walks)  # fmt: skip
             blocks.append(Image(path, f"Network queues over time ({title})."))
         learning = _curves(mine, runs, TRAINING_CSV, "day")
         if learning:

@@ -136,12 +136,19 @@ def controller_hatch(controller: str) -> str:
 
 
 def bar_figure(
-    aggregated: pd.DataFrame, kind: str, path: Path, title: str, attribution: str = ""
+    aggregated: pd.DataFrame,
+    kind: str,
+    path: Path,
+    title: str,
+    attribution: str = "",
+    pedestrians: bool = True,
 ) -> Path:
     """Grouped bars per controller: ``<metric>_mean`` with ``<metric>_ci95`` error bars.
 
     ``aggregated`` is :func:`crosslight.experiment.summary.aggregate`'s output for one
     scenario and pedestrian rate; ``kind`` is a key of :data:`BAR_FIGURES`.
+    ``pedestrians=False`` (nobody walked in these runs): the persons' panels say so instead
+    of showing bars of nothing on an axis around zero.
     """
     heading, panels = BAR_FIGURES[kind]
     rows = aggregated.set_index("controller")
@@ -151,11 +158,8 @@ def bar_figure(
     with mpl.rc_context(_STYLE):
         fig = Figure(figsize=(10, 4.2 * nrows), layout="constrained")
         axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
-        # nobody walks here (a map without pedestrians): the persons' panels say so instead
-        # of showing bars of nothing on an axis around zero
-        nobody = "ped_loaded_mean" in rows.columns and not (rows["ped_loaded_mean"] > 0).any()
         for ax, panel in zip(axes, panels, strict=False):
-            if nobody and panel.metric.startswith("ped_"):
+            if not pedestrians and panel.metric.startswith("ped_"):
                 _no_pedestrians(ax, panel.title)
             else:
                 _draw_bars(ax, rows, controllers, panel)

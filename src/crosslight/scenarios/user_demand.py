@@ -31,7 +31,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from crosslight.errors import ConfigError
 from crosslight.scenarios.base import (
@@ -138,8 +138,7 @@ class UserDemandSource:
         key = params_key({"net": str(net), "demand": self.content_key()})
         folder = cache_root() / "user-demand" / key
         out = folder / f"{demand.ped_rate.value}-s{demand.seed}-d{demand.duration_s}"
-        routes, begin = _materialise(net, out, self.demand, demand)
-        has_persons = bool(self.demand.routes) and _count(self.demand.routes, PERSON_TAGS) > 0
+        routes, begin, has_persons = _materialise(net, out, self.demand, demand)
         peds = "persons from the route files" if has_persons else (
             f"pedestrians at {demand.ped_rate.value} ({demand.ped_rate.ratio:g} per vehicle)"
         )  # fmt: skip
@@ -157,21 +156,25 @@ class UserDemandSource:
         )
 
 
-def _materialise(
-    net: Path, out: Path, user: UserDemand, spec: DemandSpec
-) -> tuple[tuple[Path, ...], int]:
-    """The route files of one (demand, pedestrian rate, seed, duration), built once, and the
-    day's first second (:func:`window_begin`)."""
+class _Materialised(NamedTuple):
+    route_files: tuple[Path, ...]
+    begin_s: int  # the day's first second (window_begin)
+    has_persons: bool  # the user's route files hold persons (then no pedestrians are made)
+
+
+def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> _Materialised:
+    """The route files of one (demand, pedestrian rate, seed, duration), built once; the
+    vehicle files are read once for their departures."""
     vehicles = out / "vehicles.rou.xml"
     pedestrians = out / "pedestrians.rou.xml"
 
-    def result() -> tuple[tuple[Path, ...], int]:
+    def result(vehicle_times: list[float], person_times: list[float]) -> _Materialised:
         own = user.routes if user.routes else (vehicles,)
         files = (*own, *((pedestrians,) if pedestrians.exists() else ()))
-        return files, window_begin(own, spec.duration_s)
+        return _Materialised(files, _begin_of(vehicle_times, spec.duration_s), bool(person_times))
 
     if cache_complete(out):
-        return result()
+        return result(*_departure_times(user.routes if user.routes else (vehicles,)))
     out.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=".gen-", dir=out.parent))
     try:
@@ -182,10 +185,11 @@ def _materialise(
             for path in user.routes:
                 _check_routes(path)
             vehicle_files = user.routes
-        own_persons = bool(user.routes) and _count(user.routes, PERSON_TAGS) > 0
-        if spec.ped_rate.ratio > 0 and not own_persons:
-            begin = window_begin(vehicle_files, spec.duration_s)
-            rates = vehicle_rates(vehicle_files, spec.duration_s, begin)
+        # the sampled vehicles of counts hold no person: persons only come from route files
+        vehicle_times, person_times = _departure_times(vehicle_files)
+        if spec.ped_rate.ratio > 0 and not person_times:
+            begin = _begin_of(vehicle_times, spec.duration_s)
+            rates = _rates_of(vehicle_times, spec.duration_s, begin)
             if sum(rates) > 0:
                 ped = [r * spec.ped_rate.ratio for r in rates]
                 pedestrian_trips(
@@ -200,7 +204,7 @@ def _materialise(
     finally:
         if work.exists():
             shutil.rmtree(work, ignore_errors=True)
-    return result()
+    return result(vehicle_times, person_times)
 
 
 def _check_routes(path: Path) -> None:
@@ -212,12 +216,17 @@ def _check_routes(path: Path) -> None:
         raise ConfigError(f"route file {path}: expected a SUMO <routes> file, found <{root.tag}>")
 
 
-def _departures(paths: Iterable[Path], tags: tuple[str, ...]) -> list[float]:
-    times: list[float] = []
+def _departure_times(paths: Iterable[Path]) -> tuple[list[float], list[float]]:
+    """The departure times of the vehicles and of the persons in ``paths``, flows expanded,
+    in one reading of the files."""
+    vehicles: list[float] = []
+    persons: list[float] = []
     for path in paths:
         for _event, elem in ET.iterparse(path):
-            if elem.tag in tags:
-                if elem.tag.endswith(("flow", "Flow")):
+            tag = elem.tag
+            times = vehicles if tag in VEHICLE_TAGS else persons if tag in PERSON_TAGS else None
+            if times is not None:
+                if tag.endswith(("flow", "Flow")):
                     times.extend(_flow_departures(elem))
                 else:
                     try:
@@ -225,7 +234,7 @@ def _departures(paths: Iterable[Path], tags: tuple[str, ...]) -> list[float]:
                     except ValueError:  # "triggered" and friends: count them at 0
                         times.append(0.0)
                 elem.clear()
-    return times
+    return vehicles, persons
 
 
 def _flow_departures(elem: ET.Element) -> list[float]:
@@ -246,26 +255,29 @@ def _flow_departures(elem: ET.Element) -> list[float]:
     return [begin + k * step for k in range(n)]
 
 
-def _count(paths: Iterable[Path], tags: tuple[str, ...]) -> int:
-    return len(_departures(paths, tags))
-
-
 def window_begin(route_files: Iterable[Path], duration_s: int) -> int:
     """The simulated day's first second: 0, unless no vehicle of ``route_files`` departs
     in ``[0, duration_s)`` and one departs later; then the first vehicle's departure, in
     whole seconds (route files written in seconds of the day: 7:00 is 25,200 s)."""
-    times = _departures(route_files, VEHICLE_TAGS)
-    if not times or any(0 <= t < duration_s for t in times):
-        return 0
-    return max(0, int(min(times)))
+    return _begin_of(_departure_times(route_files)[0], duration_s)
 
 
 def vehicle_rates(route_files: Iterable[Path], duration_s: int, begin_s: int = 0) -> list[float]:
     """Vehicle departures per hour in each 15-minute slice of ``[begin_s, begin_s +
     duration_s)``."""
+    return _rates_of(_departure_times(route_files)[0], duration_s, begin_s)
+
+
+def _begin_of(vehicle_times: list[float], duration_s: int) -> int:
+    if not vehicle_times or any(0 <= t < duration_s for t in vehicle_times):
+        return 0
+    return max(0, int(min(vehicle_times)))
+
+
+def _rates_of(vehicle_times: list[float], duration_s: int, begin_s: int) -> list[float]:
     n = max(1, -(-duration_s // SLICE_S))
     counts = [0] * n
-    for t in _departures(route_files, VEHICLE_TAGS):
+    for t in vehicle_times:
         if 0 <= t - begin_s < duration_s:
             counts[int((t - begin_s) // SLICE_S)] += 1
     return [c * 3600 / max(1, min(SLICE_S, duration_s - k * SLICE_S)) for k, c in enumerate(counts)]
