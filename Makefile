@@ -21,9 +21,11 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/crosslight compare --scenario grid --preset demo --out $(DEMO_OUT)
 
-## make test: ruff, mypy and the whole test suite (unit, property, integration on real SUMO)
+## make test: ruff, mypy and the whole test suite (unit, property, integration on real SUMO),
+## one pytest process per core (a test file stays in one process: its fixtures are built once)
+PYTEST := $(BIN)/python -m pytest -n auto --dist loadfile
 test: lint typecheck
-	$(BIN)/python -m pytest -m "not benchmark" -q
+	$(PYTEST) -m "not benchmark" -q
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
@@ -33,10 +35,10 @@ typecheck: $(STAMP)
 	$(BIN)/mypy
 
 unit: $(STAMP)
-	$(BIN)/python -m pytest tests/unit tests/property -q
+	$(PYTEST) tests/unit tests/property -q
 
 integration: $(STAMP)
-	$(BIN)/python -m pytest tests/integration -q
+	$(PYTEST) tests/integration -q
 
 ## make bytecode: compile src/ once, as pip does for a wheel (an editable install is not
 ## compiled, and with PYTHONDONTWRITEBYTECODE set every start compiles it again: ~0.15 s)

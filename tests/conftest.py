@@ -7,6 +7,13 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# No per-example deadline: the suite runs one process per core (make test), and a busy
+# machine can slow one example of pure logic past hypothesis's default 200 ms. What a
+# property asserts is its outcome, never its speed.
+settings.register_profile("crosslight", deadline=None)
+settings.load_profile("crosslight")
 
 
 @pytest.fixture(scope="session", autouse=True)

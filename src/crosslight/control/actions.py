@@ -368,6 +368,14 @@ def program_action_set(intersection: Intersection, note: str = "") -> ActionSet:
         tuple(a == b or not is_yellow_trap(inter, greens[a], greens[b]) for b in range(len(greens)))
         for a in range(len(greens))
     )
+    if not _strongly_connected(allowed):
+        # Some phase could not be left (or reached) without a yellow trap: every change is
+        # allowed, a trap's priority green re-cleared (timing.change_interval).
+        allowed = tuple(tuple(True for _ in greens) for _ in greens)
+        notes.append(
+            "some phase cannot be left without a yellow trap: every change allowed, the "
+            "priority green that would run on is re-cleared (yellow, red, green again)"
+        )
     return ActionSet("program", actions, allowed, "; ".join(notes))
 
 

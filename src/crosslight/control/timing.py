@@ -240,6 +240,11 @@ def change_interval(
     loses priority to a conflicting link that gains it (a protected left turning permissive:
     MUTCD's yellow arrow), which then goes red and back to 'g'. Links gaining green stay
     red until the new green. A WALK kept in both stays WALK (callers overlay it).
+
+    A change that would be a yellow trap (a permissive green ends while a conflicting priority
+    green runs on, :func:`~crosslight.control.actions.is_yellow_trap`) re-clears that priority
+    green instead: it shows yellow and red with the ending link, then green again. Action sets
+    allow such a change only where an action could not be left otherwise.
     """
     n = inter.n_links
     ped = [link.is_pedestrian for link in inter.links]
@@ -253,6 +258,15 @@ def change_interval(
         and any(gains_priority[j] and inter.foes[i][j] for j in range(n))
         for i in range(n)
     ]
+    trapped = [losing[i] and before[i] == "g" for i in range(n)]
+    recleared = [
+        not ped[i]
+        and before[i] == "G"
+        and after[i] == "G"
+        and any(trapped[j] and inter.foes[j][i] for j in range(n))
+        for i in range(n)
+    ]
+    demoted = [demoted[i] or recleared[i] for i in range(n)]
     ending = [losing[i] or demoted[i] for i in range(n)]
     gaining = [
         demoted[i]
