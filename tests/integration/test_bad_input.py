@@ -89,6 +89,23 @@ def _out(p: Paths) -> list[str]:
     return ["--out", str(p.tmp / "out")]
 
 
+def _net_without_crossings(p: Paths) -> str:
+    """A 2x2 signalised grid with no sidewalk or crossing (netgenerate's plain roads)."""
+    net = p.tmp / "plain.net.xml"
+    netgenerate = Path(sys.executable).with_name("netgenerate")
+    subprocess.run(
+        [str(netgenerate), "--grid", "--grid.number", "2", "--grid.attach-length", "100",
+         "-j", "traffic_light", "--no-turnarounds", "true", "-o", str(net)],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    return str(net)
+
+
+PERSON = '<person id="p" depart="0"><walk from="A0B0" to="B0A0"/></person>'
+VTYPE_ONLY = '<routes><vType id="car"/></routes>'
+PLAIN_COMPARE = ["compare", "--scenario"]
+
+
 CASES: dict[str, tuple[Args, str]] = {
     # --- run: options ---------------------------------------------------------------------
     "run-unknown-scenario": (lambda p: ["run", "--scenario", "nowhere", *_out(p)], "nowhere"),
@@ -241,6 +258,18 @@ CASES: dict[str, tuple[Args, str]] = {
         lambda p: [*RUN, "--counts", p.file("bad.csv", "what,ever\n1,2\n"), *_out(p)],
         "bad.csv",
     ),
+    "run-routes-without-vehicles": (
+        lambda p: [*RUN, "--routes", p.file("t.rou.xml", VTYPE_ONLY), *_out(p)],
+        "hold no vehicle",
+    ),
+    "run-routes-only-persons": (
+        lambda p: [*RUN, "--routes", p.file("p.rou.xml", f"<routes>{PERSON}</routes>"), *_out(p)],
+        "only persons",
+    ),
+    "run-peds-on-a-net-without-crossings": (
+        lambda p: ["run", "--scenario", _net_without_crossings(p), "--ped-rate", "low", *_out(p)],
+        "no pedestrian crossing",
+    ),
     "run-routes-and-counts": (
         lambda p: [
             *RUN,
@@ -304,6 +333,10 @@ CASES: dict[str, tuple[Args, str]] = {
     "compare-bad-actions": (lambda p: [*COMPARE, "--actions", "7", *_out(p)], "7"),
     "compare-bad-timing": (lambda p: [*COMPARE, "--timing", "whenever", *_out(p)], "whenever"),
     "compare-out-is-a-file": (lambda p: [*COMPARE, "--out", p.file("f", "x")], "is a file"),
+    "compare-peds-on-a-net-without-crossings": (
+        lambda p: [*PLAIN_COMPARE, _net_without_crossings(p), "--ped-rates", "none,high", *_out(p)],
+        "no pedestrian crossing",
+    ),
     "compare-routes-missing": (
         lambda p: [*COMPARE, "--routes", str(p.tmp / "gone.rou.xml"), *_out(p)],
         "gone.rou.xml",
@@ -522,6 +555,9 @@ def test_bad_input_is_refused(case: str, paths: Paths, capsys: pytest.CaptureFix
         assert _tree(copy) == copied
     runs = paths.tmp / "out" / "runs"
     assert not runs.exists() or not any(runs.iterdir())  # no run, not even half of one
+    out = paths.tmp / "out"  # a folder the command made for nothing is not left behind
+    left = [f for f in out.rglob("*") if f.is_file() and f.name != store.LOCK_FILE]
+    assert not out.is_dir() or left
 
 
 def test_a_locked_results_folder_is_refused(

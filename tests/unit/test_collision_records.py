@@ -18,6 +18,10 @@ RECORDS = """<?xml version="1.0" encoding="UTF-8"?>
       colliderSpeed="5.00" victimSpeed="0.00"/>
   <collision time="703.00" type="crossing" lane=":j_8_0" collider="veh3" victim="ped4"
       colliderSpeed="0.09" victimSpeed="1.20"/>
+  <collision time="704.00" type="junctionPedestrian" lane=":j_2_0" collider="veh5"
+      victim="ped6" colliderSpeed="8.31" victimSpeed="1.25"/>
+  <collision time="705.00" type="junction" lane=":j_2_0" collider="veh11" victim="veh12"
+      colliderSpeed="6.00" victimSpeed="3.00"/>
 </collisions>
 """
 
@@ -25,9 +29,10 @@ RECORDS = """<?xml version="1.0" encoding="UTF-8"?>
 def test_only_moving_vehicles_hitting_pedestrians_count(tmp_path: Path) -> None:
     path = tmp_path / "collisions.xml"
     path.write_text(RECORDS, encoding="utf-8")
-    assert read_collision_count(path) == 5
-    # 4.22 and 0.10 m/s on a crossing / walking area; not the standing cars, not car-car.
-    assert read_pedestrian_hits(path) == 2
+    assert read_collision_count(path) == 7
+    # 4.22 and 0.10 m/s on a crossing / walking area, 8.31 m/s elsewhere in a junction; not
+    # the standing cars, not car-car (on a lane or in a junction).
+    assert read_pedestrian_hits(path) == 3
 
 
 def test_no_records_no_hits(tmp_path: Path) -> None:

@@ -109,6 +109,22 @@ def test_the_lock_refuses_a_second_holder(tmp_path: Path) -> None:
         pass
 
 
+def test_a_folder_the_lock_created_and_nothing_filled_is_removed(tmp_path: Path) -> None:
+    fresh = tmp_path / "fresh"
+    with pytest.raises(RuntimeError), store.locked(fresh):
+        (fresh / "runs").mkdir()  # folders made for the work, nothing in them
+        raise RuntimeError("the work failed before writing anything")
+    assert not fresh.exists()
+    with store.locked(fresh):  # written into: kept, with its lock file
+        (fresh / "summary.csv").write_text("x")
+    assert sorted(p.name for p in fresh.iterdir()) == [store.LOCK_FILE, "summary.csv"]
+    given = tmp_path / "given"
+    given.mkdir()
+    with store.locked(given):  # the user's own (empty) folder: never removed
+        pass
+    assert given.is_dir()
+
+
 def test_the_lock_is_released_when_its_holder_is_killed(tmp_path: Path) -> None:
     code = (
         "import sys, time; from pathlib import Path; from crosslight.experiment import store\n"

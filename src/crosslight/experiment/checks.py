@@ -16,16 +16,15 @@ from crosslight.scenarios.base import PedRate
 def ped_rate_for(scenario: str, given: str | PedRate | None) -> PedRate:
     """The pedestrian rate of a run: ``given``, or by default ``high`` (``none`` on a
     vehicle-only map); a rate other than ``none`` on a vehicle-only map is refused."""
-    from crosslight.scenarios.registry import vehicles_only
+    from crosslight.scenarios.registry import no_pedestrians_why
 
-    no_peds = vehicles_only(scenario)
+    why = no_pedestrians_why(scenario)
     if given is None:
-        return PedRate.NONE if no_peds else PedRate.HIGH
+        return PedRate.NONE if why else PedRate.HIGH
     rate = given if isinstance(given, PedRate) else PedRate.parse(given)
-    if no_peds and rate is not PedRate.NONE:
+    if why and rate is not PedRate.NONE:
         raise ConfigError(
-            f"{scenario} is vehicle-only (its published demand has no pedestrians): use "
-            "--ped-rate none, or leave --ped-rate out"
+            f"{scenario} is vehicle-only ({why}): use --ped-rate none, or leave --ped-rate out"
         )
     return rate
 

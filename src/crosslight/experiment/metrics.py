@@ -312,9 +312,11 @@ def read_pedestrian_hits(path: Path) -> int:
     )
 
 
-# SUMO's collision types where the collider is a vehicle and the victim a person.
+# SUMO's collision types where the collider is a vehicle and the victim a person: on a
+# crossing, on a walking area, on a lane both share, and anywhere else inside a junction
+# ("junctionPedestrian": e.g. a person walking a road without a sidewalk through it).
 PEDESTRIAN_COLLISION_TYPES: frozenset[str | None] = frozenset(
-    {"crossing", "walkingarea", "sharedLane"}
+    {"crossing", "walkingarea", "sharedLane", "junctionPedestrian"}
 )
 
 

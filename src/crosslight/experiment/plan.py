@@ -240,7 +240,7 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
     preset = PRESETS.get(request.preset)
     if preset is None:
         raise ConfigError(f"unknown preset {request.preset!r}: use one of {', '.join(PRESETS)}")
-    from crosslight.scenarios.registry import get_source, vehicles_only
+    from crosslight.scenarios.registry import get_source, no_pedestrians_why
 
     get_source(request.scenario)  # an unknown scenario fails here, before any output
     known = controller_names()
@@ -258,17 +258,17 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
             raise ConfigError("--controllers is empty")
         for name in controllers:
             resolve_factory(name)  # built-in, module:Name or entry point; else one error line
-    no_peds = vehicles_only(request.scenario)
+    why = no_pedestrians_why(request.scenario)
     if request.ped_rates is None:
-        ped_rates = (PedRate.NONE,) if no_peds else DEFAULT_PED_RATES
+        ped_rates = (PedRate.NONE,) if why else DEFAULT_PED_RATES
     else:
         ped_rates = tuple(dict.fromkeys(PedRate.parse(r) for r in request.ped_rates))
         if not ped_rates:
             raise ConfigError("--ped-rates is empty")
-        if no_peds and ped_rates != (PedRate.NONE,):
+        if why and ped_rates != (PedRate.NONE,):
             raise ConfigError(
-                f"{request.scenario} is vehicle-only (its published demand has no "
-                "pedestrians): use --ped-rates none, or leave --ped-rates out"
+                f"{request.scenario} is vehicle-only ({why}): use --ped-rates none, or "
+                "leave --ped-rates out"
             )
     seeds = preset.seeds if request.seeds is None else request.seeds
     if seeds < 1:

@@ -71,7 +71,7 @@ from crosslight.scenarios.base import (
     files_key,
     params_key,
 )
-from crosslight.scenarios.registry import get_source
+from crosslight.scenarios.registry import get_source, is_net_file
 from crosslight.scenarios.routes import count_departures
 from crosslight.scenarios.user_demand import UserDemand, with_user_demand
 from crosslight.sim.port import OpenSimulator, SimulatorPort
@@ -620,9 +620,10 @@ def _safe(text: str) -> str:
 def _scenario_label(scenario: str) -> str:
     """The readable part of a scenario in a run id: a path scenario by its file's stem (its
     folder stays out: run folders always live under --out)."""
-    if scenario.endswith((".net.xml", ".net.xml.gz")):
+    if is_net_file(scenario):
         name = Path(scenario).name
-        return _safe(name.removesuffix(".gz").removesuffix(".net.xml"))
+        stem = name[: -len(".gz")] if name.lower().endswith(".gz") else name
+        return _safe(stem[: -len(".net.xml")])
     return _safe(scenario)
 
 
@@ -632,7 +633,7 @@ _CONTENT_KEYS: dict[str, str] = {}
 def scenario_content_key(scenario: str) -> str:
     """The scenario family's :meth:`~ScenarioSource.content_key`. Cached per process, except
     for a network file given by path, which is hashed afresh (it may change between runs)."""
-    if scenario.endswith((".net.xml", ".net.xml.gz")):
+    if is_net_file(scenario):
         return get_source(scenario).content_key()
     if scenario not in _CONTENT_KEYS:
         _CONTENT_KEYS[scenario] = get_source(scenario).content_key()

@@ -409,7 +409,10 @@ def locked(results: Path) -> Iterator[Path]:
     """Hold the results folder's lock (created if needed) for the ``with`` block.
 
     The lock is ``flock`` on ``results/.crosslight.lock``: the kernel drops it when the
-    holder exits, even after ``kill -9``, so a stale lock never blocks the next run."""
+    holder exits, even after ``kill -9``, so a stale lock never blocks the next run. A
+    folder the block created and left empty (its work failed before writing anything, e.g.
+    a network without traffic lights) is removed again with its lock file."""
+    created = not results.exists()
     ensure_writable_folder(results)
     path = results / LOCK_FILE
     try:
@@ -428,4 +431,21 @@ def locked(results: Path) -> Iterator[Path]:
             ) from None
         yield results
     finally:
+        if created:
+            _remove_if_unfilled(results, path)
         os.close(fd)  # closing the descriptor releases the lock
+
+
+def _remove_if_unfilled(folder: Path, lock: Path) -> None:
+    """Remove ``folder`` if it holds nothing but ``lock`` and empty folders (the lock file
+    unlinked while still held: no second holder can share it)."""
+    try:
+        entries = list(folder.rglob("*"))
+        if any(p != lock and not p.is_dir() for p in entries):
+            return
+        for sub in sorted((p for p in entries if p.is_dir()), key=lambda p: -len(p.parts)):
+            sub.rmdir()  # empty, deepest first; fails (and stops) if something appeared
+        lock.unlink()
+        folder.rmdir()
+    except OSError:
+        return

@@ -35,8 +35,10 @@ DETECTION_RANGE_M = 200.0  # count queues 200 m back along the approach (docs/be
 UPSTREAM_SEARCH_M = 2000.0  # how far back to look for the upstream signalised intersection
 
 _NO_TLS_HINT = (
-    "crosslight controls signalised intersections; add signals (netconvert --tls.guess-signals, "
-    "or OSM highway=traffic_signals) or pick another network"
+    "crosslight controls signalised intersections; add signals with netconvert -s NET -o NEW "
+    "and --tls.set J1,J2 (those junctions) or --tls.guess --tls.guess.threshold 0 (netconvert "
+    "picks the junctions, small roads included), or tag them highway=traffic_signals in "
+    "OpenStreetMap, or pick another network"
 )
 
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import gzip
+import os
+import shutil
 from pathlib import Path
 
 from crosslight.errors import NetworkError
@@ -27,15 +30,46 @@ class NetFileSource:
         key = params_key({"net": str(self.net_file), "bytes": self.content_key()})
         return cache_root() / "netfile" / key
 
-    def network(self) -> Path:
+    def _given(self) -> Path:
         if not self.net_file.is_file():
             raise NetworkError(
                 f"network file {self.net_file} not found: check the path (a SUMO .net.xml)"
             )
         return self.net_file
 
+    def network(self) -> Path:
+        """The network file; a compressed one (``.gz``) as a plain copy in the cache, keyed by
+        its bytes (every reader of a network then reads it as it reads any other)."""
+        if not self._given().name.lower().endswith(".gz"):
+            return self.net_file
+        plain = self.folder / "network.net.xml"
+        if not plain.is_file():
+            self.folder.mkdir(parents=True, exist_ok=True)
+            tmp = plain.with_name(f"{plain.name}.{os.getpid()}.tmp")  # private: parallel runs
+            try:
+                with gzip.open(self.net_file, "rb") as src, tmp.open("wb") as dst:
+                    shutil.copyfileobj(src, dst)
+            except (OSError, EOFError) as exc:  # gzip.BadGzipFile is an OSError
+                tmp.unlink(missing_ok=True)
+                raise NetworkError(
+                    f"network file {self.net_file} could not be decompressed ({exc}): "
+                    "give a gzip-compressed .net.xml.gz or the plain .net.xml"
+                ) from None
+            tmp.replace(plain)
+        return plain
+
+    def has_crossings(self) -> bool:
+        """Whether the network has a pedestrian crossing (an edge of function "crossing")."""
+        marker, tail = b'function="crossing"', b""
+        with self.network().open("rb") as handle:
+            while chunk := handle.read(1 << 20):
+                if marker in tail + chunk:
+                    return True
+                tail = chunk[-len(marker) :]
+        return False
+
     def content_key(self) -> str:
-        return files_key(self.network())
+        return files_key(self._given())
 
     def materialise(self, demand: DemandSpec) -> Scenario:
         from crosslight.model.build import build_network_model

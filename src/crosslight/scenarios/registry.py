@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from crosslight.errors import ScenarioError
 from crosslight.scenarios.base import BUILTIN_NAMES, ScenarioSource
 from crosslight.scenarios.grid import GridSource, parse_grid_size
@@ -38,10 +40,35 @@ def shadowed_builds() -> list[str]:
     return [name for name in _built_names() if name in BUILTIN_NAMES]
 
 
+NET_SUFFIXES = (".net.xml", ".net.xml.gz")
+
+
+def is_net_file(name: str) -> bool:
+    """Whether a scenario name is the path of a SUMO network (any case: ``A.NET.XML``)."""
+    return name.lower().endswith(NET_SUFFIXES)
+
+
 def vehicles_only(name: str) -> bool:
-    """Whether the scenario's demand has no pedestrians whatever the rate (the RESCO maps
-    ship vehicle demand only): a pedestrian rate other than ``none`` means nothing there."""
-    return name.startswith("resco:")
+    """Whether the scenario has no pedestrians whatever the rate (:func:`no_pedestrians_why`)."""
+    return no_pedestrians_why(name) is not None
+
+
+def no_pedestrians_why(name: str) -> str | None:
+    """Why a pedestrian rate other than ``none`` means nothing on the scenario, or None.
+
+    The RESCO maps ship vehicle demand only. A network file without a pedestrian crossing
+    has no crosswalk to queue at: people would walk on the roadway through the junctions."""
+    if name.startswith("resco:"):
+        return "its published demand has no pedestrians"
+    if is_net_file(name):
+        from crosslight.scenarios.netfile import NetFileSource
+
+        if not NetFileSource(Path(name)).has_crossings():
+            return (
+                "the network has no pedestrian crossing, so people would walk on the "
+                "roadway; netconvert --sidewalks.guess --crossings.guess adds them"
+            )
+    return None
 
 
 def get_source(name: str) -> ScenarioSource:
@@ -51,9 +78,7 @@ def get_source(name: str) -> ScenarioSource:
         return builtin[name]
     if name.startswith("grid:"):
         return GridSource(parse_grid_size(name))
-    if name.endswith((".net.xml", ".net.xml.gz")):
-        from pathlib import Path
-
+    if is_net_file(name):
         from crosslight.scenarios.netfile import NetFileSource
 
         return NetFileSource(Path(name))
@@ -69,6 +94,6 @@ def get_source(name: str) -> ScenarioSource:
     choices = ", ".join(list_sources())
     raise ScenarioError(
         f"unknown scenario {name!r}: choose one of {choices}, a grid size such as grid:5x5, "
-        "give a SUMO .net.xml file, "
+        "give a SUMO .net.xml (or .net.xml.gz) file, "
         "or build one with `crosslight scenario build --osm FILE --name NAME`"
     )

@@ -187,6 +187,8 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> _M
             vehicle_files = user.routes
         # the sampled vehicles of counts hold no person: persons only come from route files
         vehicle_times, person_times = _departure_times(vehicle_files)
+        if not vehicle_times:
+            raise ConfigError(_no_vehicles(user, bool(person_times)))
         if spec.ped_rate.ratio > 0 and not person_times:
             begin = _begin_of(vehicle_times, spec.duration_s)
             rates = _rates_of(vehicle_times, spec.duration_s, begin)
@@ -205,6 +207,20 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> _M
         if work.exists():
             shutil.rmtree(work, ignore_errors=True)
     return result(vehicle_times, person_times)
+
+
+def _no_vehicles(user: UserDemand, has_persons: bool) -> str:
+    if user.counts is not None:
+        return (
+            f"edge counts {user.counts} gave no vehicle (routeSampler found no route for "
+            "them): check the counts' edges and intervals"
+        )
+    names = ", ".join(p.name for p in user.routes)
+    held = "only persons" if has_persons else "no vehicle, trip or flow"
+    return (
+        f"route files {names} hold {held}: give vehicle demand too "
+        "(--routes vehicles.rou.xml,persons.rou.xml)"
+    )
 
 
 def _check_routes(path: Path) -> None:

@@ -1,0 +1,74 @@
+"""A user's own SUMO network by path: compressed or in upper case, with or without crossings."""
+
+from __future__ import annotations
+
+import gzip
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from crosslight.experiment.checks import ped_rate_for
+from crosslight.scenarios.base import PedRate
+
+pytestmark = pytest.mark.integration
+
+
+def _netgenerate(out: Path, *extra: str) -> Path:
+    netgenerate = Path(sys.executable).with_name("netgenerate")
+    subprocess.run(
+        [str(netgenerate), "--grid", "--grid.number", "2", "--grid.attach-length", "100",
+         "-j", "traffic_light", "--no-turnarounds", "true", *extra, "-o", str(out)],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    return out
+
+
+def _crosslight(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "crosslight.cli", *args], capture_output=True, text=True, check=False
+    )
+
+
+@pytest.fixture(scope="module")
+def walkable(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("nets")
+    return _netgenerate(
+        folder / "walk.net.xml", "--sidewalks.guess", "true", "--crossings.guess", "true"
+    )
+
+
+def test_a_compressed_network_runs_as_the_plain_one(walkable: Path, tmp_path: Path) -> None:
+    packed = tmp_path / "walk.net.xml.gz"
+    packed.write_bytes(gzip.compress(walkable.read_bytes()))
+    shouted = tmp_path / "WALK.NET.XML"
+    shouted.write_bytes(walkable.read_bytes())
+    lines = []
+    for net in (walkable, packed, shouted):
+        out = tmp_path / f"out-{net.name}"
+        run = _crosslight("run", "--scenario", str(net), "--controller", "max-pressure",
+                          "--duration", "120", "--out", str(out))  # fmt: skip
+        assert run.returncode == 0, run.stderr
+        (line,) = [x for x in run.stdout.splitlines() if x.startswith("result:")]
+        lines.append(line.split("; files in")[0])
+        shown = _crosslight("scenario", "show", str(net))
+        assert shown.returncode == 0 and "signalised intersections: 4" in shown.stdout
+    assert lines[0] == lines[1] == lines[2]  # the same network, the same day
+    (run_dir,) = (tmp_path / f"out-{packed.name}" / "runs").iterdir()
+    assert run_dir.name.startswith("walk_max-pressure_high_")
+
+
+def test_a_network_without_crossings_runs_without_pedestrians(tmp_path: Path) -> None:
+    plain = _netgenerate(tmp_path / "plain.net.xml")
+    assert ped_rate_for(str(plain), None) is PedRate.NONE
+    run = _crosslight("run", "--scenario", str(plain), "--controller", "fixed-4",
+                      "--duration", "120", "--out", str(tmp_path / "out"))  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert "no pedestrian trips" in run.stdout
+    (run_dir,) = (tmp_path / "out" / "runs").iterdir()
+    assert "_none_" in run_dir.name
+
+
+def test_a_network_with_crossings_defaults_to_pedestrians(walkable: Path) -> None:
+    assert ped_rate_for(str(walkable), None) is PedRate.HIGH
