@@ -70,3 +70,49 @@ def test_shield_on_b1_random_proposals_stays_clean(grid: NetworkModel) -> None:
             proposal = rng.randrange(n) if rng.random() < 0.2 else None
             monitor.check(float(t), shield.step(float(t), proposal, snap), snap.ped_crossing)
         assert monitor.total == 0 and shield.audit.switches > 10
+
+
+@pytest.fixture(scope="module")
+def lefthand_grid(tmp_path_factory: pytest.TempPathFactory) -> NetworkModel:
+    """The grid above driving on the left (netconvert's --lefthand)."""
+    out = tmp_path_factory.mktemp("lefthand") / "lefthand.net.xml"
+    netgenerate = Path(sys.executable).with_name("netgenerate")
+    subprocess.run(
+        [
+            str(netgenerate), "--grid", "--grid.number", "3", "--grid.length", "250",
+            "--grid.attach-length", "200", "--default.lanenumber", "2", "--turn-lanes", "1",
+            "--turn-lanes.length", "80", "--default-junction-type", "traffic_light",
+            "--lefthand", "true", "--no-turnarounds", "true", "-o", str(out),
+        ],
+        check=True,
+        capture_output=True,
+    )  # fmt: skip
+    return build_network_model(out)
+
+
+def test_left_hand_traffic_protects_the_right_turns(lefthand_grid: NetworkModel) -> None:
+    """Driving on the left, the right turn crosses the oncoming traffic: NEMA's protected
+    "left" phases serve it, and the through phase lets it go permissive; the left turn is
+    the kerb-side turn that runs with its through."""
+    from crosslight.model.topology import Turn
+
+    inter = lefthand_grid["B1"]
+    assert inter.lefthand and inter.far_turn is Turn.RIGHT
+    action_set = build_action_set(inter, 8)
+    assert action_set.name == "nema-8", action_set.note
+    assert check_action_set(inter, action_set) == []
+    lefts = action_set.actions[action_set.index("NS-lefts")].green
+    through = action_set.actions[action_set.index("NS-through")].green
+    protected = {inter.links[i].turn for i, c in enumerate(lefts) if c == "G"}
+    assert protected == {Turn.RIGHT}
+    for link in inter.links:
+        if link.turn is Turn.RIGHT and through[link.index] != "r":
+            assert through[link.index] == "g"  # yields to the oncoming through
+    assert all(lefthand_grid[t].lefthand for t in lefthand_grid.ids)
+
+
+def test_right_hand_traffic_is_the_default(grid: NetworkModel) -> None:
+    from crosslight.model.topology import Turn
+
+    assert not any(grid[t].lefthand for t in grid.ids)
+    assert grid["B1"].far_turn is Turn.LEFT

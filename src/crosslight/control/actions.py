@@ -171,7 +171,9 @@ def _nema_action_set(inter: Intersection, n: int) -> tuple[ActionSet | None, str
         if link.turn is None or link.approach is None:
             continue
         compass = inter.approaches[link.approach].compass
-        kind = {Turn.STRAIGHT: "S", Turn.RIGHT: "R"}.get(link.turn, "L")  # U-turns go with lefts
+        # "L": the turn across the oncoming traffic (a right turn in left-hand traffic),
+        # U-turns with it; "R": the kerb-side turn
+        kind = {Turn.STRAIGHT: "S", inter.near_turn: "R"}.get(link.turn, "L")
         links.setdefault((compass, kind), []).append(link.index)
     actions = []
     for name in NEMA_NAMES[n]:
@@ -221,8 +223,9 @@ def partial_lanes(intersection: Intersection, green: str) -> list[str]:
     return found
 
 
-def _is_left(turn: Turn | None) -> bool:
-    return turn in (Turn.LEFT, Turn.UTURN)
+def _is_left(inter: Intersection, turn: Turn | None) -> bool:
+    """A turn across the oncoming traffic (or a U-turn): what a protected "left" serves."""
+    return turn is not None and turn in (inter.far_turn, Turn.UTURN)
 
 
 def shared_left_lanes(intersection: Intersection) -> dict[int, list[str]]:
@@ -230,7 +233,9 @@ def shared_left_lanes(intersection: Intersection) -> dict[int, list[str]]:
     shared: dict[int, list[str]] = {}
     for lane, links in lane_links(intersection).items():
         turns = [intersection.links[i].turn for i in links]
-        if any(_is_left(t) for t in turns) and not all(_is_left(t) for t in turns):
+        if any(_is_left(intersection, t) for t in turns) and not all(
+            _is_left(intersection, t) for t in turns
+        ):
             approach = intersection.links[links[0]].approach
             if approach is not None:
                 shared.setdefault(approach, []).append(lane)
@@ -275,9 +280,10 @@ def _drop_shared_lane_lefts(inter: Intersection, nema: ActionSet) -> ActionSet |
     shared = shared_left_lanes(inter)
     sides = sorted({inter.approaches[ap].compass for ap in shared})
     dropped = ", ".join(nema.actions[k].name for k in removed)
+    turns = "right turns (left-hand traffic)" if inter.lefthand else "left turns"
     note = (
-        f"left turns share a lane with the through on {''.join(sides)}: "
-        f"{dropped} dropped, lefts permissive in the through phase"
+        f"{turns} share a lane with the through on {''.join(sides)}: "
+        f"{dropped} dropped, {turns.split(maxsplit=1)[0]}s permissive in the through phase"
     )
     return ActionSet(nema.name, tuple(nema.actions[k] for k in keep), allowed, note)
 

@@ -15,6 +15,7 @@ import pickle
 import xml.etree.ElementTree as ET
 from collections import defaultdict, deque
 from collections.abc import Iterable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -112,8 +113,12 @@ def build_network_model(
     if not tls_list:
         raise NetworkError(f"network {Path(net_file).name} has no traffic lights: {_NO_TLS_HINT}")
     node_tls = _node_to_tls(net)
+    lefthand = _is_lefthand(Path(net_file))
     partial = {
-        tls.getID(): _build_intersection(net, tls, node_tls, detection_range_m) for tls in tls_list
+        tls.getID(): replace(
+            _build_intersection(net, tls, node_tls, detection_range_m), lefthand=lefthand
+        )
+        for tls in tls_list
     }
     partial = {k: v for k, v in partial.items() if v.links}
     if not partial:
@@ -133,9 +138,15 @@ def build_network_model(
 
 
 def _replace_neighbours(inter: Intersection, neighbours: tuple[str, ...]) -> Intersection:
-    from dataclasses import replace
-
     return replace(inter, neighbours=neighbours)
+
+
+def _is_lefthand(net_file: Path) -> bool:
+    """Whether the network drives on the left (``<net lefthand="true">``, netconvert's
+    ``--lefthand``), read from the root element alone."""
+    for _event, elem in ET.iterparse(net_file, events=("start",)):
+        return elem.get("lefthand", "false").lower() in ("true", "1")
+    return False
 
 
 def _node_to_tls(net: Any) -> dict[str, str]:

@@ -149,6 +149,18 @@ class Intersection:
     outgoing_lanes: tuple[str, ...] = ()
     program: tuple[ProgramPhase, ...] = ()  # the network's own static program
     program_id: str = "0"
+    lefthand: bool = False  # left-hand traffic: the right turn crosses the oncoming traffic
+
+    @property
+    def far_turn(self) -> Turn:
+        """The turn across the oncoming traffic: left, or right in left-hand traffic (the
+        one NEMA's protected "left" phases protect)."""
+        return Turn.RIGHT if self.lefthand else Turn.LEFT
+
+    @property
+    def near_turn(self) -> Turn:
+        """The turn to the kerb side, which crosses no oncoming traffic."""
+        return Turn.LEFT if self.lefthand else Turn.RIGHT
 
     @property
     def n_links(self) -> int:
