@@ -72,3 +72,14 @@ def test_a_network_without_crossings_runs_without_pedestrians(tmp_path: Path) ->
 
 def test_a_network_with_crossings_defaults_to_pedestrians(walkable: Path) -> None:
     assert ped_rate_for(str(walkable), None) is PedRate.HIGH
+
+
+def test_own_demand_on_a_network_file_is_not_called_random(walkable: Path, tmp_path: Path) -> None:
+    from crosslight.scenarios.netfile import NetFileSource
+    from crosslight.scenarios.user_demand import UserDemand, UserDemandSource
+
+    routes = tmp_path / "mine.rou.xml"
+    routes.write_text("<routes/>")
+    source = UserDemandSource(NetFileSource(walkable), UserDemand((routes,)))
+    assert source.description == "network file walk.net.xml; demand from route files mine.rou.xml"
+    assert "random" in NetFileSource(walkable).description  # alone: its random demand

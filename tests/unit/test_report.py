@@ -194,7 +194,7 @@ def test_markdown_references_existing_figures_and_reports_results(
     assert "SUMO version: 1.28.0" in text and "crosslight version: 0.1.0" in text
     assert "Seeds: 1, 2" in text and "07:00–07:10 time of day (600 s simulated)" in text
     assert "Change intervals (--timing): mutcd (" in text
-    assert "n = 2 seeds" in text and "t(0.975, 1) = 12.7" in text  # n stated once
+    assert "n = 2 runs" in text and "t(0.975, 1) = 12.7" in text  # n stated once
     assert "marl: 3" in text and "maql: 3" in text  # training days
     lines = text.splitlines()
     marl_high = next(line for line in lines if line.startswith("| grid2 | high | marl |"))
@@ -318,6 +318,26 @@ def test_results_table_uses_one_precision_per_column_and_marks_best(
     decimals = {len(cell.split(" ± ")[0].partition(".")[2]) for cell in wait_cells}
     assert len(decimals) == 1, wait_cells
     assert table[2].split(" | ")[3].startswith("**")  # maql waits least: bold
+
+
+def test_ties_with_the_best_are_bold_and_a_single_run_is_never_called_n_s(
+    tmp_path: Path,
+) -> None:
+    """A mean equal to the best is best too (marl's runs copy maql's here); with one run per
+    controller there is no interval, so no "n.s." either."""
+    maql = _row("maql", "low", 1)
+    twin = dataclasses.replace(maql, controller="marl", run_id="marl_low_1")
+    write_summary([_row("fixed-4", "low", 1), twin, maql], tmp_path / "summary.csv")
+    md, _ = build_report(tmp_path, attribution="")
+    lines = md.read_text().splitlines()
+    start = lines.index("### grid2, low pedestrian rate")
+    header = lines[start + 2].split(" | ")
+    table = [line for line in lines[start + 2 : start + 8] if line.startswith("| ")][2:]
+    assert [row.split(" | ")[0] for row in table] == ["| fixed-4", "| marl", "| maql"]
+    assert "n.s." not in "".join(table)
+    wait = header.index("veh wait (s)")
+    bold = [row.split(" | ")[wait].startswith("**") for row in table]
+    assert bold == [False, True, True]  # maql waits least, marl's equal mean with it
 
 
 def test_level_of_service_thresholds() -> None:

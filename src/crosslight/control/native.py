@@ -48,7 +48,9 @@ class _RunBySumo:
 
 
 class SumoStatic(_RunBySumo):
-    """The static programs netconvert wrote into the network: no decisions from Python."""
+    """The programs netconvert wrote into the network, run as written: no decisions from
+    Python. Static on most networks; SUMO's actuated (or NEMA) logic where the network's
+    lights are of that type (``netconvert --tls.default-type actuated``)."""
 
     name = "sumo-static"
     program = SumoProgram()

@@ -148,9 +148,10 @@ def _blocks(
 def _n_sentence(summary: pd.DataFrame) -> str:
     counts = summary.groupby(["scenario", "controller", "ped_rate"], observed=True).size()
     ns = sorted({int(n) for n in counts})
+    runs = "runs (one per seed; a frozen learner's, one per training run and seed)"
     if len(ns) == 1:
         n = ns[0]
-        text = f"Every cell is the mean over n = {n} seeds" + (
+        text = f"Every cell is the mean over n = {n} {runs}" + (
             f" with the half-width of its 95 % confidence interval (Student's t, "
             f"t(0.975, {n - 1}) = {t_quantile_975(n - 1):.3g})."
             if n > 1
@@ -158,12 +159,12 @@ def _n_sentence(summary: pd.DataFrame) -> str:
         )
     else:
         text = (
-            f"Cells are means over n = {', '.join(map(str, ns))} seeds (n per row in the "
+            f"Cells are means over n = {', '.join(map(str, ns))} {runs} (n per row in the "
             "tables) with the half-width of the 95 % confidence interval (Student's t)."
         )
     if ns[0] < 5:
         text += (
-            f" With as few as {ns[0]} seed{'s' if ns[0] > 1 else ''} the intervals are wide: "
+            f" With as few as {ns[0]} run{'s' if ns[0] > 1 else ''} the intervals are wide: "
             "treat a difference as real "
             'only where it is not marked "n.s." (not significant: the 95 % interval of the '
             "difference includes zero)."
@@ -232,9 +233,20 @@ def _setup_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Bl
         (str(r.scenario), str(r.ped_rate), _fmt(r.veh_loaded), _fmt(r.ped_loaded))
         for r in _sort_rates(demand).itertuples()
     ]
+    descriptions = sorted(
+        {
+            (str(i.get("scenario", "")), str(i["scenario_description"]))
+            for i in infos
+            if i.get("scenario_description")
+        }
+    )
     blocks += [
-        Paragraph("Demand: vehicles and persons in the route files, departing in the window."),
+        Paragraph(
+            "Demand: the vehicles and persons the runs loaded, departing in the window (the "
+            "mean over runs); below the table, where they come from."
+        ),
         Table(("scenario", "ped rate", "vehicles", "persons"), tuple(rows)),
+        *([Bullets(tuple(f"{n}: {text}" for n, text in descriptions))] if descriptions else []),
     ]
     return blocks
 
@@ -268,10 +280,11 @@ def _results_section(summary: pd.DataFrame, precision: _Precision) -> list[Block
     agg = aggregate(summary, [m for m, _ in RESULT_METRICS])
     uniform_n = agg["n"].nunique() == 1
     blocks: list[Block] = [
-        Heading(2, "Results (mean ± 95 % CI over seeds)"),
+        Heading(2, "Results (mean ± 95 % CI over runs)"),
         Paragraph(
-            'Bold: the best (lowest) mean of the column. "n.s.": not significantly different '
-            "from the best (the 95 % Welch interval of the difference includes zero). Totals "
+            'Bold: the best (lowest) mean of the column, and any mean equal to it. "n.s.": not '
+            "significantly different from the best (the 95 % Welch interval of the difference "
+            "includes zero; not marked where a single run leaves no interval). Totals "
             "(queues, CO2, CO, fuel) are per measured day over the whole network."
         ),
     ]
@@ -292,13 +305,18 @@ def _results_section(summary: pd.DataFrame, precision: _Precision) -> list[Block
             ]
             rows.append([controller, *([] if uniform_n else [str(int(row["n"]))]), *cells])
         for j, (metric, _) in enumerate(RESULT_METRICS):
-            best = None if nobody and metric.startswith("ped_") else _best(mine, metric)
-            if best is None:
+            if nobody and metric.startswith("ped_"):
                 continue
+            means = mine.groupby("controller", observed=True)[metric].mean().dropna()
+            if means.empty:
+                continue
+            best, low = str(means.idxmin()), float(means.min())
             for i, controller in enumerate(controllers):
-                if controller == best:
-                    bold.add((i, j + offset))
-                elif not _significant(mine, metric, controller, best):
+                if controller not in means.index:
+                    continue
+                if math.isclose(float(means[controller]), low, rel_tol=1e-12, abs_tol=1e-12):
+                    bold.add((i, j + offset))  # the best, and every mean tied with it
+                elif _significant(mine, metric, controller, best) is False:
                     rows[i][j + offset] += " n.s."
         header = (
             "controller",
@@ -324,19 +342,15 @@ def _rate_title(scenario: object, rate: object) -> str:
     )
 
 
-def _best(runs: pd.DataFrame, metric: str) -> str | None:
-    means = runs.groupby("controller", observed=True)[metric].mean().dropna()
-    return None if means.empty else str(means.idxmin())
-
-
 def _values(runs: pd.DataFrame, metric: str, controller: str) -> list[float]:
     return [float(v) for v in runs.loc[runs["controller"] == controller, metric]]
 
 
-def _significant(runs: pd.DataFrame, metric: str, a: str, b: str) -> bool:
-    """Whether the 95 % interval of mean(a) − mean(b) excludes zero."""
+def _significant(runs: pd.DataFrame, metric: str, a: str, b: str) -> bool | None:
+    """Whether the 95 % interval of mean(a) − mean(b) excludes zero; None without an
+    interval (a single run on either side)."""
     diff, half = difference_ci95(_values(runs, metric, a), _values(runs, metric, b))
-    return not math.isnan(half) and abs(diff) > half
+    return None if math.isnan(half) else abs(diff) > half
 
 
 def _improvement_section(summary: pd.DataFrame, precision: _Precision) -> list[Block]:

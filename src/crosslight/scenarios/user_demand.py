@@ -45,6 +45,7 @@ from crosslight.scenarios.base import (
     params_key,
 )
 from crosslight.scenarios.demand import SLICE_S, pedestrian_trips
+from crosslight.scenarios.netfile import NetFileSource
 from crosslight.scenarios.routes import PERSON_TAGS, VEHICLE_TAGS
 from crosslight.sim.sumo_home import run_tool
 
@@ -106,7 +107,7 @@ class UserDemand:
     def text(self) -> str:
         if self.counts is not None:
             return f"vehicles from edge counts {self.counts.name} (routeSampler)"
-        return f"vehicles from route files {', '.join(p.name for p in self.routes)}"
+        return f"demand from route files {', '.join(p.name for p in self.routes)}"
 
 
 def with_user_demand(source: ScenarioSource, demand: UserDemand | None) -> ScenarioSource:
@@ -121,7 +122,9 @@ class UserDemandSource:
         self.base = base
         self.demand = demand
         self.name = base.name
-        self.description = f"{base.description}; {demand.text()}"
+        # a network file's own description names its random demand, which this replaces
+        network = f"network file {base.net_file.name}" if isinstance(base, NetFileSource) else None
+        self.description = f"{network or base.description}; {demand.text()}"
 
     @property
     def attribution(self) -> str:
