@@ -48,11 +48,6 @@ def is_net_file(name: str) -> bool:
     return name.lower().endswith(NET_SUFFIXES)
 
 
-def vehicles_only(name: str) -> bool:
-    """Whether the scenario has no pedestrians whatever the rate (:func:`no_pedestrians_why`)."""
-    return no_pedestrians_why(name) is not None
-
-
 def no_pedestrians_why(name: str) -> str | None:
     """Why a pedestrian rate other than ``none`` means nothing on the scenario, or None.
 
