@@ -23,7 +23,8 @@ demo: $(STAMP)
 
 ## make test: ruff, mypy and the whole test suite (unit, property, integration on real SUMO),
 ## one pytest process per core (a test file stays in one process: its fixtures are built once)
-PYTEST := $(BIN)/python -m pytest -n auto --dist loadfile
+TEST_JOBS ?= auto
+PYTEST := $(BIN)/python -m pytest -n $(TEST_JOBS) --dist loadfile
 test: lint typecheck
 	$(PYTEST) -m "not benchmark" -q
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import io
 import json
+import os
+import stat
 from pathlib import Path
 from typing import Any
 
@@ -77,6 +79,15 @@ def test_round_trip_restores_tables_counters_and_random_streams(tmp_path: Path) 
     for tls_id, agent in agents.items():
         for state in agent.table.states():
             assert np.array_equal(fresh[tls_id].table.values(state), agent.table.values(state))
+
+
+def test_a_policy_file_is_readable_as_an_ordinary_file(tmp_path: Path) -> None:
+    old = os.umask(0o022)
+    try:
+        path = save(tmp_path / "policy.npz", make_agents())
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644  # not mkstemp's owner-only 0600
 
 
 def test_empty_tables_round_trip(tmp_path: Path) -> None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import errno
 import json
+import os
+import stat
 import subprocess
 import sys
 from pathlib import Path
@@ -96,6 +98,21 @@ def test_an_atomic_write_that_fails_keeps_the_old_file(
     monkeypatch.undo()
     assert target.read_text() == "the old report"
     assert [p.name for p in tmp_path.iterdir()] == ["report.html"]  # no temporary left
+
+
+def test_atomic_files_get_the_mode_of_an_ordinary_file(tmp_path: Path) -> None:
+    """Not mkstemp's owner-only 0600: a shared results folder stays readable."""
+    old = os.umask(0o022)
+    try:
+        fresh = store.atomic_write_text(tmp_path / "report.md", "x")
+        assert stat.S_IMODE(fresh.stat().st_mode) == 0o644
+        kept = tmp_path / "summary.csv"
+        kept.write_text("a")
+        kept.chmod(0o640)
+        store.atomic_write_text(kept, "b")
+        assert stat.S_IMODE(kept.stat().st_mode) == 0o640  # a replaced file keeps its mode
+    finally:
+        os.umask(old)
 
 
 def test_the_lock_refuses_a_second_holder(tmp_path: Path) -> None:

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any, Final, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from crosslight.errors import CrosslightError
+from crosslight.files import give_default_mode
 from crosslight.sim import simulation
 
 if TYPE_CHECKING:
@@ -108,6 +109,7 @@ def atomic_path(path: Path) -> Iterator[Path]:
     tmp = Path(name)
     try:
         yield tmp
+        give_default_mode(tmp, path)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)

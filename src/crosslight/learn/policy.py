@@ -26,6 +26,7 @@ import numpy.typing as npt
 
 from crosslight import __version__
 from crosslight.errors import ConfigError
+from crosslight.files import give_default_mode
 from crosslight.learn.agent import QAgent
 from crosslight.learn.qtable import QTable
 
@@ -199,6 +200,7 @@ def _write(
     try:
         with os.fdopen(fd, "wb") as handle:
             np.savez_compressed(handle, allow_pickle=False, **arrays)
+        give_default_mode(tmp, target)
         os.replace(tmp, target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

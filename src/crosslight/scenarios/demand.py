@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from crosslight.errors import ConfigError
+from crosslight.files import give_default_folder_mode
 from crosslight.scenarios.base import COMPLETE_MARKER, cache_complete, mark_complete
 from crosslight.sim.sumo_home import run_tool
 
@@ -181,6 +182,7 @@ def write_demand(
         return routes
     folder.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=".gen-", dir=folder.parent))
+    give_default_folder_mode(work)
     try:
         vehicle_trips(net, work / vehicles.name, rates, duration_s, seed)
         ped_rates = [r * ped_ratio for r in rates]

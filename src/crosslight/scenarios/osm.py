@@ -59,6 +59,7 @@ from pathlib import Path
 from typing import Any
 
 from crosslight.errors import CrosslightError, NetworkError, ScenarioError
+from crosslight.files import give_default_folder_mode
 from crosslight.model.build import build_network_model
 from crosslight.model.topology import is_vehicle_lane
 from crosslight.model.traffic_engineering import (
@@ -173,6 +174,7 @@ def build_osm_scenario(
     root = scenarios_dir() if store is None else store
     root.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=f".{name}-", dir=root))
+    give_default_folder_mode(work)
     try:
         plain = _plain_osm(osm, work)
         census = _osm_census(plain, osm, dropped_kinds)

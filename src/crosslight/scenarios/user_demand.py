@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from crosslight.errors import ConfigError
+from crosslight.files import give_default_folder_mode
 from crosslight.scenarios.base import (
     COMPLETE_MARKER,
     DemandSpec,
@@ -180,6 +181,7 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> _M
         return result(*_departure_times(user.routes if user.routes else (vehicles,)))
     out.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=".gen-", dir=out.parent))
+    give_default_folder_mode(work)
     try:
         if user.counts is not None:
             sample_counts(net, user.counts, work / vehicles.name, spec.seed)
