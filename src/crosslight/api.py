@@ -140,7 +140,7 @@ def run(
     options: ControllerOptions | None = None,
     actions: str | int | None = None,
     timing: str = "mutcd",
-    routes: Sequence[str | Path] | None = None,
+    routes: str | Path | Sequence[str | Path] | None = None,
     counts: str | Path | None = None,
     load_policy: str | Path | None = None,
     save_policy: str | Path | None = None,
@@ -169,7 +169,7 @@ def run(
         timing=parse_timing(timing),
         load_policy=Path(load_policy) if load_policy is not None else None,
         save_policy=Path(save_policy) if save_policy is not None else None,
-        user_demand=UserDemand.from_options(routes, counts),
+        user_demand=UserDemand.from_options(_paths(routes), counts),
     )
     get_source(scenario)  # an unknown scenario fails before anything is written
     out_dir = Path(out)
@@ -223,9 +223,9 @@ class Comparison:
 
 def compare(
     scenario: str = "grid",
-    controllers: Sequence[str] | None = None,
+    controllers: str | Sequence[str] | None = None,
     *,
-    ped_rates: Sequence[str] | None = None,
+    ped_rates: str | Sequence[str] | None = None,
     seeds: int | None = None,
     duration_s: int | None = None,
     train_days: int | None = None,
@@ -235,7 +235,7 @@ def compare(
     actions: str | int = 4,
     exploration: str = "eps",
     timing: str = "mutcd",
-    routes: Sequence[str | Path] | None = None,
+    routes: str | Path | Sequence[str | Path] | None = None,
     counts: str | Path | None = None,
     evals: str = "frozen",
     train_runs: int | None = None,
@@ -261,8 +261,8 @@ def compare(
     resolved = make_plan(
         PlanRequest(
             scenario=scenario,
-            controllers=None if controllers is None else list(controllers),
-            ped_rates=None if ped_rates is None else list(ped_rates),
+            controllers=_names(controllers),
+            ped_rates=_names(ped_rates),
             seeds=seeds,
             duration_s=duration_s,
             train_days=train_days,
@@ -271,7 +271,7 @@ def compare(
             options={"actions": actions, "exploration": exploration, **(options or {})},
             timing=timing,
             out=Path(out),
-            routes=list(routes or ()),
+            routes=_paths(routes) or [],
             counts=Path(counts) if counts is not None else None,
             evals=evals,
             train_runs=train_runs,
@@ -292,3 +292,22 @@ def compare(
             _md, html = build_report(plan.out)
             result.report_path = html
     return result
+
+
+def _names(given: str | Sequence[str] | None) -> list[str] | None:
+    """A list of names from a list, or from one string as the command line takes it
+    (``"fixed-4"``, ``"fixed-4,max-pressure"``); None stays None (the default)."""
+    if given is None:
+        return None
+    if isinstance(given, str):
+        return [name.strip() for name in given.split(",") if name.strip()]
+    return list(given)
+
+
+def _paths(given: str | Path | Sequence[str | Path] | None) -> list[str | Path] | None:
+    """A list of files from a list or from one path (or one comma-separated string)."""
+    if given is None:
+        return None
+    if isinstance(given, str | Path):
+        return [given]
+    return list(given)

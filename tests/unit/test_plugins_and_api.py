@@ -109,3 +109,14 @@ def test_import_crosslight_stays_light() -> None:
         "assert 'run' in dir(crosslight)\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_the_api_takes_one_string_where_it_takes_a_list(tmp_path: Path) -> None:
+    """One name or one path, as the command line takes them, not split into letters."""
+    gone = tmp_path / "mine.rou.xml"
+    with pytest.raises(ConfigError, match=r"demand file .*mine\.rou\.xml not found"):
+        crosslight.run("grid", "sumo-static", routes=str(gone), out=tmp_path / "a")
+    with pytest.raises(ConfigError, match="'no-such-controller'"):
+        crosslight.compare("grid", "no-such-controller", out=tmp_path / "b")
+    with pytest.raises(ConfigError, match="'extreme'"):
+        crosslight.compare("grid", "fixed-4,max-pressure", ped_rates="extreme", out=tmp_path)

@@ -23,6 +23,15 @@ def test_a_study_file_is_read_with_paths_relative_to_it(tmp_path: Path) -> None:
     assert study["out"] == tmp_path / "res"
     assert study["routes"] == [str(tmp_path / "mine.rou.xml")]
     assert study["seeds"] == 2 and study["actions"] == 8
+    assert study["scenario"] == "grid"  # a scenario's name stays a name
+
+
+def test_a_network_file_scenario_is_relative_to_the_study_file(tmp_path: Path) -> None:
+    path = tmp_path / "study.toml"
+    path.write_text('scenario = "nets/mine.net.xml"\n')
+    assert read_study(path)["scenario"] == str(tmp_path / "nets" / "mine.net.xml")
+    path.write_text('scenario = "/elsewhere/mine.net.xml.gz"\n')
+    assert read_study(path)["scenario"] == "/elsewhere/mine.net.xml.gz"
 
 
 @pytest.mark.parametrize(

@@ -31,6 +31,7 @@ from typing import Any, Final
 from crosslight.control.options import option_specs
 from crosslight.errors import ConfigError
 from crosslight.experiment.plan import PlanRequest
+from crosslight.scenarios.registry import is_net_file
 
 # key -> accepted types (lists are lists of strings)
 STUDY_KEYS: Final[dict[str, tuple[type, ...]]] = {
@@ -99,6 +100,8 @@ def check_study(data: Mapping[str, Any], path: Path) -> dict[str, Any]:
             study[key] = items
         elif key in _PATH_KEYS:
             study[key] = base / str(value)
+        elif key == "scenario" and is_net_file(str(value)):  # a network file's path
+            study[key] = str(base / str(value))
         else:
             study[key] = value
     return study
