@@ -306,7 +306,8 @@ def run_command(
             run_dir = run(settings, out, progress=on_step)
             progress.update(task, completed=settings.duration_s, status="done")
         finally:
-            progress.stop()
+            if progress.live.is_started:  # never started (failed before a step): no newline
+                progress.stop()
     console.print(run_result_line(run_dir), markup=False, highlight=False, soft_wrap=True)
 
 

@@ -521,7 +521,7 @@ def _cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str,
 
 
 def _assert_refused(code: int, err: str, word: str) -> None:
-    lines = [line for line in err.splitlines() if line.strip()]
+    lines = err.splitlines()  # blank lines count: the error is all that is printed
     assert code == 2, err
     assert len(lines) == 1, err
     assert lines[0].startswith("error: "), err
