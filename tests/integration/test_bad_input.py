@@ -103,6 +103,7 @@ def _net_without_crossings(p: Paths) -> str:
 
 PERSON = '<person id="p" depart="0"><walk from="A0B0" to="B0A0"/></person>'
 VTYPE_ONLY = '<routes><vType id="car"/></routes>'
+ELSEWHERE = '<routes><vehicle id="v1" depart="0"><route edges="A1B1 Nowhere1"/></vehicle></routes>'
 PLAIN_COMPARE = ["compare", "--scenario"]
 
 
@@ -258,6 +259,10 @@ CASES: dict[str, tuple[Args, str]] = {
         lambda p: [*RUN, "--counts", p.file("bad.csv", "what,ever\n1,2\n"), *_out(p)],
         "bad.csv",
     ),
+    "run-routes-unknown-edge": (
+        lambda p: [*RUN, "--routes", p.file("e.rou.xml", ELSEWHERE), *_out(p)],
+        "'Nowhere1' (vehicle 'v1') is not in the network",
+    ),
     "run-routes-without-vehicles": (
         lambda p: [*RUN, "--routes", p.file("t.rou.xml", VTYPE_ONLY), *_out(p)],
         "hold no vehicle",
@@ -336,6 +341,14 @@ CASES: dict[str, tuple[Args, str]] = {
     "compare-peds-on-a-net-without-crossings": (
         lambda p: [*PLAIN_COMPARE, _net_without_crossings(p), "--ped-rates", "none,high", *_out(p)],
         "no pedestrian crossing",
+    ),
+    "compare-routes-unknown-edge": (
+        lambda p: [*COMPARE, "--routes", p.file("e.rou.xml", ELSEWHERE), *_out(p)],
+        "'Nowhere1' (vehicle 'v1') is not in the network",
+    ),
+    "compare-routes-without-vehicles": (
+        lambda p: [*COMPARE, "--routes", p.file("t.rou.xml", VTYPE_ONLY), *_out(p)],
+        "hold no vehicle",
     ),
     "compare-routes-missing": (
         lambda p: [*COMPARE, "--routes", str(p.tmp / "gone.rou.xml"), *_out(p)],

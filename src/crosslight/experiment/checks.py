@@ -11,6 +11,7 @@ from crosslight.errors import ConfigError, CrosslightError
 from crosslight.experiment import store
 from crosslight.experiment.runner import RunSettings, job_damage, run_dir
 from crosslight.scenarios.base import PedRate
+from crosslight.scenarios.user_demand import UserDemand, check_route_files
 
 
 def ped_rate_for(scenario: str, given: str | PedRate | None) -> PedRate:
@@ -68,6 +69,16 @@ def check_run_inputs(settings: RunSettings, out_root: Path) -> None:
         store.ensure_writable_file(settings.save_policy, "--save-policy")
     store.check_writable_folder(out_root)
     check_cache_writable()
+    check_user_demand(settings.scenario, settings.user_demand)
+
+
+def check_user_demand(scenario: str, user: UserDemand | None) -> None:
+    """The user's route files against the scenario's network, before any run starts."""
+    if user is None or not user.routes:
+        return
+    from crosslight.scenarios.registry import get_source
+
+    check_route_files(get_source(scenario).network(), user)
 
 
 def existing_run_note(settings: RunSettings, out_root: Path, *, force: bool) -> str:

@@ -37,6 +37,7 @@ from crosslight.control.registry import (
 from crosslight.control.timing import TimingProfile, parse_timing
 from crosslight.errors import ConfigError
 from crosslight.experiment import store
+from crosslight.experiment.checks import check_user_demand
 from crosslight.experiment.runner import MAX_DURATION_S, RunSettings, training_dir
 from crosslight.scenarios.base import PedRate
 from crosslight.scenarios.user_demand import UserDemand
@@ -310,6 +311,7 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
         train_runs=preset.train_runs if request.train_runs is None else request.train_runs,
         user_demand=UserDemand.from_options(request.routes, request.counts),
     )
+    check_user_demand(plan.scenario, plan.user_demand)  # before any run: not once per run
     return ResolvedPlan(plan, unavailable)
 
 

@@ -31,7 +31,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, Final, NamedTuple
 
 from crosslight.errors import ConfigError
 from crosslight.files import give_default_folder_mode
@@ -212,6 +212,47 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> _M
         if work.exists():
             shutil.rmtree(work, ignore_errors=True)
     return result(vehicle_times, person_times)
+
+
+# the attributes of route-file elements that name edges (space-separated where several)
+_EDGE_ATTRIBUTES: Final = ("edges", "from", "to", "via")
+
+
+def check_route_files(net: Path, user: UserDemand | None) -> None:
+    """Refuse, before any work, route files that cannot run on ``net``: not readable, not
+    SUMO routes, naming an edge the network does not have, or holding no vehicle. What a
+    run would otherwise learn from SUMO's start (or from an empty day), one run at a time."""
+    if user is None or not user.routes:
+        return
+    edges = _edge_ids(net)
+    for path in user.routes:
+        _check_routes(path)
+        owner = ""  # the vehicle, person or route an element belongs to, for the message
+        for event, elem in ET.iterparse(path, events=("start", "end")):
+            if event == "start":
+                if elem.get("id"):
+                    owner = f" ({elem.tag} {elem.get('id')!r})"
+                continue
+            for attribute in _EDGE_ATTRIBUTES:
+                for edge in (elem.get(attribute) or "").split():
+                    if edge not in edges:
+                        raise ConfigError(
+                            f"route file {path.name}: edge {edge!r}{owner} is not in the "
+                            f"network {net.name}: give routes made for the scenario's network"
+                        )
+            elem.clear()
+    vehicle_times, person_times = _departure_times(user.routes)
+    if not vehicle_times:
+        raise ConfigError(_no_vehicles(user, bool(person_times)))
+
+
+def _edge_ids(net: Path) -> set[str]:
+    edges: set[str] = set()
+    for _event, elem in ET.iterparse(net):
+        if elem.tag == "edge":
+            edges.add(elem.get("id", ""))
+        elem.clear()
+    return edges
 
 
 def _no_vehicles(user: UserDemand, has_persons: bool) -> str:
