@@ -92,6 +92,26 @@ def test_single_intersection_gymnasium_env() -> None:
     env.close()
 
 
+def test_a_second_open_libsumo_env_is_refused_not_merged() -> None:
+    """libsumo holds one simulation per process: a second env's reset would otherwise take
+    over the first one's simulation without a word."""
+    first = parallel_env("grid", "low", duration_s=60, seed=1)
+    second = parallel_env("grid", "low", duration_s=60, seed=2)
+    try:
+        first.reset(seed=1)
+        for _ in range(3):
+            first.step({})
+        with pytest.raises(ConfigError, match="backend='traci'"):
+            second.reset(seed=2)
+        first.step({})  # the first goes on, in its own simulation
+        first.close()
+        second.reset(seed=2)  # free again
+        second.step({})
+    finally:
+        first.close()
+        second.close()
+
+
 def test_render_and_argument_handling(monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(ConfigError, match="render_mode"):
         parallel_env("grid", render_mode="rgb_array")

@@ -11,12 +11,13 @@ from __future__ import annotations
 import itertools
 import os
 import sys
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
 from types import ModuleType, TracebackType
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import numpy.typing as npt
@@ -128,6 +129,9 @@ class Simulation:
     manager; :meth:`close` is idempotent and always writes SUMO's outputs.
     """
 
+    # the simulation libsumo runs now, if any (one per process: _claim_libsumo)
+    _libsumo_owner: ClassVar[weakref.ref[Simulation] | None] = None
+
     def __new__(cls, config: SimConfig) -> Simulation:
         made = cls
         if cls is Simulation:
@@ -160,6 +164,8 @@ class Simulation:
                 "or under a virtual display (xvfb-run crosslight run --gui ...)"
             )
         api = _load_backend(self.config.backend)
+        if self.config.backend is Backend.LIBSUMO:
+            self._claim_libsumo()
         if self.config.out_dir is not None:
             self.config.out_dir.mkdir(parents=True, exist_ok=True)
         cmd = self.config.command()
@@ -182,6 +188,19 @@ class Simulation:
         self._edge_persons = self._getter("edge", "getLastStepPersonIDs")
         self._tls_state = self._getter("trafficlight", "getRedYellowGreenState")
         return self
+
+    def _claim_libsumo(self) -> None:
+        """libsumo holds one simulation per process: starting a second one while another
+        is open would silently take over the first (its next step would run in the second's
+        simulation). That is refused; the same simulation started again is not."""
+        held = Simulation._libsumo_owner
+        owner = held() if held is not None else None
+        if owner is not None and owner is not self and owner._conn is not None:
+            raise ConfigError(
+                "libsumo runs one simulation per process and another one is open here: "
+                "close it first (env.close()), or give backend='traci' to keep several open"
+            )
+        Simulation._libsumo_owner = weakref.ref(self)
 
     def _getter(self, domain: str, name: str) -> Any:
         """libsumo's compiled function for ``domain.name`` (skipping its Python wrapper)."""
