@@ -83,3 +83,25 @@ def test_own_demand_on_a_network_file_is_not_called_random(walkable: Path, tmp_p
     source = UserDemandSource(NetFileSource(walkable), UserDemand((routes,)))
     assert source.description == "network file walk.net.xml; demand from route files mine.rou.xml"
     assert "random" in NetFileSource(walkable).description  # alone: its random demand
+
+
+def test_a_policy_is_refused_on_another_network_with_the_same_ids(tmp_path: Path) -> None:
+    """Two 2x2 grids with the same intersection ids and action-set names, one driving on
+    the left: the values learned on one mean other movements on the other."""
+    right = _netgenerate(tmp_path / "right.net.xml")
+    left = _netgenerate(tmp_path / "left.net.xml", "--lefthand", "true")
+    policy = tmp_path / "p.npz"
+    trained = _crosslight("run", "--scenario", str(right), "--controller", "maql",
+                          "--train-days", "1", "--duration", "120", "--save-policy", str(policy),
+                          "--out", str(tmp_path / "train"))  # fmt: skip
+    assert trained.returncode == 0, trained.stderr
+    again = _crosslight("run", "--scenario", str(right), "--controller", "maql", "--greedy",
+                        "--load-policy", str(policy), "--duration", "120",
+                        "--out", str(tmp_path / "same"))  # fmt: skip
+    assert again.returncode == 0, again.stderr
+    other = _crosslight("run", "--scenario", str(left), "--controller", "maql", "--greedy",
+                        "--load-policy", str(policy), "--duration", "120",
+                        "--out", str(tmp_path / "other"))  # fmt: skip
+    assert other.returncode == 2
+    assert other.stderr.startswith("error: ") and "trained on another network" in other.stderr
+    assert "Traceback" not in other.stderr and len(other.stderr.splitlines()) == 1

@@ -161,7 +161,20 @@ def test_install_checks_ids_and_action_counts(tmp_path: Path) -> None:
 def test_require_matching_settings(tmp_path: Path) -> None:
     policy = load_policy(save(tmp_path / "p.npz", make_agents()))
     policy.require("four", dict(ENCODER))
-    with pytest.raises(ConfigError, match=r"action set 'four'.*'eight'"):
+    with pytest.raises(ConfigError, match=r"action set\(s\) 'four'.*'eight'"):
         policy.require("eight", ENCODER)
-    with pytest.raises(ConfigError, match="state encoder"):
+    with pytest.raises(ConfigError, match="other learner settings \\(pedestrians: "):
         policy.require("four", {**ENCODER, "pedestrians": False})
+
+
+def test_a_policy_names_its_network_and_refuses_another(tmp_path: Path) -> None:
+    agents = make_agents()
+    path = save_policy(tmp_path / "p.npz", agents, action_set="four", state_encoder=ENCODER,
+                       extra={"network": {"A": "1111", "B": "2222"}})  # fmt: skip
+    policy = load_policy(path)
+    policy.require_network({"A": "1111", "B": "2222"})
+    with pytest.raises(ConfigError, match=r"another network: intersection\(s\) B .*1 of 2"):
+        policy.require_network({"A": "1111", "B": "other"})
+    with pytest.raises(ConfigError, match=r"intersection\(s\) C "):
+        policy.require_network({"A": "1111", "C": "3333"})
+    load_policy(save(tmp_path / "old.npz", agents)).require_network({"Z": "9"})  # unrecorded

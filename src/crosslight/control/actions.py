@@ -22,6 +22,8 @@ approach left with no full-lane green gets a split phase of its own.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -585,3 +587,21 @@ def _strongly_connected(allowed: Sequence[Sequence[bool]]) -> bool:
         return seen
 
     return len(reach(True)) == n and len(reach(False)) == n
+
+
+def network_signature(intersection: Intersection, action_set: ActionSet) -> str:
+    """A digest of what an agent's values at this intersection mean: its signal links
+    (turn, approach, crosswalk of each), its driving side and its action set (the greens and
+    the transitions). A saved policy is refused where the digest differs."""
+    inter = intersection
+    links = [
+        (k.turn.value if k.turn is not None else "", k.approach, k.crosswalk) for k in inter.links
+    ]
+    content = [
+        inter.lefthand,
+        links,
+        action_set.name,
+        [a.green for a in action_set.actions],
+        [list(row) for row in action_set.allowed],
+    ]
+    return hashlib.sha256(json.dumps(content).encode()).hexdigest()[:16]

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from crosslight.comm.bus import InProcessBus, MessageBus, NeighbourMessage
-from crosslight.control.actions import ActionSet
+from crosslight.control.actions import ActionSet, network_signature
 from crosslight.control.base import Observation
 from crosslight.control.compact_state import (
     CompactStateSettings,
@@ -626,8 +626,21 @@ class QLearningController:
             self._policy_agents(),
             action_set=self._action_set_name,
             state_encoder=self._policy_encoder(),
-            extra={"controller": self.name, "days": self.days_completed},
+            extra={
+                "controller": self.name,
+                "days": self.days_completed,
+                "network": self._network_signatures(),
+            },
         )
+
+    def _network_signatures(self) -> dict[str, str]:
+        """Per intersection, a digest of what its agent's values mean: its signal links and
+        its action set's greens (a policy is refused on a network where they differ)."""
+        return {
+            tls_id: network_signature(run.intersection, run.action_set)
+            for tls_id, run in self._agents.items()
+            if run.action_set is not None
+        }
 
     def load_policy(self, path: Path) -> None:
         """Start from a saved policy (checked against this run when the agents exist)."""
@@ -687,6 +700,7 @@ class QLearningController:
         self._action_set_name = "+".join(names)
         if self._pending_policy is not None:
             policy = load_policy(self._pending_policy)
+            policy.require_network(self._network_signatures())
             policy.require(self._action_set_name, self._policy_encoder())
             policy.install(self._policy_agents())
             self._pending_policy = None

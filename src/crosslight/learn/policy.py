@@ -57,15 +57,46 @@ class Policy:
     extra: dict[str, Any] = field(default_factory=dict)
     source: Path | None = None  # the file it was read from, for error messages
 
+    def require_network(self, signatures: Mapping[str, str]) -> None:
+        """Raise :class:`ConfigError` unless the run's intersections are the policy's: the
+        same ids with the same signal links and action sets (a policy saved before the
+        network was recorded is not checked)."""
+        saved = self.extra.get("network")
+        if not isinstance(saved, dict):
+            return
+        path = self.source or "(in memory)"
+        missing = sorted(set(signatures) - set(saved))
+        differ = sorted(k for k in signatures if k in saved and saved[k] != signatures[k])
+        if missing or differ:
+            where = ", ".join((missing + differ)[:5]) + (
+                " ..." if len(missing) + len(differ) > 5 else ""
+            )
+            raise ConfigError(
+                f"policy file {path} was trained on another network: intersection(s) {where} "
+                f"are not in it or have other signals or actions ({len(missing) + len(differ)} "
+                f"of {len(signatures)}): train a policy on this network"
+            )
+
     def require(self, action_set: str, state_encoder: Mapping[str, Any]) -> None:
         """Raise :class:`ConfigError` unless the run uses the same action set and state encoder."""
         path = self.source or "(in memory)"
         wanted = _json_roundtrip(dict(state_encoder))
-        if self.action_set != action_set or self.state_encoder != wanted:
+        if self.action_set != action_set:
             raise ConfigError(
-                f"policy file {path} was learned with action set {self.action_set!r} and state "
-                f"encoder {self.state_encoder}, this run uses {action_set!r} and {wanted}: "
-                "run with the policy's settings or train a new policy"
+                f"policy file {path} was learned with action set(s) {self.action_set!r}, this "
+                f"run uses {action_set!r}: give the policy's --actions on the network it was "
+                "trained on, or train a new policy"
+            )
+        if self.state_encoder != wanted:
+            keys = sorted(set(self.state_encoder) | set(wanted))
+            changed = [k for k in keys if self.state_encoder.get(k) != wanted.get(k)]
+            shown = "; ".join(
+                f"{k}: {self.state_encoder.get(k)!r} in the policy, {wanted.get(k)!r} here"
+                for k in changed[:3]
+            )
+            raise ConfigError(
+                f"policy file {path} was learned with other learner settings ({shown}): run "
+                "with the policy's settings or train a new policy"
             )
 
     def install(self, agents: Mapping[str, QAgent], *, restore_rng: bool = True) -> None:
@@ -73,8 +104,10 @@ class Policy:
         path = self.source or "(in memory)"
         missing = sorted(set(agents) - set(self.agents))
         if missing:
+            # a shared table's internal names (``A3#situation``) shown as their intersections
+            names = sorted({name.split("#")[0] for name in missing})
             raise ConfigError(
-                f"policy file {path} has no agent for intersection(s) {', '.join(missing)}: "
+                f"policy file {path} has no agent for intersection(s) {', '.join(names)}: "
                 "use a policy trained on this scenario's network"
             )
         for tls_id, agent in agents.items():
@@ -82,8 +115,8 @@ class Policy:
             if saved.table.n_actions != agent.n_actions:
                 raise ConfigError(
                     f"policy file {path}: intersection {tls_id} has {saved.table.n_actions} "
-                    f"actions in the policy but {agent.n_actions} in this run: use the "
-                    "action set the policy was trained with"
+                    f"actions in the policy but {agent.n_actions} in this run: use a policy "
+                    "trained on this network with the same --actions"
                 )
             agent.restore(
                 saved.table,
