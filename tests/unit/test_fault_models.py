@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -177,3 +178,20 @@ def test_day_faults_are_reproducible_and_independent_per_target() -> None:
     other_day = DayFaults(one, net, 1, 1, 0).describe()["detectors"]
     other_seed = DayFaults(one, net, 2, 0, 0).describe()["detectors"]
     assert picks[0] != other_day or picks[0] != other_seed
+
+
+def test_the_fault_table_shows_counts_per_run_as_whole_numbers_where_they_are(
+    tmp_path: Path,
+) -> None:
+    from crosslight.report.blocks import Table
+    from crosslight.report.faults import faults_section
+
+    (tmp_path / "faults.csv").write_text(
+        "fault,controller,seed,degradation_pct,shield_violations,monitor_latches,aborted,"
+        "x_detectors_failed,x_agent_fallback_steps\n"
+        "stuck-on,max-pressure,1,12.5,0,0,False,11,102\n"
+        "stuck-on,max-pressure,2,10.5,0,0,False,11,103\n"
+    )
+    (table,) = [b for b in faults_section(tmp_path) if isinstance(b, Table)]
+    (row,) = table.rows
+    assert row[-2:] == ("11", "102.5")  # a mean of counts: whole where the runs agree

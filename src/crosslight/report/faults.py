@@ -47,9 +47,10 @@ def faults_section(results_dir: Path) -> list[Block]:
             "combined waiting (vehicle mean + pedestrian mean per trip) against the "
             "fault-free run of the same controller and seed, in percent (mean over seeds, "
             "range in brackets; negative: waiting fell). Violations and latches must be 0 and "
-            "no run may abort. Detectors failed: detectors the diagnostics declared failed "
-            "(each then places a constant call); fallback steps: intersection-steps on the "
-            "fallback plan after an agent failure. Message faults change nothing for a "
+            "no run may abort. Detectors failed (mean per run): detectors the diagnostics "
+            "declared failed (each then places a constant call); fallback steps (mean per "
+            "run): intersection-steps on the fallback plan after an agent failure. Message "
+            "faults change nothing for a "
             "controller that exchanges no messages."
         ),
         Table(_HEADER, tuple(rows)),
@@ -71,4 +72,7 @@ def _mean(group: pd.DataFrame, column: str) -> str:
     if column not in group:
         return "–"
     values = group[column].dropna()
-    return f"{values.mean():.1f}" if len(values) else "–"
+    if not len(values):
+        return "–"
+    mean = float(values.mean())  # a count per run: whole where the runs agree on it
+    return f"{mean:.0f}" if mean.is_integer() else f"{mean:.1f}"
