@@ -415,3 +415,16 @@ def test_level_of_service_map_labels_what_fits(
         assert ("J1_1" in names) is labelled
         size = float(markers.get_sizes()[0]) ** 0.5
         assert size == pytest.approx(16.0) if labelled else 3.0 <= size < 16.0
+
+
+def test_names_beside_close_markers_are_shortened_to_fit() -> None:
+    """A joined cluster's long names (``joinedS_A0_A1_A2``) on close markers would run
+    into each other: they are cut with an ellipsis to the gap, or left out."""
+    from crosslight.report.figures import _id_labels
+
+    points = np.array([[0.0, 0.0], [60.0, 0.0], [1000.0, 0.0]])
+    labels = _id_labels(["joinedS_A0_A1_A2", "joinedS_B0_B1", "far_away_junction"], points, 0.5)
+    assert labels[2] == "far_away_junction"  # 940 m of room at 0.5 pt/m
+    assert labels[0].endswith("…") and len(labels[0]) < len("joinedS_A0_A1_A2")
+    assert labels[0] == labels[0][:-1] + "…" and "joinedS_A0_A1_A2".startswith(labels[0][:-1])
+    assert _id_labels(["A", "B"], np.array([[0.0, 0.0], [1.0, 0.0]]), 0.5) == ["", ""]

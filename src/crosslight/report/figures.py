@@ -408,6 +408,26 @@ def _marker_diameter(points: npt.NDArray[np.float64], per_unit: float) -> float:
     return float(min(16.0, max(3.0, 0.8 * nearest * per_unit)))
 
 
+_ID_FONT_PT = 7.0
+_CHAR_WIDTH = 0.6  # a character's width in the font size, roughly (DejaVu Sans)
+
+
+def _id_labels(ids: Sequence[str], points: npt.NDArray[np.float64], per_unit: float) -> list[str]:
+    """The name written beside each marker: whole where it fits in the gap to the nearest
+    other intersection on the panel, else shortened with an ellipsis ("joinedS_A0…"), and
+    none ("") where not even three characters fit."""
+    if len(points) < 2 or not math.isfinite(per_unit):
+        return list(ids)
+    gaps = np.sqrt(((points[:, None, :] - points[None, :, :]) ** 2).sum(axis=-1))
+    np.fill_diagonal(gaps, np.inf)
+    labels = []
+    for name, nearest in zip(ids, gaps.min(axis=1), strict=True):
+        room_pt = float(nearest) * per_unit - 8.0  # the label starts 8 pt from its point
+        fits = int(room_pt / (_CHAR_WIDTH * _ID_FONT_PT))
+        labels.append(name if len(name) <= fits else f"{name[: fits - 1]}…" if fits >= 3 else "")
+    return labels
+
+
 def los_map_figure(
     drawing: NetworkDrawing,
     grades: Mapping[str, Mapping[str, str]],
@@ -441,7 +461,7 @@ def los_map_figure(
         )
         marker = _marker_diameter(points, per_unit)
         show_grades = marker >= 11  # a letter fits in the marker
-        show_ids = len(ids) <= 40  # more names than that only cover the map
+        labels = _id_labels(ids, points, per_unit) if len(ids) <= 40 else []  # else: cover
         roads = [np.column_stack(road) for road in drawing.roads]
         for ax, controller in zip(axes, controllers, strict=False):
             ax.add_collection(LineCollection(roads, colors="0.6", linewidths=0.8, zorder=1))
@@ -451,13 +471,14 @@ def los_map_figure(
                 color=[LOS_COLOURS.get(g, "#ffffff") for g in shown],
                 edgecolors="black", linewidths=0.8 if marker >= 8 else 0.4, zorder=2,
             )  # fmt: skip
-            for tls_id, (x, y), grade in zip(ids, points, shown, strict=True):
+            for k, ((x, y), grade) in enumerate(zip(points, shown, strict=True)):
                 if show_grades:
                     ax.text(x, y, grade, ha="center", va="center", fontsize=9, weight="bold",
                             zorder=3)  # fmt: skip
-                if show_ids:
-                    ax.annotate(tls_id, (x, y), xytext=(8, 8), textcoords="offset points",
-                                fontsize=7, color="0.3", zorder=3)  # fmt: skip
+                if labels and labels[k]:
+                    ax.annotate(labels[k], (x, y), xytext=(8, 8), textcoords="offset points",
+                                fontsize=_ID_FONT_PT, color="0.3", zorder=3,
+                                annotation_clip=True, clip_on=True)  # fmt: skip
             ax.autoscale_view()
             ax.set_title(controller)
             ax.set_aspect("equal")
