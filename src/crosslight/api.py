@@ -10,11 +10,13 @@ data frames. Everything here is also exported from :mod:`crosslight` itself.
 
 from __future__ import annotations
 
+import functools
+import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar, cast
 
 import pandas as pd
 
@@ -22,6 +24,7 @@ from crosslight.control.actions import ActionSet, build_action_set
 from crosslight.control.options import ControllerOptions, parse_actions
 from crosslight.control.registry import resolve_factory
 from crosslight.control.timing import parse_timing
+from crosslight.errors import ConfigError
 from crosslight.experiment import store
 from crosslight.experiment.backends import open_backend
 from crosslight.experiment.checks import (
@@ -43,6 +46,36 @@ from crosslight.scenarios.base import DemandSpec, PedRate, Scenario, ScenarioSou
 from crosslight.scenarios.registry import get_source
 from crosslight.scenarios.user_demand import UserDemand, with_user_demand
 
+# The checks the API shares with the command line name its flags; a Python caller is told
+# the argument instead ("add force=True", not "add --force").
+_ARGUMENTS: dict[str, str] = {
+    "--force": "force=True",
+    "--duration": "duration_s",
+    "--eval": "evals",
+}
+_FLAG = re.compile(r"(?<![\w-])--([a-z][a-z0-9-]*)(?![\w.-])")
+
+
+def _in_python_words(message: str) -> str:
+    """``message`` with each command-line flag named as the API's argument (or option)."""
+    return _FLAG.sub(lambda m: _ARGUMENTS.get(m.group(0), m.group(1).replace("-", "_")), message)
+
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _python_errors(function: _F) -> _F:
+    """Re-raise a :class:`ConfigError` of ``function`` in the API's words."""
+
+    @functools.wraps(function)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return function(*args, **kwargs)
+        except ConfigError as exc:
+            raise ConfigError(_in_python_words(str(exc))) from None
+
+    return cast(_F, wrapper)
+
 
 def scenario_source(
     name: str = "grid",
@@ -55,6 +88,7 @@ def scenario_source(
     return with_user_demand(get_source(name), UserDemand.from_options(routes, counts))
 
 
+@_python_errors
 def load_scenario(
     name: str = "grid",
     *,
@@ -127,6 +161,7 @@ class RunResult:
         return audit
 
 
+@_python_errors
 def run(
     scenario: str = "grid",
     controller: str = "sumo-static",
@@ -221,6 +256,7 @@ class Comparison:
         return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
 
 
+@_python_errors
 def compare(
     scenario: str = "grid",
     controllers: str | Sequence[str] | None = None,

@@ -120,3 +120,11 @@ def test_the_api_takes_one_string_where_it_takes_a_list(tmp_path: Path) -> None:
         crosslight.compare("grid", "no-such-controller", out=tmp_path / "b")
     with pytest.raises(ConfigError, match="'extreme'"):
         crosslight.compare("grid", "fixed-4,max-pressure", ped_rates="extreme", out=tmp_path)
+
+
+def test_api_errors_name_the_python_arguments_not_the_flags(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="leave train_days out") as caught:
+        crosslight.run("grid", "max-pressure", train_days=1, out=tmp_path)
+    assert "--" not in str(caught.value)
+    with pytest.raises(ConfigError, match="duration_s must be"):
+        crosslight.run("grid", "fixed-4", duration_s=0, out=tmp_path)
