@@ -428,3 +428,12 @@ def test_names_beside_close_markers_are_shortened_to_fit() -> None:
     assert labels[0].endswith("…") and len(labels[0]) < len("joinedS_A0_A1_A2")
     assert labels[0] == labels[0][:-1] + "…" and "joinedS_A0_A1_A2".startswith(labels[0][:-1])
     assert _id_labels(["A", "B"], np.array([[0.0, 0.0], [1.0, 0.0]]), 0.5) == ["", ""]
+
+
+def test_a_network_file_names_its_figures_by_its_file_not_its_path() -> None:
+    from crosslight.report.build import _scenario_slug
+
+    assert _scenario_slug("grid") == "grid" and _scenario_slug("resco:cologne8") == "resco-cologne8"
+    here, there = _scenario_slug("/a/b/peds.net.xml"), _scenario_slug("/c/peds.net.xml")
+    assert here.startswith("peds.net.xml-") and "/" not in here and "-a-b-" not in here
+    assert here != there  # two files of one name stay apart

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import base64
 import functools
+import hashlib
 import html
 import math
 import re
@@ -56,6 +57,7 @@ from crosslight.report.figures import (
     read_network_drawing,
 )
 from crosslight.scenarios.base import PedRate
+from crosslight.scenarios.registry import is_net_file
 
 SUMMARY_CSV: Final = store.SUMMARY_CSV
 FIGURES_DIR: Final = store.FIGURES_DIR
@@ -473,7 +475,7 @@ def _intersection_section(
     frame = pd.DataFrame(per_run)
     for (scenario, rate), group in _by_scenario_rate(frame):
         title = _rate_title(scenario, rate)
-        stem = f"{_slug(scenario)}_{_slug(rate)}"
+        stem = f"{_scenario_slug(scenario)}_{_slug(rate)}"
         controllers = ordered_controllers(group["controller"])
         tls_ids = sorted(group["tls_id"].unique(), key=_natural_id)
         blocks.append(Heading(3, title))
@@ -718,7 +720,7 @@ def _figures_section(
     clock = _clock_starts(runs)
     for (scenario, rate), group in _by_scenario_rate(agg):
         title = _rate_title(scenario, rate)
-        stem = f"{_slug(scenario)}_{_slug(rate)}"
+        stem = f"{_scenario_slug(scenario)}_{_slug(rate)}"
         blocks.append(Heading(3, title))
         mine = summary[(summary["scenario"] == scenario) & (summary["ped_rate"] == rate)]
         walks = _anyone_walks(mine)
@@ -1072,6 +1074,16 @@ def _md_row(cells: Sequence[str]) -> str:
 
 def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "-", text).strip("-") or "x"
+
+
+def _scenario_slug(scenario: object) -> str:
+    """A scenario in a figure's file name: a network file by its name (and a short digest of
+    its path, so two files of one name stay apart), not its whole path."""
+    name = str(scenario)
+    if not is_net_file(name):
+        return _slug(name)
+    digest = hashlib.sha256(name.encode()).hexdigest()[:6]
+    return f"{_slug(Path(name).name)}-{digest}"
 
 
 def _natural(text: str) -> tuple[float, str]:
