@@ -150,3 +150,13 @@ def test_custom_reward_and_background_controller() -> None:
         assert set(rewards) == {"B1"}
     assert set(seen) == {"B1"}
     env.close()
+
+
+def test_a_reward_function_returning_nan_is_refused() -> None:
+    env = parallel_env("grid", "none", duration_s=30, seed=1, reward=lambda ctx: float("nan"))
+    try:
+        with pytest.raises(ConfigError, match=r"returned nan for .* must return a finite"):
+            env.reset(seed=1)  # its first decision interval already asks for a reward
+            env.step({})
+    finally:
+        env.close()

@@ -12,6 +12,7 @@ sample from it and no proposal is illegal.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Final
@@ -397,7 +398,13 @@ class CrosslightParallelEnv(ParallelEnv[str, npt.NDArray[np.float32], int]):  # 
             day.control_step(sim, sim.time, snaps, self._last_state)
             for agent in self.possible_agents:
                 ctx = RewardContext(network[agent], snaps[agent], snaps, network)
-                totals[agent] += float(self.reward_fn(ctx))
+                value = float(self.reward_fn(ctx))
+                if not math.isfinite(value):  # a learner fed NaN learns nothing, silently
+                    raise ConfigError(
+                        f"the reward function returned {value} for {agent} at t={sim.time:g} s: "
+                        "it must return a finite number"
+                    )
+                totals[agent] += value
             self._snaps = snaps
             done += 1
         return {agent: total / max(done, 1) for agent, total in totals.items()}
