@@ -277,6 +277,14 @@ def run_compare(plan: ComparePlan, backend: OpenBackend | None = None) -> int:
         err_console.print("no finished runs: nothing to summarise", markup=False)
         return code
     console.print(f"summary: {summary.path} ({_n(len(summary.rows), 'run')})", markup=False)
+    others = _runs_outside(plan.out, {s.run_id for s in outcome.finished_runs()})
+    if others:
+        console.print(
+            f"note: {_n(others, 'other finished run')} in {store.runs_dir(plan.out)} "
+            "(earlier studies in this folder) are not in this summary: give their options "
+            "again to include them",
+            markup=False, highlight=False, soft_wrap=True,
+        )  # fmt: skip
     if not outcome.interrupted:
         _build_report(plan.out, plan.jobs)
     else:
@@ -284,6 +292,15 @@ def run_compare(plan: ComparePlan, backend: OpenBackend | None = None) -> int:
                       markup=False, highlight=False)  # fmt: skip
     _print_waiting_table(summary.rows)
     return code
+
+
+def _runs_outside(out: Path, study: set[str]) -> int:
+    """How many run folders under ``out`` this study does not name (finished or not: a run
+    folder appears only when its run is complete)."""
+    folder = store.runs_dir(out)
+    if not folder.is_dir():
+        return 0
+    return sum(1 for p in folder.iterdir() if p.is_dir() and p.name not in study)
 
 
 def _print_training_throughput(out: Path, ran: Sequence[RunSettings]) -> None:

@@ -146,6 +146,7 @@ def test_resume_skips_finished_runs(results: dict[str, Path], tmp_path: Path) ->
     assert again.returncode == 0, again.stderr
     assert "skipped 4 finished runs" in again.stderr
     assert "0 runs finished" in again.stderr
+    assert "other finished run" not in again.stdout  # the same study: nothing left out
     assert stamps == {r: (folder / "runs" / r / "run.json").stat().st_mtime_ns for r in RUN_IDS}
     pd.testing.assert_frame_equal(read_summary(folder / "summary.csv"), before)
 
@@ -168,6 +169,13 @@ def test_resume_skips_finished_runs(results: dict[str, Path], tmp_path: Path) ->
     pd.testing.assert_frame_equal(
         without_wall(read_summary(folder / "summary.csv")), without_wall(before)
     )
+
+    # A smaller study in the same folder: its summary holds its runs and says what it left out.
+    high = crosslight("compare", *SHORT[:4], "--ped-rates", "high", *SHORT[6:], "--jobs", "2",
+                      "--out", str(folder))  # fmt: skip
+    assert high.returncode == 0, high.stderr
+    assert len(read_summary(folder / "summary.csv")) == 2
+    assert "note: 2 other finished runs in" in high.stdout
 
 
 def test_report_of_a_real_compare_is_a_traffic_study(results: dict[str, Path]) -> None:
