@@ -77,6 +77,8 @@ def scenario_show(
     model = build_network_model(source.network())
     console.print(f"[bold]{name}[/bold]: {source.description}", soft_wrap=True)
     console.print(f"signalised intersections: {len(model)}", soft_wrap=True)
+    if any(model[t].lefthand for t in model.ids):
+        console.print("traffic drives on the left: the right turn crosses the oncoming traffic")
     console.print(f"network: {source.network()}", soft_wrap=True, markup=False)
     table = Table("id", "shape", "approaches (from: lanes, turns, upstream)", "crosswalks",
                   "neighbours")  # fmt: skip

@@ -104,4 +104,6 @@ def test_a_policy_is_refused_on_another_network_with_the_same_ids(tmp_path: Path
                         "--out", str(tmp_path / "other"))  # fmt: skip
     assert other.returncode == 2
     assert other.stderr.startswith("error: ") and "trained on another network" in other.stderr
+    assert "drives on the left" in _crosslight("scenario", "show", str(left)).stdout
+    assert "drives on the left" not in _crosslight("scenario", "show", str(right)).stdout
     assert "Traceback" not in other.stderr and len(other.stderr.splitlines()) == 1
