@@ -26,7 +26,8 @@ demo: $(STAMP)
 TEST_JOBS ?= auto
 PYTEST := $(BIN)/python -m pytest -n $(TEST_JOBS) --dist loadfile
 test: lint typecheck
-	$(PYTEST) -m "not benchmark" -q
+	$(PYTEST) -m "not benchmark and not alone" -q
+	$(BIN)/python -m pytest -p no:xdist -m "alone and not benchmark" -q
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

@@ -15,7 +15,9 @@ import pytest
 from crosslight.experiment import store
 from crosslight.experiment.summary import read_summary
 
-pytestmark = pytest.mark.integration
+# signals land at a moment the test picks: with another test process beside it on the same
+# cores that moment can slip (make test runs these alone, after the rest)
+pytestmark = [pytest.mark.integration, pytest.mark.alone]
 
 COMPARE = ("compare", "--scenario", "grid", "--controllers", "sumo-static", "--ped-rates",
            "high", "--seeds", "3", "--duration", "400")  # fmt: skip
