@@ -34,7 +34,7 @@ from crosslight.experiment.checks import (
     ped_rate_for,
 )
 from crosslight.experiment.metrics import RunMetrics, compute_run_metrics
-from crosslight.experiment.plan import ComparePlan, PlanRequest, make_plan
+from crosslight.experiment.plan import ComparePlan, PlanRequest, make_plan, parse_list
 from crosslight.experiment.runner import ProgressFn, RunSettings, run_dir
 from crosslight.experiment.runner import run as run_settings
 from crosslight.experiment.scheduler import CompareOutcome, execute
@@ -335,9 +335,7 @@ def _names(given: str | Sequence[str] | None) -> list[str] | None:
     (``"fixed-4"``, ``"fixed-4,max-pressure"``); None stays None (the default)."""
     if given is None:
         return None
-    if isinstance(given, str):
-        return [name.strip() for name in given.split(",") if name.strip()]
-    return list(given)
+    return parse_list(given) if isinstance(given, str) else list(given)
 
 
 def _paths(given: str | Path | Sequence[str | Path] | None) -> list[str | Path] | None:
