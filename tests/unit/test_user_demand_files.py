@@ -10,6 +10,7 @@ import pytest
 from crosslight.errors import ConfigError
 from crosslight.scenarios.user_demand import (
     UserDemand,
+    check_route_files,
     counts_to_edgedata,
     read_counts,
     vehicle_rates,
@@ -98,3 +99,43 @@ def test_user_demand_needs_exactly_one_existing_source(tmp_path: Path) -> None:
     a.write_text("<routes></routes>")
     second = UserDemand.from_options([a])
     assert second is not None and second.key != first.key  # contents decide the key
+
+
+NET = (
+    '<net><edge id="a"><lane id="a_0"/></edge><edge id="b"><lane id="b_0"/></edge>'
+    '<edge id=":j_0" function="internal"/></net>'
+)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("<routes><vehicle", "not readable XML"),
+        ("<additional/>", r"expected a SUMO <routes> file, found <additional>"),
+        (
+            '<routes><vehicle id="v" depart="0"><route edges="a zz"/></vehicle></routes>',
+            r"edge 'zz' \(vehicle 'v'\) is not in the network n.net.xml",
+        ),
+        ('<routes><flow id="f" begin="0" end="9" number="1" from="a" to="q"/></routes>', "'q'"),
+        ('<routes><vType id="car"/></routes>', "hold no vehicle, trip or flow"),
+        ('<routes><person id="p" depart="0"><walk edges="a"/></person></routes>', "only persons"),
+    ],
+)
+def test_route_files_are_refused_before_work(tmp_path: Path, text: str, message: str) -> None:
+    net = tmp_path / "n.net.xml"
+    net.write_text(NET)
+    routes = tmp_path / "r.rou.xml"
+    routes.write_text(text)
+    with pytest.raises(ConfigError, match=message):
+        check_route_files(net, UserDemand(routes=(routes,)))
+
+
+def test_route_files_on_their_network_pass(tmp_path: Path) -> None:
+    net = tmp_path / "n.net.xml"
+    net.write_text(NET)
+    routes = tmp_path / "r.rou.xml"
+    routes.write_text(
+        '<routes><vehicle id="v" depart="0"><route edges="a b"/></vehicle>'
+        '<trip id="t" depart="3" from="a" to="b" via="b"/></routes>'
+    )
+    check_route_files(net, UserDemand(routes=(routes,)))  # no error

@@ -178,7 +178,7 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> _M
         return _Materialised(files, _begin_of(vehicle_times, spec.duration_s), bool(person_times))
 
     if cache_complete(out):
-        return result(*_departure_times(user.routes if user.routes else (vehicles,)))
+        return result(*_scan_route_files(user.routes if user.routes else (vehicles,)))
     out.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=".gen-", dir=out.parent))
     give_default_folder_mode(work)
@@ -187,11 +187,9 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> _M
             sample_counts(net, user.counts, work / vehicles.name, spec.seed)
             vehicle_files: tuple[Path, ...] = (work / vehicles.name,)
         else:
-            for path in user.routes:
-                _check_routes(path)
             vehicle_files = user.routes
         # the sampled vehicles of counts hold no person: persons only come from route files
-        vehicle_times, person_times = _departure_times(vehicle_files)
+        vehicle_times, person_times = _scan_route_files(vehicle_files)
         if not vehicle_times:
             raise ConfigError(_no_vehicles(user, bool(person_times)))
         if spec.ped_rate.ratio > 0 and not person_times:
@@ -224,24 +222,7 @@ def check_route_files(net: Path, user: UserDemand | None) -> None:
     run would otherwise learn from SUMO's start (or from an empty day), one run at a time."""
     if user is None or not user.routes:
         return
-    edges = _edge_ids(net)
-    for path in user.routes:
-        _check_routes(path)
-        owner = ""  # the vehicle, person or route an element belongs to, for the message
-        for event, elem in ET.iterparse(path, events=("start", "end")):
-            if event == "start":
-                if elem.get("id"):
-                    owner = f" ({elem.tag} {elem.get('id')!r})"
-                continue
-            for attribute in _EDGE_ATTRIBUTES:
-                for edge in (elem.get(attribute) or "").split():
-                    if edge not in edges:
-                        raise ConfigError(
-                            f"route file {path.name}: edge {edge!r}{owner} is not in the "
-                            f"network {net.name}: give routes made for the scenario's network"
-                        )
-            elem.clear()
-    vehicle_times, person_times = _departure_times(user.routes)
+    vehicle_times, person_times = _scan_route_files(user.routes, net)
     if not vehicle_times:
         raise ConfigError(_no_vehicles(user, bool(person_times)))
 
@@ -269,34 +250,61 @@ def _no_vehicles(user: UserDemand, has_persons: bool) -> str:
     )
 
 
-def _check_routes(path: Path) -> None:
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise ConfigError(f"route file {path}: not readable XML ({exc})") from None
-    if root.tag != "routes":
-        raise ConfigError(f"route file {path}: expected a SUMO <routes> file, found <{root.tag}>")
-
-
-def _departure_times(paths: Iterable[Path]) -> tuple[list[float], list[float]]:
+def _scan_route_files(
+    paths: Iterable[Path], net: Path | None = None
+) -> tuple[list[float], list[float]]:
     """The departure times of the vehicles and of the persons in ``paths``, flows expanded,
-    in one reading of the files."""
+    in one reading of each file, which also refuses a file that is not readable XML or not
+    a SUMO ``<routes>`` file and, with ``net``, one naming an edge ``net`` does not have."""
+    edges = _edge_ids(net) if net is not None else None
     vehicles: list[float] = []
     persons: list[float] = []
     for path in paths:
-        for _event, elem in ET.iterparse(path):
-            tag = elem.tag
-            times = vehicles if tag in VEHICLE_TAGS else persons if tag in PERSON_TAGS else None
-            if times is not None:
-                if tag.endswith(("flow", "Flow")):
-                    times.extend(_flow_departures(elem))
-                else:
-                    try:
-                        times.append(float(elem.get("depart", "0")))
-                    except ValueError:  # "triggered" and friends: count them at 0
-                        times.append(0.0)
-                elem.clear()
+        try:
+            _scan_route_file(path, edges, net, vehicles, persons)
+        except ET.ParseError as exc:
+            raise ConfigError(f"route file {path}: not readable XML ({exc})") from None
     return vehicles, persons
+
+
+def _scan_route_file(
+    path: Path,
+    edges: set[str] | None,
+    net: Path | None,
+    vehicles: list[float],
+    persons: list[float],
+) -> None:
+    owner = ""  # the vehicle, person or route an element belongs to, for the message
+    root = True
+    for event, elem in ET.iterparse(path, events=("start", "end")):
+        if event == "start":
+            if root and elem.tag != "routes":
+                raise ConfigError(
+                    f"route file {path}: expected a SUMO <routes> file, found <{elem.tag}>"
+                )
+            root = False
+            if elem.get("id"):
+                owner = f" ({elem.tag} {elem.get('id')!r})"
+            continue
+        if edges is not None and net is not None:
+            for attribute in _EDGE_ATTRIBUTES:
+                for edge in (elem.get(attribute) or "").split():
+                    if edge not in edges:
+                        raise ConfigError(
+                            f"route file {path.name}: edge {edge!r}{owner} is not in the "
+                            f"network {net.name}: give routes made for the scenario's network"
+                        )
+        tag = elem.tag
+        times = vehicles if tag in VEHICLE_TAGS else persons if tag in PERSON_TAGS else None
+        if times is not None:
+            if tag.endswith(("flow", "Flow")):
+                times.extend(_flow_departures(elem))
+            else:
+                try:
+                    times.append(float(elem.get("depart", "0")))
+                except ValueError:  # "triggered" and friends: count them at 0
+                    times.append(0.0)
+        elem.clear()
 
 
 def _flow_departures(elem: ET.Element) -> list[float]:
@@ -321,13 +329,13 @@ def window_begin(route_files: Iterable[Path], duration_s: int) -> int:
     """The simulated day's first second: 0, unless no vehicle of ``route_files`` departs
     in ``[0, duration_s)`` and one departs later; then the first vehicle's departure, in
     whole seconds (route files written in seconds of the day: 7:00 is 25,200 s)."""
-    return _begin_of(_departure_times(route_files)[0], duration_s)
+    return _begin_of(_scan_route_files(route_files)[0], duration_s)
 
 
 def vehicle_rates(route_files: Iterable[Path], duration_s: int, begin_s: int = 0) -> list[float]:
     """Vehicle departures per hour in each 15-minute slice of ``[begin_s, begin_s +
     duration_s)``."""
-    return _rates_of(_departure_times(route_files)[0], duration_s, begin_s)
+    return _rates_of(_scan_route_files(route_files)[0], duration_s, begin_s)
 
 
 def _begin_of(vehicle_times: list[float], duration_s: int) -> int:
