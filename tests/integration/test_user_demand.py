@@ -55,6 +55,7 @@ def test_own_route_file(scenario: str, tmp_path: Path) -> None:
         f"f{k}" for k in range(3)
     }
     assert "mine.rou.xml" in result.meta["scenario_description"]
+    assert "PeMS" not in result.meta["scenario_description"]  # the map's own demand is gone
     assert result.meta["settings"]["user_demand"]["routes"] == [str(routes.resolve())]
 
 

@@ -139,3 +139,20 @@ def test_route_files_on_their_network_pass(tmp_path: Path) -> None:
         '<trip id="t" depart="3" from="a" to="b" via="b"/></routes>'
     )
     check_route_files(net, UserDemand(routes=(routes,)))  # no error
+
+
+def test_a_source_with_the_users_demand_describes_only_its_network(tmp_path: Path) -> None:
+    from crosslight.scenarios.grid import GridSource
+    from crosslight.scenarios.netfile import NetFileSource
+    from crosslight.scenarios.user_demand import with_user_demand
+
+    routes = tmp_path / "r.rou.xml"
+    routes.write_text("<routes/>")
+    net = tmp_path / "n.net.xml"
+    net.write_text(NET)
+    for base, own_demand in ((GridSource(), "PeMS"), (NetFileSource(net), "random demand")):
+        assert own_demand in base.description
+        described = with_user_demand(base, UserDemand(routes=(routes,))).description
+        assert described.startswith(base.network_description), described
+        assert own_demand not in described
+        assert described.endswith("demand from route files r.rou.xml")

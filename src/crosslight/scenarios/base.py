@@ -85,7 +85,12 @@ class ScenarioSource(Protocol):
     """A family of scenarios sharing one network; registered by name."""
 
     name: str
-    description: str
+    description: str  # the network and its own demand, for `scenario list` and run.json
+
+    @property
+    def network_description(self) -> str:
+        """The network alone, without its demand: what stays when the user brings demand."""
+        ...
 
     @property
     def attribution(self) -> str:

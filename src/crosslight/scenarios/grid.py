@@ -119,10 +119,13 @@ class GridSource:
         p = self.params
         size = f"{p.rows}x{p.cols}"
         self.name = "grid" if (p.rows, p.cols) == (3, 3) else f"grid:{size}"
-        self.description = (
+        self.network_description = (
             f"generated {size} grid of four-way signalised intersections, 2 through + 1 "
             "left-turn lane per approach, sidewalks and signalised crosswalks on every leg, "
-            "50 km/h; PeMS I-280 morning-peak profile from 07:00"
+            "50 km/h"
+        )
+        self.description = (
+            f"{self.network_description}; PeMS I-280 morning-peak profile from 07:00"
             + ("" if self.name == "grid" else "; the 3x3 grid's demand per intersection")
         )
         self.folder = cache_root() / "grid" / params_key(asdict(self.params))

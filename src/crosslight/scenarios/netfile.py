@@ -20,7 +20,8 @@ class NetFileSource:
     def __init__(self, net_file: Path) -> None:
         self.net_file = Path(net_file).resolve()
         self.name = str(net_file)
-        self.description = f"network file {self.net_file.name} with random demand"
+        self.network_description = f"network file {self.net_file.name}"
+        self.description = f"{self.network_description} with random demand"
         self.attribution = ""  # the user's own network: its licence is theirs to state
 
     @property

@@ -609,6 +609,10 @@ class OsmScenario:
     seed: int = 1
     attribution: str = ATTRIBUTION
 
+    @property
+    def network_description(self) -> str:
+        return self.description  # the build's description names the area, not its demand
+
     def network(self) -> Path:
         net = self.folder / NET_NAME
         if not net.is_file():

@@ -88,6 +88,10 @@ class RescoScenario:
     map_name: str
     attribution: str = ATTRIBUTION
 
+    @property
+    def network_description(self) -> str:
+        return f"RESCO benchmark map {self.map_name}"
+
     def network(self) -> Path:
         return resco_files(self.map_name).net_file
 

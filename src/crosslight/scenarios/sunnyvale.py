@@ -41,11 +41,11 @@ DATA_DIR = Path(__file__).resolve().parent / "data"
 OSM_FILE = DATA_DIR / "sunnyvale_NE_2013.osm.xz"
 NOTICE_FILE = DATA_DIR / "NOTICE.md"
 SEED = 1
-DESCRIPTION = (
+NETWORK_DESCRIPTION = (
     "north-east Sunnyvale, CA (OpenStreetMap 2013, shipped with crosslight): signalised "
-    "arterials and expressway ramps with sidewalks and crosswalks; "
-    "PeMS I-280 morning-peak profile from 07:00"
+    "arterials and expressway ramps with sidewalks and crosswalks"
 )
+DESCRIPTION = f"{NETWORK_DESCRIPTION}; PeMS I-280 morning-peak profile from 07:00"
 
 
 class SunnyvaleSource:
@@ -53,6 +53,7 @@ class SunnyvaleSource:
 
     name = NAME
     description = DESCRIPTION
+    network_description = NETWORK_DESCRIPTION
 
     def __init__(self, osm_file: Path = OSM_FILE) -> None:
         self.osm_file = osm_file

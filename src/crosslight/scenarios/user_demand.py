@@ -46,7 +46,6 @@ from crosslight.scenarios.base import (
     params_key,
 )
 from crosslight.scenarios.demand import SLICE_S, pedestrian_trips
-from crosslight.scenarios.netfile import NetFileSource
 from crosslight.scenarios.routes import PERSON_TAGS, VEHICLE_TAGS
 from crosslight.sim.sumo_home import run_tool
 
@@ -123,9 +122,9 @@ class UserDemandSource:
         self.base = base
         self.demand = demand
         self.name = base.name
-        # a network file's own description names its random demand, which this replaces
-        network = f"network file {base.net_file.name}" if isinstance(base, NetFileSource) else None
-        self.description = f"{network or base.description}; {demand.text()}"
+        self.network_description = base.network_description
+        # the base's own demand is replaced: only its network is described
+        self.description = f"{base.network_description}; {demand.text()}"
 
     @property
     def attribution(self) -> str:
