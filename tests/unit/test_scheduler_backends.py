@@ -139,3 +139,48 @@ def test_the_stop_signal_is_kept_where_a_library_cannot_lose_it() -> None:
             raise KeyboardInterrupt from None
     assert type(caught.value) is KeyboardInterrupt
     assert received.signum == signal.SIGTERM
+
+
+class SignalledBackend(InMemoryBackend):
+    """Receives a SIGTERM in the middle of starting each run (after it has started)."""
+
+    def start(self, settings: RunSettings) -> None:
+        super().start(settings)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def test_a_stop_while_a_run_starts_finds_the_run_recorded(tmp_path: Path) -> None:
+    todo = [(STATIC, ""), (FIXED, "")]
+    backend = SignalledBackend(slots=2, errors={})
+    outcome = CompareOutcome(_plan(tmp_path))
+    scheduler = _Scheduler(outcome.plan, todo, backend, SilentObserver(), outcome)
+    with pytest.raises(Stopped), stop_on_signals():
+        scheduler.loop()
+    # the signal landed once the first run was started and known to be running
+    assert backend.started == [STATIC.run_id]
+    assert list(scheduler.running) == [STATIC.run_id]
+    scheduler.stop()
+    assert [s.run_id for s in outcome.cancelled] == [STATIC.run_id, FIXED.run_id]
+
+
+def test_a_stop_while_a_run_is_settled_keeps_it_in_the_outcome(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import crosslight.experiment.scheduler as scheduler_module
+
+    def finished_then_signalled(out: Path, settings: RunSettings) -> bool:
+        del out, settings
+        os.kill(os.getpid(), signal.SIGTERM)  # lands while the run's folder is checked
+        return True
+
+    monkeypatch.setattr(scheduler_module, "job_finished", finished_then_signalled)
+    todo = [(STATIC, ""), (FIXED, "")]
+    backend = InMemoryBackend(slots=1, errors={})
+    outcome = CompareOutcome(_plan(tmp_path))
+    scheduler = _Scheduler(outcome.plan, todo, backend, SilentObserver(), outcome)
+    with pytest.raises(Stopped), stop_on_signals():
+        scheduler.loop()
+    assert [s.run_id for s in outcome.ran] == [STATIC.run_id]  # not lost between the lists
+    assert STATIC.run_id not in scheduler.running
+    scheduler.stop()
+    assert [s.run_id for s in outcome.cancelled] == [FIXED.run_id]

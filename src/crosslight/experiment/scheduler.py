@@ -280,6 +280,26 @@ def _signals_ignored() -> Iterator[None]:
 
 
 @contextlib.contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """Stop signals noted in the block and raised again to the handler before once it ends:
+    around a step of the study's bookkeeping (a run started and recorded as running, an
+    ended run moved to the outcome), which a stop must not cut halfway: a run would be in
+    neither list, so neither stopped, summarised nor cleaned up."""
+    arrived: list[int] = []
+
+    def note(signum: int, frame: object) -> None:
+        del frame
+        arrived.append(signum)
+
+    try:
+        with _stop_signals_to(note):
+            yield
+    finally:
+        for signum in dict.fromkeys(arrived):
+            signal.raise_signal(signum)
+
+
+@contextlib.contextmanager
 def _signals_held() -> Iterator[None]:
     """Stop signals held back in the block and delivered when it ends: while a child starts.
 
@@ -288,21 +308,15 @@ def _signals_held() -> Iterator[None]:
     it with a traceback while it still imports; it unblocks them once its own dispositions
     are set (:func:`child_stop_signals`). And the process's handlers only note a signal
     another thread took (a mask is per thread: a progress display's thread may take it),
-    so the child's start is not cut off halfway. Each signal noted is raised again to the
-    handler before, once the block ends: held, not ignored, a SIGTERM to the parent in that
-    moment still stops the study (an ignored one would be lost)."""
+    so the child's start is not cut off halfway (:func:`_signals_deferred`): held, not
+    ignored, a SIGTERM to the parent in that moment still stops the study (an ignored one
+    would be lost)."""
     from multiprocessing import resource_tracker
 
     # multiprocessing starts its resource tracker with the first spawned child and unblocks
     # SIGINT and SIGTERM after that: started first, it leaves the mask alone
     resource_tracker.ensure_running()
-    arrived: list[int] = []
-
-    def note(signum: int, frame: object) -> None:
-        del frame
-        arrived.append(signum)
-
-    with _stop_signals_to(note):
+    with _signals_deferred():
         try:
             previous = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
         except (AttributeError, ValueError):  # no signal masks here (not POSIX)
@@ -312,8 +326,6 @@ def _signals_held() -> Iterator[None]:
         finally:
             if previous is not None:
                 signal.pthread_sigmask(signal.SIG_SETMASK, previous)  # pending ones: noted
-    for signum in arrived:
-        signal.raise_signal(signum)
 
 
 def child_stop_signals() -> None:
@@ -369,11 +381,13 @@ class _Scheduler:
     def loop(self) -> None:
         while self.pending or self.running:
             while self.pending and len(self.running) < self.backend.slots:
-                job = self._next()
+                with _signals_deferred():  # a run started is a run known to be running
+                    job = self._next()
+                    if job is not None:
+                        self.backend.start(job)
+                        self.running[job.run_id] = job
                 if job is None:
                     break
-                self.backend.start(job)
-                self.running[job.run_id] = job
                 self.observer.started(job)
             if not self.running:
                 continue  # _next failed every job left (their training runs failed)
@@ -385,15 +399,19 @@ class _Scheduler:
                     self._settle(event)
 
     def _settle(self, ended: Ended) -> None:
-        settings = self.running.pop(ended.settings.run_id)
-        if not ended.error and job_finished(self.plan.out, settings):
-            self.outcome.ran.append(settings)
+        with _signals_deferred():  # the run is running or in the outcome, never neither
+            settings = self.running.pop(ended.settings.run_id)
+            if not ended.error and job_finished(self.plan.out, settings):
+                self.outcome.ran.append(settings)
+                failure = None
+            else:
+                failure = RunFailure(settings.run_id, ended.error or "its run folder is incomplete")
+                self.failed_ids.add(settings.run_id)
+                self.outcome.failed.append(failure)
+        if failure is None:
             self.observer.finished(settings)
-            return
-        failure = RunFailure(settings.run_id, ended.error or "its run folder is incomplete")
-        self.failed_ids.add(settings.run_id)
-        self.outcome.failed.append(failure)
-        self.observer.failed(settings, failure)
+        else:
+            self.observer.failed(settings, failure)
 
     def stop(self) -> None:
         """A stop signal: cancel what has not started, end what runs, keep what finished."""
@@ -461,10 +479,10 @@ class ProcessBackend:
             name=f"crosslight-run-{settings.run_id}",
             daemon=True,  # terminated when the parent exits normally
         )
-        with _signals_held():
+        with _signals_held():  # a signal in the start lands once the child is recorded
             process.start()
-        writer.close()  # the child holds its end: EOF here once it exits
-        self.running[settings.run_id] = _Child(process, settings, reader)
+            writer.close()  # the child holds its end: EOF here once it exits
+            self.running[settings.run_id] = _Child(process, settings, reader)
 
     def wait(self, timeout_s: float) -> list[BackendEvent]:
         events: list[BackendEvent] = []
