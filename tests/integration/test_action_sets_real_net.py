@@ -18,23 +18,24 @@ from crosslight.model.topology import NetworkModel, Shape
 pytestmark = pytest.mark.integration
 
 
+# netgenerate's 3x3 grid, 2 lanes and a left-turn lane per approach, signalised everywhere
+_GRID = ("--grid", "--grid.number", "3", "--grid.length", "250", "--grid.attach-length", "200",
+         "--default.lanenumber", "2", "--turn-lanes", "1", "--turn-lanes.length", "80",
+         "--default-junction-type", "traffic_light", "--no-turnarounds", "true")  # fmt: skip
+
+
+def _netgenerate(out: Path, *options: str) -> NetworkModel:
+    netgenerate = Path(sys.executable).with_name("netgenerate")
+    subprocess.run([str(netgenerate), *_GRID, *options, "-o", str(out)], check=True,
+                   capture_output=True)  # fmt: skip
+    return build_network_model(out)
+
+
 @pytest.fixture(scope="module")
 def grid(tmp_path_factory: pytest.TempPathFactory) -> NetworkModel:
     out = tmp_path_factory.mktemp("shield") / "grid.net.xml"
-    netgenerate = Path(sys.executable).with_name("netgenerate")
-    subprocess.run(
-        [
-            str(netgenerate), "--grid", "--grid.number", "3", "--grid.length", "250",
-            "--grid.attach-length", "200", "--default.lanenumber", "2", "--turn-lanes", "1",
-            "--turn-lanes.length", "80", "--default.speed", "13.89",
-            "--default-junction-type", "traffic_light", "--tls.layout", "opposites",
-            "--sidewalks.guess", "--crossings.guess", "--no-turnarounds", "true",
-            "-o", str(out),
-        ],
-        check=True,
-        capture_output=True,
-    )  # fmt: skip
-    return build_network_model(out)
+    return _netgenerate(out, "--default.speed", "13.89", "--tls.layout", "opposites",
+                        "--sidewalks.guess", "--crossings.guess")  # fmt: skip
 
 
 @pytest.mark.parametrize("n", [4, 6, 8, None])
@@ -75,19 +76,8 @@ def test_shield_on_b1_random_proposals_stays_clean(grid: NetworkModel) -> None:
 @pytest.fixture(scope="module")
 def lefthand_grid(tmp_path_factory: pytest.TempPathFactory) -> NetworkModel:
     """The grid above driving on the left (netconvert's --lefthand)."""
-    out = tmp_path_factory.mktemp("lefthand") / "lefthand.net.xml"
-    netgenerate = Path(sys.executable).with_name("netgenerate")
-    subprocess.run(
-        [
-            str(netgenerate), "--grid", "--grid.number", "3", "--grid.length", "250",
-            "--grid.attach-length", "200", "--default.lanenumber", "2", "--turn-lanes", "1",
-            "--turn-lanes.length", "80", "--default-junction-type", "traffic_light",
-            "--lefthand", "true", "--no-turnarounds", "true", "-o", str(out),
-        ],
-        check=True,
-        capture_output=True,
-    )  # fmt: skip
-    return build_network_model(out)
+    return _netgenerate(tmp_path_factory.mktemp("lefthand") / "lefthand.net.xml",
+                        "--lefthand", "true")  # fmt: skip
 
 
 def test_left_hand_traffic_protects_the_right_turns(lefthand_grid: NetworkModel) -> None:

@@ -115,9 +115,7 @@ def build_network_model(
     node_tls = _node_to_tls(net)
     lefthand = _is_lefthand(Path(net_file))
     partial = {
-        tls.getID(): replace(
-            _build_intersection(net, tls, node_tls, detection_range_m), lefthand=lefthand
-        )
+        tls.getID(): _build_intersection(net, tls, node_tls, detection_range_m, lefthand)
         for tls in tls_list
     }
     partial = {k: v for k, v in partial.items() if v.links}
@@ -165,7 +163,7 @@ def _heading_deg(shape: list[tuple[float, float]]) -> float:
 
 
 def _build_intersection(
-    net: Any, tls: Any, node_tls: dict[str, str], detection_range_m: float
+    net: Any, tls: Any, node_tls: dict[str, str], detection_range_m: float, lefthand: bool
 ) -> Intersection:
     tls_id: str = tls.getID()
     by_index: dict[int, tuple[Any, Any]] = {}
@@ -244,6 +242,7 @@ def _build_intersection(
         outgoing_lanes=outgoing,
         program=phases,
         program_id=program_id,
+        lefthand=lefthand,
     )
 
 
