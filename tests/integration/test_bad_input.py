@@ -356,7 +356,11 @@ CASES: dict[str, tuple[Args, str]] = {
     ),
     "compare-config-missing": (
         lambda p: ["compare", "--config", str(p.tmp / "gone.toml"), *_out(p)],
-        "gone.toml",
+        "gone.toml not found: check the --config path",
+    ),
+    "compare-config-binary": (
+        lambda p: ["compare", "--config", p.file("b.toml", b"\xff\xfe\x00bad"), *_out(p)],
+        "not a text file",
     ),
     "compare-config-garbage": (
         lambda p: ["compare", "--config", p.file("s.toml", "scenario = [unclosed"), *_out(p)],

@@ -58,8 +58,14 @@ def read_study(path: Path) -> dict[str, Any]:
     comma-separated strings accepted where lists are."""
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"experiment file {path} not found: check the --config path") from None
     except OSError as exc:
-        raise ConfigError(f"experiment file {path}: {exc.strerror or exc}") from None
+        raise ConfigError(
+            f"experiment file {path}: {exc.strerror or exc} (check it is a readable file)"
+        ) from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"experiment file {path}: not a text file (a TOML file)") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"experiment file {path}: not valid TOML ({exc})") from None
     return check_study(data, path)
