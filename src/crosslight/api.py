@@ -147,7 +147,8 @@ class RunResult:
     def timeseries(self) -> pd.DataFrame:
         """Per step and intersection: ``time``, ``tls_id``, ``veh_queue``, ``ped_waiting``,
         ``ped_crossing``, ``action``."""
-        return pd.read_parquet(self.folder / store.TIMESERIES_PARQUET)
+        with open(self.folder / store.TIMESERIES_PARQUET, "rb") as source:  # 'a:b/' is no URI
+            return pd.read_parquet(source)
 
     @property
     def trips(self) -> pd.DataFrame:

@@ -354,7 +354,8 @@ class _Timeseries:
             ],
             names=["time", "tls_id", "veh_queue", "ped_waiting", "ped_crossing", "action"],
         )
-        pq.write_table(table, path)
+        with open(path, "wb") as sink:  # a file, not a path: pyarrow reads 'a:b/...' as a URI
+            pq.write_table(table, sink)
 
 
 def _noise_additional(out_dir: Path, scenario: Scenario) -> Path:

@@ -313,7 +313,8 @@ def read_parquet(path: Path, columns: list[str]) -> pd.DataFrame:
     import pandas as pd
 
     try:
-        return pd.read_parquet(path, columns=columns)
+        with open(path, "rb") as source:  # a file, not a path: pyarrow reads 'a:b/...' as a URI
+            return pd.read_parquet(source, columns=columns)
     except Exception as exc:  # pyarrow raises several unrelated types for a damaged file
         raise _unreadable_parquet(path, columns, exc) from None
 
@@ -346,7 +347,8 @@ def sum_parquet_columns(path: Path, columns: list[str]) -> list[int]:
         return total
 
     try:
-        table = pq.ParquetFile(path).read(columns, use_pandas_metadata=False)
+        with open(path, "rb") as source:  # a file, not a path (see read_parquet)
+            table = pq.ParquetFile(source).read(columns, use_pandas_metadata=False)
         return [column_sum(name) for name in columns]
     except Exception as exc:  # pyarrow raises several unrelated types for a damaged file
         raise _unreadable_parquet(path, columns, exc) from None

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import itertools
 import os
+import shutil
 import sys
+import tempfile
 import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -57,8 +59,9 @@ class SimConfig:
     time_to_teleport_s: int = 300
     extra_args: tuple[str, ...] = field(default_factory=tuple)
 
-    def command(self) -> list[str]:
-        """The SUMO command line for this run."""
+    def command(self, out_as: Path | None = None) -> list[str]:
+        """The SUMO command line for this run; ``out_as``: the path SUMO is given for
+        ``out_dir`` and the files in it (an alias of it, see :func:`_colon_free_alias`)."""
         binary = sumo_binary("sumo-gui" if self.gui else "sumo")
         cmd = [
             str(binary),
@@ -76,13 +79,14 @@ class SimConfig:
         if self.route_files:
             cmd += ["--route-files", ",".join(str(p) for p in self.route_files)]
         if self.additional_files:
-            cmd += ["--additional-files", ",".join(str(p) for p in self.additional_files)]
+            told = [self._told(p, out_as) for p in self.additional_files]
+            cmd += ["--additional-files", ",".join(str(p) for p in told)]
         if self.out_dir is not None:
             # Only a day whose outputs are kept pays for what they report: the emissions
             # device feeds tripinfo, the junction checks feed collisions.xml (a training
             # day writes neither; with ``--collision.action warn`` neither changes how
             # vehicles move, and the device is drawn from SUMO's own equipment RNG).
-            out = self.out_dir
+            out = out_as or self.out_dir
             cmd += [
                 "--collision.check-junctions", "true",
                 "--device.emissions.probability", "1",
@@ -98,6 +102,34 @@ class SimConfig:
                 "--quit-on-end", "true" if self.gui_quit_on_end else "false",
             ]  # fmt: skip
         return cmd + list(self.extra_args)
+
+    def _told(self, path: Path, out_as: Path | None) -> Path:
+        """``path`` as SUMO is given it: through ``out_as`` when it lies in ``out_dir`` (an
+        additional file there names its output by a bare file name, which SUMO reads
+        relative to the additional file)."""
+        if out_as is None or self.out_dir is None or not path.is_relative_to(self.out_dir):
+            return path
+        return out_as / path.relative_to(self.out_dir)
+
+
+def _colon_free_alias(out_dir: Path) -> Path:
+    """A path to ``out_dir`` without ``:``, a symbolic link in a new temporary folder.
+
+    SUMO reads an output path with a ``:`` after its first two characters as ``host:port``
+    and writes to a socket (``FileHelpers::isSocket``): a results folder named like a
+    scenario, ``results/resco:cologne8``, would fail to start. Input files are not read that
+    way."""
+    folder = Path(tempfile.mkdtemp(prefix="crosslight-sumo-"))
+    if ":" in str(folder):
+        shutil.rmtree(folder, ignore_errors=True)
+        raise ConfigError(
+            f"SUMO cannot write to {out_dir}: it reads a ':' in an output path as host:port, "
+            f"and the temporary folder {folder.parent} has one too: give --out a folder "
+            "without ':' (or set TMPDIR to one)"
+        )
+    link = folder / "out"
+    link.symlink_to(out_dir.resolve(), target_is_directory=True)
+    return link
 
 
 def _load_backend(backend: Backend) -> ModuleType:
@@ -147,6 +179,7 @@ class Simulation:
         self.config = config
         self._api: Any = None
         self._conn: Any = None
+        self._out_alias: Path | None = None  # out_dir as SUMO is told it, if it has a ':'
         self._watched_lanes: tuple[str, ...] = ()
         self._watched_edges: tuple[str, ...] = ()
         self._lane_results: dict[str, dict[int, Any]] = {}
@@ -166,9 +199,12 @@ class Simulation:
         api = _load_backend(self.config.backend)
         if self.config.backend is Backend.LIBSUMO:
             self._claim_libsumo()
-        if self.config.out_dir is not None:
-            self.config.out_dir.mkdir(parents=True, exist_ok=True)
-        cmd = self.config.command()
+        out_dir = self.config.out_dir
+        if out_dir is not None:
+            out_dir.mkdir(parents=True, exist_ok=True)
+            if ":" in str(out_dir):
+                self._out_alias = _colon_free_alias(out_dir)
+        cmd = self.config.command(out_as=self._out_alias)
         try:
             if self.config.backend is Backend.TRACI:
                 label = f"crosslight-{next(_labels)}"
@@ -178,6 +214,7 @@ class Simulation:
                 api.start(cmd)
                 self._conn = api
         except Exception as exc:  # SUMO reports bad inputs as a generic exception
+            self._drop_out_alias()
             message = str(exc).strip().splitlines()
             raise CrosslightError(
                 f"SUMO could not start: {message[0] if message else type(exc).__name__}"
@@ -214,6 +251,12 @@ class Simulation:
                 self._conn.close()
             finally:
                 self._conn = None
+                self._drop_out_alias()  # SUMO has written its outputs: the alias is done
+
+    def _drop_out_alias(self) -> None:
+        if self._out_alias is not None:
+            shutil.rmtree(self._out_alias.parent, ignore_errors=True)  # the link, not its target
+            self._out_alias = None
 
     def __enter__(self) -> Simulation:
         return self.start()
