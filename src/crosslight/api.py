@@ -147,8 +147,8 @@ class RunResult:
     def timeseries(self) -> pd.DataFrame:
         """Per step and intersection: ``time``, ``tls_id``, ``veh_queue``, ``ped_waiting``,
         ``ped_crossing``, ``action``."""
-        with open(self.folder / store.TIMESERIES_PARQUET, "rb") as source:  # 'a:b/' is no URI
-            return pd.read_parquet(source)
+        path = self.folder / store.TIMESERIES_PARQUET
+        return pd.read_parquet(store.local_path(path), filesystem=store.local_files())
 
     @property
     def trips(self) -> pd.DataFrame:

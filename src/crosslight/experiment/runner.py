@@ -354,8 +354,7 @@ class _Timeseries:
             ],
             names=["time", "tls_id", "veh_queue", "ped_waiting", "ped_crossing", "action"],
         )
-        with open(path, "wb") as sink:  # a file, not a path: pyarrow reads 'a:b/...' as a URI
-            pq.write_table(table, sink)
+        pq.write_table(table, store.local_path(path), filesystem=store.local_files())
 
 
 def _noise_additional(out_dir: Path, scenario: Scenario) -> Path:

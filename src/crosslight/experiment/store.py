@@ -307,14 +307,28 @@ def finished_runs(results: Path) -> list[Path]:
     )
 
 
+def local_files() -> Any:
+    """pyarrow's local file system, given with every Parquet path (:func:`local_path`)."""
+    from pyarrow import fs
+
+    return fs.LocalFileSystem()
+
+
+def local_path(path: Path) -> str:
+    """``path`` as pyarrow is given it: absolute, with :func:`local_files`. Left to guess,
+    pyarrow reads a relative path with a ':' (``results:v2/...``) as a URI of an unknown
+    file system. (Open Python files instead are read by pyarrow's I/O threads, which then
+    need the interpreter at its exit: "terminate called" when two runs shared the cores.)"""
+    return os.path.abspath(path)
+
+
 def read_parquet(path: Path, columns: list[str]) -> pd.DataFrame:
     """``columns`` of a stored Parquet file; one error line naming the file if it is not a
     readable Parquet file with those columns."""
     import pandas as pd
 
     try:
-        with open(path, "rb") as source:  # a file, not a path: pyarrow reads 'a:b/...' as a URI
-            return pd.read_parquet(source, columns=columns)
+        return pd.read_parquet(local_path(path), columns=columns, filesystem=local_files())
     except Exception as exc:  # pyarrow raises several unrelated types for a damaged file
         raise _unreadable_parquet(path, columns, exc) from None
 
@@ -347,8 +361,8 @@ def sum_parquet_columns(path: Path, columns: list[str]) -> list[int]:
         return total
 
     try:
-        with open(path, "rb") as source:  # a file, not a path (see read_parquet)
-            table = pq.ParquetFile(source).read(columns, use_pandas_metadata=False)
+        source = pq.ParquetFile(local_path(path), filesystem=local_files())
+        table = source.read(columns, use_pandas_metadata=False)
         return [column_sum(name) for name in columns]
     except Exception as exc:  # pyarrow raises several unrelated types for a damaged file
         raise _unreadable_parquet(path, columns, exc) from None
