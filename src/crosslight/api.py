@@ -153,7 +153,9 @@ class RunResult:
     @property
     def trips(self) -> pd.DataFrame:
         """One row per vehicle and person (:func:`crosslight.experiment.trips.read_trips`)."""
-        return read_trips(self.folder / store.TRIPINFO_XML)
+        record = self.meta  # an unfinished person's duration runs to the day's end
+        end_s = float(record.get("begin_s", 0)) + float(record["duration_s"])
+        return read_trips(self.folder / store.TRIPINFO_XML, end_s)
 
     @property
     def shield(self) -> dict[str, Any]:

@@ -25,11 +25,14 @@ def _num(elem: ET.Element, name: str) -> float:
         return math.nan
 
 
-def read_trips(tripinfo: Path) -> pd.DataFrame:
+def read_trips(tripinfo: Path, end_s: float | None = None) -> pd.DataFrame:
     """One row per vehicle (``kind`` ``vehicle``) and person (``person``) in ``tripinfo``.
 
     Unfinished trips (SUMO's ``--tripinfo-output.write-unfinished``) have ``finished``
-    False and ``arrival_s`` NaN; persons' ``waiting_s`` / ``time_loss_s`` / ``route_length_m``
+    False and ``arrival_s`` NaN, and ``duration_s`` the time from their departure to the
+    run's end: SUMO's for a vehicle; for a person (SUMO writes -1) ``end_s`` less the
+    departure, as ``summary.csv`` counts it, NaN without ``end_s``; persons' ``waiting_s`` /
+    ``time_loss_s`` / ``route_length_m``
     sum their walks (``time_loss_s`` NaN where SUMO writes none); emissions are vehicles' only.
     """
     if not tripinfo.is_file():
@@ -61,7 +64,10 @@ def read_trips(tripinfo: Path) -> pd.DataFrame:
                 "kind": "person", "id": elem.get("id", ""), "type": elem.get("type", ""),
                 "depart_s": depart,
                 "arrival_s": depart + duration if finished else math.nan,
-                "duration_s": duration, "waiting_s": _num(elem, "waitingTime"),
+                "duration_s": duration if finished else (
+                    end_s - depart if end_s is not None else math.nan
+                ),
+                "waiting_s": _num(elem, "waitingTime"),
                 "time_loss_s": _num(elem, "timeLoss"),
                 "depart_delay_s": math.nan,
                 "route_length_m": sum(lengths) if lengths and min(lengths) >= 0 else math.nan,
