@@ -21,8 +21,8 @@ from typing import Any, TypeVar, cast
 import pandas as pd
 
 from crosslight.control.actions import ActionSet, build_action_set
-from crosslight.control.options import ControllerOptions, parse_actions
-from crosslight.control.registry import resolve_factory
+from crosslight.control.options import ControllerOptions, learner_fields, parse_actions
+from crosslight.control.registry import builtin_names, controller_learns, resolve_factory
 from crosslight.control.timing import parse_timing
 from crosslight.errors import ConfigError
 from crosslight.experiment import store
@@ -196,6 +196,7 @@ def run(
     opts = options or ControllerOptions()
     if actions is not None:
         opts = replace(opts, actions=parse_actions(actions))
+    _refuse_learner_options(controller, opts)
     settings = RunSettings(
         scenario=scenario,
         controller=controller,
@@ -215,6 +216,20 @@ def run(
     with store.locked(out_dir):
         existing_run_note(settings, out_dir, force=force)
         return RunResult(run_settings(settings, out_dir, progress=progress))
+
+
+def _refuse_learner_options(controller: str, options: ControllerOptions) -> None:
+    """Learner options set for a built-in controller that does not learn are refused, as
+    ``crosslight run`` refuses them (they would change nothing, not even the run id)."""
+    if controller not in builtin_names() or controller_learns(controller):
+        return  # a learner, or a plugin (it gets every option and reads what it wants)
+    default = ControllerOptions()
+    changed = [f for f in learner_fields() if getattr(options, f) != getattr(default, f)]
+    if changed:
+        raise ConfigError(
+            f"options {', '.join(changed)}: learner options, and {controller} does not "
+            "learn: leave them out (they apply to maql and marl)"
+        )
 
 
 @dataclass

@@ -128,3 +128,14 @@ def test_api_errors_name_the_python_arguments_not_the_flags(tmp_path: Path) -> N
     assert "--" not in str(caught.value)
     with pytest.raises(ConfigError, match="duration_s must be"):
         crosslight.run("grid", "fixed-4", duration_s=0, out=tmp_path)
+
+
+def test_the_api_refuses_learner_options_for_a_controller_that_does_not_learn(
+    tmp_path: Path,
+) -> None:
+    import crosslight
+
+    with pytest.raises(ConfigError, match="options epsilon: learner options, and fixed-4"):
+        crosslight.run("grid", "fixed-4", options=crosslight.ControllerOptions(epsilon=0.1),
+                       duration_s=60, out=tmp_path)  # fmt: skip
+    assert not any(tmp_path.iterdir())  # refused before anything was written
