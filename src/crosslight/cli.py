@@ -193,7 +193,7 @@ def run_command(
         ),
     ] = None,
     faults: Annotated[
-        Path | None, typer.Option(help="TOML file of [[fault]] tables (kind and keys).")
+        Path | None, typer.Option(help="TOML file of \\[\\[fault]] tables (kind and keys).")
     ] = None,
     fault_seed: Annotated[int, typer.Option(help="Seed of the faults (mixed with --seed).")] = 0,
     fallback_plan: Annotated[

@@ -64,6 +64,12 @@ def test_every_readme_example_parses(args: list[str]) -> None:
     assert "Usage" in proc.stdout
 
 
+def test_help_texts_keep_their_brackets() -> None:
+    # rich reads [name] as markup: the TOML table of --faults must show as written
+    proc = crosslight("run", "--help")
+    assert proc.returncode == 0 and "[[fault]]" in proc.stdout, proc.stdout
+
+
 def test_cheap_readme_examples_run(tmp_path: Path) -> None:
     assert crosslight("--help").returncode == 0
     version = crosslight("--version")
