@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import os
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
@@ -250,14 +252,37 @@ def _unknown(name: str) -> ConfigError:
     )
 
 
+def _import_here_too(module_name: str) -> Any:
+    """``module_name`` imported; one that is nowhere on the path is looked for in the current
+    folder as well, as ``python -m`` and a script beside it would find it (the ``crosslight``
+    command's path starts at its own install, not at the folder it runs in; a spawned
+    ``compare`` worker starts in the same folder and finds it the same way)."""
+    try:
+        return importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        here = os.getcwd()
+        top = module_name.partition(".")[0]
+        if exc.name != top or here in sys.path or "" in sys.path:
+            raise
+        sys.path.append(here)
+        try:
+            return importlib.import_module(module_name)
+        except ImportError:
+            sys.path.remove(here)
+            raise
+
+
 def _import_object(spec: str) -> Any:
     module_name, _, attr = spec.partition(":")
     if not module_name or not attr:
         raise ConfigError(f"controller {spec!r}: write module:Name, e.g. mypkg.agents:MyAgent")
     try:
-        module = importlib.import_module(module_name)
+        module = _import_here_too(module_name)
     except ImportError as exc:
-        raise ConfigError(f"controller {spec!r}: cannot import {module_name!r} ({exc})") from None
+        raise ConfigError(
+            f"controller {spec!r}: cannot import {module_name!r} ({exc}): give a module in the "
+            "current folder, an installed one, or put its folder on PYTHONPATH"
+        ) from None
     target: Any = module
     for part in attr.split("."):
         try:
