@@ -58,6 +58,22 @@ def test_no_action_set_greens_part_of_a_lane(name: str) -> None:
     assert checked >= 4 * len(model)
 
 
+def test_links_that_each_give_way_to_the_other_never_share_a_green_on_sunnyvale() -> None:
+    """Duane Ave / Lawrence Expy: netconvert runs its two one-lane approaches in split phases
+    and makes each through give way to the opposing left (and the left to the through).
+    NEMA-4's shared through phase greened them together and cars collided at up to 61 km/h;
+    the program's split phases are used there instead."""
+    model = _model("sunnyvale")
+    (tls_id,) = [t for t in model.ids if t.startswith("cluster_1925610909_")]
+    inter = model[tls_id]
+    assert inter.neither_has_priority(0, 10) and inter.neither_has_priority(9, 1)
+    assert not inter.neither_has_priority(13, 8)  # a through over its opposing left
+    for n in (4, 6, 8):
+        action_set = build_action_set(inter, n)
+        assert action_set.name == "program", action_set.note
+        assert "each gives way to the other" in action_set.note
+
+
 def _lanes_greened(model: NetworkModel, sets: dict[str, ActionSet]) -> dict[str, list[list[str]]]:
     """Per intersection and action: the lanes it greens (whole lanes, as checked above)."""
     return {

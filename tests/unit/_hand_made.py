@@ -245,21 +245,29 @@ def snapshot_for(
 
 def right_of_way_of(network: NetworkModel) -> dict[str, SignalRightOfWay]:
     """Right-of-way data for the signal monitor from hand-made intersections (they have no
-    network file): one junction per intersection, the model's foes, and every foe giving way
-    to every other (so two foes may run together only with one of them permissive)."""
+    network file): one junction per intersection, the model's foes, and of two foes one gives
+    way to the other, as netconvert decides it for links that may be green together: a turn
+    to a through, a left to a right, a vehicle to a crossing (equal kinds: the higher index)."""
     out: dict[str, SignalRightOfWay] = {}
+    rank = {None: 0, Turn.STRAIGHT: 1, Turn.RIGHT: 2, Turn.LEFT: 3, Turn.UTURN: 4}
     for tls_id in network.ids:
         inter = network[tls_id]
         n = inter.n_links
+        order = [(rank[link.turn], link.index) for link in inter.links]
+        columns = list(reversed(range(n)))  # the bits read right to left
         rows = tuple(
             "".join("1" if inter.foes[i][j] else "0" for j in reversed(range(n))) for i in range(n)
+        )
+        yields = tuple(
+            "".join("1" if inter.foes[i][j] and order[i] > order[j] else "0" for j in columns)
+            for i in range(n)
         )
         out[tls_id] = SignalRightOfWay(
             tls_id,
             n,
             tuple((LinkRow(tls_id, i),) for i in range(n)),
             tuple(link.is_pedestrian for link in inter.links),
-            {tls_id: JunctionRequest(rows, rows)},
+            {tls_id: JunctionRequest(rows, yields)},
             None,
             tuple(frozenset({link.to_lane.rsplit("_", 1)[0]}) for link in inter.links),
         )

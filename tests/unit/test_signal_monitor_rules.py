@@ -174,3 +174,15 @@ def test_bad_input_is_one_clear_error(tmp_path: Path) -> None:
     bad.write_text("<net><junction")
     with pytest.raises(NetworkError, match="right-of-way"):
         read_right_of_way(bad)
+
+
+@pytest.mark.parametrize("state", ["Gg", "gG", "gg"])
+def test_foes_that_each_give_way_to_the_other_cannot_share_a_green(state: str) -> None:
+    # netconvert makes both brake where its program never greens them together (split
+    # phases): SUMO has no rule for which goes first, and lets both go (a Sunnyvale crash)
+    request = JunctionRequest(*zip(_row([1], [1], 2), _row([0], [0], 2), strict=True))
+    rows = ((LinkRow("J", 0),), (LinkRow("J", 1),))
+    table = SignalRightOfWay("T", 2, rows, (False, False), {"J": request}, 4.0)
+    head = SignalHeadMonitor(table, MonitorConfig())
+    assert head.check(0.0, "rr") == []
+    assert [e.kind for e in head.check(1.0, state)] == [MonitorKind.CONFLICT]

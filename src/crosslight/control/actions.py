@@ -536,7 +536,9 @@ def check_action_set(intersection: Intersection, action_set: ActionSet) -> list[
     """Problems of an action set on an intersection; [] when it is safe and complete.
 
     Every action: the right length, no two conflicting priority greens (WALK counts as one;
-    I1), every lane all green or all red (lane-aware). Together: every vehicle link and every
+    I1), no two conflicting greens of which neither has priority by the junction's right of
+    way (each gives way to the other: SUMO then lets both go, and they collide), every lane
+    all green or all red (lane-aware). Together: every vehicle link and every
     crossing link green in some action; no yellow-trap transition (I7); every action
     reachable from every other (I4: no phase with demand waits forever).
     """
@@ -553,6 +555,11 @@ def check_action_set(intersection: Intersection, action_set: ActionSet) -> list[
             for j in range(i + 1, n):
                 if g[i] == "G" and g[j] == "G" and inter.foes[i][j]:
                     problems.append(f"{label}: conflicting priority greens on links {i} and {j}")
+                elif g[i] in GREEN and g[j] in GREEN and inter.neither_has_priority(i, j):
+                    problems.append(
+                        f"{label}: links {i} and {j} conflict and each gives way to the other "
+                        "(the network never greens them together)"
+                    )
         for lane in partial_lanes(inter, g):
             problems.append(f"{label}: greens only part of lane {lane}'s movements")
     if problems:

@@ -12,9 +12,12 @@ whoever drives it (the shield, or SUMO's own static, actuated and delay-based pr
   network file (:mod:`crosslight.model.right_of_way`), not from the shield's tables: two links
   that are foes may be active (green or yellow) together only if one of them shows a
   non-priority state (``g``, ``y``, ``s``) and must yield to the other by the junction's
-  ``response`` bits, or if they only merge onto the same road (SUMO, like drivers at a lane
-  drop, keeps merging vehicles apart by car-following; RESCO's maps run double left-turn
-  lanes into one lane this way; the shield's own, stricter check still rules merges out);
+  ``response`` bits while the other need not yield to it (where each must yield to the
+  other, netconvert's program never shows them together, and SUMO, with no rule for which
+  goes first, lets both go: they collide), or if they only merge onto the same road (SUMO,
+  like drivers at a lane drop, keeps merging vehicles apart by car-following; RESCO's maps
+  run double left-turn lanes into one lane this way; the shield's own, stricter check still
+  rules merges out);
   a link with no right-of-way row (*unknown*) conflicts with every link;
 - every vehicle green ends through yellow, and no yellow is shorter than the MMU's 2.7 s
   (or, where the network's own program shows a shorter one, that program's shortest yellow);
@@ -222,7 +225,10 @@ class SignalHeadMonitor:
                 continue
             if p.unknown:
                 unknown += (p.i, p.j)
-            elif not ((p.i_gives_way and a in _MINOR) or (p.j_gives_way and b in _MINOR)):
+            elif not (
+                (p.i_gives_way and not p.j_gives_way and a in _MINOR)
+                or (p.j_gives_way and not p.i_gives_way and b in _MINOR)
+            ):
                 conflict += (p.i, p.j)
         if conflict:
             found.append((MonitorKind.CONFLICT, links(conflict)))

@@ -225,7 +225,7 @@ def _build_intersection(
             ap = approach_of_edge[net.getLane(from_lane).getEdge().getID()]
             links.append(SignalLink(idx, from_lane, to_lane, via, link_turn, ap, None))
 
-    foes = _conflict_matrix(net, by_index, n_links)
+    foes, yields = _conflict_matrix(net, by_index, n_links)
     outgoing = tuple(sorted({lk.to_lane for lk in links if lk.turn is not None and lk.to_lane}))
     program_id, phases = _program(tls)
     return Intersection(
@@ -243,6 +243,7 @@ def _build_intersection(
         program=phases,
         program_id=program_id,
         lefthand=lefthand,
+        yields=yields,
     )
 
 
@@ -447,10 +448,14 @@ def _junction_link_order(net: Any, node: Any) -> dict[tuple[str, str], int]:
     return order
 
 
+Matrix = tuple[tuple[bool, ...], ...]
+
+
 def _conflict_matrix(
     net: Any, by_index: dict[int, tuple[Any, Any]], n_links: int
-) -> tuple[tuple[bool, ...], ...]:
-    """foes[i][j] over signal link indices, from each junction's ``<request foes=...>``."""
+) -> tuple[Matrix, Matrix]:
+    """foes[i][j] over signal link indices, from each junction's ``<request foes=...>``, and
+    yields[i][j]: link i gives way to link j there (``response``)."""
     junction_of: dict[int, tuple[Any, int]] = {}
     orders: dict[str, dict[tuple[str, str], int]] = {}
     for idx, (in_lane, out_lane) in by_index.items():
@@ -461,24 +466,33 @@ def _conflict_matrix(
         if j is not None:
             junction_of[idx] = (node, j)
     rows: list[tuple[bool, ...]] = []
+    yield_rows: list[tuple[bool, ...]] = []
     for i in range(n_links):
-        row = []
+        row, yields = [], []
         for j in range(n_links):
             a, b = junction_of.get(i), junction_of.get(j)
-            foe = False
+            foe = gives_way = False
             if a is not None and b is not None and a[0] is b[0] and i != j:
                 node = a[0]
                 foe = _are_foes(node, a[1], b[1]) or _are_foes(node, b[1], a[1])
+                gives_way = foe and _bit(node._prohibits, a[1], b[1])
             row.append(foe)
+            yields.append(gives_way)
         rows.append(tuple(row))
-    return tuple(rows)
+        yield_rows.append(tuple(yields))
+    return tuple(rows), tuple(yield_rows)
 
 
 def _are_foes(node: Any, i: int, j: int) -> bool:
-    foes = node._foes.get(i)
-    if foes is None or j >= len(foes):
+    return _bit(node._foes, i, j)
+
+
+def _bit(rows: dict[int, str], i: int, j: int) -> bool:
+    """Bit ``j`` of request row ``i`` (the strings are read right to left: link 0 last)."""
+    bits = rows.get(i)
+    if bits is None or j >= len(bits):
         return False
-    return bool(foes[len(foes) - j - 1] == "1")
+    return bool(bits[len(bits) - j - 1] == "1")
 
 
 def _node_of_link(in_lane: Any, out_lane: Any) -> Any:

@@ -150,6 +150,10 @@ class Intersection:
     program: tuple[ProgramPhase, ...] = ()  # the network's own static program
     program_id: str = "0"
     lefthand: bool = False  # left-hand traffic: the right turn crosses the oncoming traffic
+    # yields[i][j]: link i gives way to link j where they conflict (the junction's
+    # ``response``); () when not read. Conflicting links that each give way to the other are
+    # never green together in the network's own program (netconvert makes both brake).
+    yields: tuple[tuple[bool, ...], ...] = ()
 
     @property
     def far_turn(self) -> Turn:
@@ -165,6 +169,16 @@ class Intersection:
     @property
     def n_links(self) -> int:
         return len(self.links)
+
+    def neither_has_priority(self, i: int, j: int) -> bool:
+        """Links ``i`` and ``j`` conflict, do not just merge onto one road, and each must give
+        way to the other: SUMO has no rule for which goes first, so they cannot share a green
+        (permissive or not)."""
+        y = self.yields
+        if not y or not self.foes[i][j] or not (y[i][j] and y[j][i]):
+            return False
+        a, b = self.links[i], self.links[j]
+        return a.to_lane.rsplit("_", 1)[0] != b.to_lane.rsplit("_", 1)[0]
 
     # cached_property (the instance is frozen, not slotted): these are read every step
     @cached_property
