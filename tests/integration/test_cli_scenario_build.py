@@ -36,3 +36,16 @@ def test_relative_osm_path_and_cache_folder(tmp_path: Path) -> None:
     manifest = json.loads((work / "cache/scenarios/sv-rel/scenario.json").read_text())
     assert Path(manifest["report"]["net_file"]).is_absolute()
     assert (work / "cache/scenarios/sv-rel/network.net.xml").is_file()
+
+
+def test_service_roads_kept_join_the_walk_network_too(tmp_path: Path) -> None:
+    # with service roads a junction that joins two walk parts already has a crosswalk:
+    # declaring it again to netconvert failed the build ("... already exists at node")
+    proc = subprocess.run(
+        [sys.executable, "-m", "crosslight.cli", "scenario", "build", "--osm", str(OSM_FILE),
+         "--name", "sv-service", "--keep", "service"],
+        capture_output=True, text=True, cwd=tmp_path, check=False,
+        env={**_ENV, "CROSSLIGHT_CACHE": str(tmp_path / "cache")},
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "crosswalks added to join" in proc.stdout

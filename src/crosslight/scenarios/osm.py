@@ -403,15 +403,16 @@ def _join_walk_parts(
     extra = ["--crossings.guess.speed-threshold", str(_NO_SPEED_THRESHOLD_MPS)]
     _run_netconvert(plain, unlimited, remove, timings=timings, largest_part=True, shown=shown,
                     extra=extra)  # fmt: skip
-    have = crossings_at(root, junctions)
-    known = set(have)
+    known = set(crossings_at(root, junctions))
     wanted = [c for c in crossings_at(_parse_net(unlimited), junctions) if c not in known]
     unlimited.unlink(missing_ok=True)
     if not wanted:
         parts = len(before.parts)
         cut_off = before.sidewalk_edges_outside_main()
         return WalkNetwork(parts, 0, parts, cut_off), ""
-    links = write_crossings(net.with_name(WALK_LINKS_NAME), have + wanted)
+    # only the new ones: netconvert keeps the crossings it loads with the network, and one
+    # declared again is an error ("Crossing with edges ... already exists at node")
+    links = write_crossings(net.with_name(WALK_LINKS_NAME), wanted)
     joined = net.with_name("walk-joined.net.xml")
     try:
         log = run_tool(
