@@ -449,6 +449,18 @@ CASES: dict[str, tuple[Args, str]] = {
         lambda p: ["scenario", "build", "--osm", p.file("a.osm", "<osm/>"), "--name", "grid"],
         "built-in",
     ),
+    "scenario-build-infinite-peak": (
+        lambda p: [
+            "scenario",
+            "build",
+            "--osm",
+            p.file("a.osm", "<osm/>"),
+            "--name",
+            "x3",
+            "--peak-veh-per-hour=inf",
+        ],
+        "--peak-veh-per-hour must be more than 0 and at most 100,000",
+    ),
     "scenario-build-bad-name": (
         lambda p: ["scenario", "build", "--osm", p.file("a.osm", "<osm/>"), "--name", "a b!"],
         "scenario name",

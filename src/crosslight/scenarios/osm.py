@@ -56,7 +56,7 @@ from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 from crosslight.errors import CrosslightError, NetworkError, ScenarioError
 from crosslight.files import give_default_folder_mode
@@ -114,6 +114,9 @@ _TYPEMAP_IDS: dict[str, tuple[str, ...]] = {
 PEAK_PER_ENTRY_LANE = 120.0
 PEAK_PER_SIGNAL = 100.0
 PEAK_MIN = 200.0
+# The busiest hour's vehicles for a whole area: about 60 arterial lanes at 1,800 veh/h each,
+# beyond any signalised area crosslight builds (and a bound that keeps randomTrips finite).
+MAX_PEAK_VEH_PER_HOUR: Final = 100_000
 
 # Transition times (docs/safety.md) come from crosslight.model.traffic_engineering; SUMO's own
 # crossing clearance default is kept as a floor.
@@ -160,8 +163,11 @@ def build_osm_scenario(
         raise ScenarioError(
             f"scenario {name!r} exists already: add --force to replace it, or choose another --name"
         )
-    if peak_veh_per_hour is not None and not peak_veh_per_hour > 0:
-        raise ScenarioError(f"--peak-veh-per-hour must be positive, not {peak_veh_per_hour:g}")
+    if peak_veh_per_hour is not None and not 0 < peak_veh_per_hour <= MAX_PEAK_VEH_PER_HOUR:
+        raise ScenarioError(
+            f"--peak-veh-per-hour must be more than 0 and at most {MAX_PEAK_VEH_PER_HOUR:,} "
+            f"(vehicles entering the whole area in its busiest hour), not {peak_veh_per_hour:g}"
+        )
     kept = {k.strip().lower() for k in keep_types}
     unknown = kept - DROPPED_HIGHWAY_KINDS
     if unknown:
