@@ -205,6 +205,11 @@ def _setup_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Bl
         before = ", ".join(train_days)
     elif budget:  # frozen policies, trained in runs of their own (the budget's lines)
         before = "none (the learners act on frozen policies trained in separate runs)"
+    elif online := _learners(i.get("controller", "") for i in infos):
+        before = (
+            f"none: {', '.join(online)} started untrained and learned during the measured day "
+            "(its results are those of a learner still exploring)"
+        )
     else:
         before = "none (no learning controllers)"
     blocks: list[Block] = [
@@ -1091,3 +1096,11 @@ def _natural(text: str) -> tuple[float, str]:
         return (float(text), "")
     except ValueError:
         return (math.inf, text)
+
+
+def _learners(names: Iterable[str]) -> list[str]:
+    """The built-in learners among ``names`` (a plugin is not imported to find out)."""
+    from crosslight.control.registry import builtin_names, controller_learns
+
+    builtin = set(builtin_names())
+    return sorted({n for n in names if n in builtin and controller_learns(n)})
