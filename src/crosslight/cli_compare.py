@@ -536,7 +536,8 @@ class RichDisplay:
             return
         done = step.day * step.duration_s + step.sim_time_s
         self.eta.progress(settings.run_id, done)
-        day = f"day {step.day + 1}/{step.days + 1} " if step.days else ""
+        days = settings.days_simulated  # a training run has no measured day after its days
+        day = f"day {step.day + 1}/{days} " if days > 1 else ""
         self.progress.update(
             task,
             completed=done,

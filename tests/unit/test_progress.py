@@ -71,3 +71,14 @@ def test_eta_counts_simulated_seconds_not_runs() -> None:
     eta.progress("long", 200.0)
     assert eta.remaining_s() == 10.0
     assert [duration_text(s) for s in (None, 42, 185, 3725)] == ["?", "42s", "3m05s", "1h02m"]
+
+
+def test_a_training_run_counts_its_days_and_a_run_its_measured_day_too() -> None:
+    train = RunSettings(controller="maql", duration_s=100, train_days=2, role="train")
+    measured = RunSettings(controller="maql", duration_s=100, train_days=2)
+    display = RichDisplay([train, measured], console=Console(file=io.StringIO()))
+    for settings, shown in ((train, "day 2/2 "), (measured, "day 2/3 ")):
+        display.started(settings)
+        display.progressed(settings, StepProgress(1, 2, 50.0, 100.0, 10, 3, 1))
+        task = display.progress.tasks[display.tasks[settings.run_id]]
+        assert str(task.fields["status"]).startswith(shown)
