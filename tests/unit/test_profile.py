@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from crosslight.errors import ConfigError
-from crosslight.scenarios.demand import PEMS_I280, DemandWindow, slice_rates
+from crosslight.scenarios.demand import PEMS_I280, DemandWindow, HourlyProfile, slice_rates
 from crosslight.scenarios.profile import load_profile, parse_window
 
 # Two stations, as in a Caltrans PeMS typical-weekday station export (one row per hour).
@@ -95,3 +95,14 @@ def test_rates_follow_the_profile_hour_by_hour(tmp_path: Path) -> None:
     # hour 8 is the busiest (share 9 units) and gets the peak; hour 7 has 8/9 of it.
     assert rates[4:] == pytest.approx([1000.0] * 4)
     assert rates[:4] == pytest.approx([1000.0 * 8 / 9] * 4)
+
+
+def test_a_window_without_traffic_is_refused() -> None:
+    from crosslight.errors import ScenarioError
+    from crosslight.scenarios.osm import check_window_has_demand
+
+    shares = tuple(0.0 if hour == 7 else 1.0 for hour in range(24))
+    night = HourlyProfile(shares, "mine")
+    with pytest.raises(ScenarioError, match="no traffic from 07:00 to 07:05"):
+        check_window_has_demand(night, parse_window("07:00-07:05"))
+    check_window_has_demand(night, parse_window("07:00-08:30"))  # 08:00 has traffic

@@ -137,6 +137,21 @@ def scenarios_dir() -> Path:
 # --------------------------------------------------------------------------- build
 
 
+def check_window_has_demand(profile: HourlyProfile, window: DemandWindow) -> None:
+    """Refuse a window in which the profile has no traffic at all (every share 0): SUMO's
+    trip generator would make a vehicle up, and the day would end when it arrived."""
+    if not any(slice_rates(profile, window, 1.0)):
+        raise ScenarioError(
+            f"the demand profile {profile.name} has no traffic from {_clock(window.start_s)} "
+            f"to {_clock(window.start_s + window.duration_s)}: choose a --window (or a "
+            "--duration) with traffic, or another --profile"
+        )
+
+
+def _clock(seconds: int) -> str:
+    return f"{seconds // 3600 % 24:02d}:{seconds % 3600 // 60:02d}"
+
+
 def build_osm_scenario(
     osm: Path,
     name: str,
@@ -168,6 +183,7 @@ def build_osm_scenario(
             f"--peak-veh-per-hour must be more than 0 and at most {MAX_PEAK_VEH_PER_HOUR:,} "
             f"(vehicles entering the whole area in its busiest hour), not {peak_veh_per_hour:g}"
         )
+    check_window_has_demand(profile, window)
     kept = {k.strip().lower() for k in keep_types}
     unknown = kept - DROPPED_HIGHWAY_KINDS
     if unknown:
@@ -639,6 +655,7 @@ class OsmScenario:
     def rates(self, demand: DemandSpec) -> list[float]:
         """Vehicle insertions per hour for each 15-min slice of ``demand``'s window."""
         window = DemandWindow(self.window.start_s, demand.duration_s)
+        check_window_has_demand(self.profile, window)
         return slice_rates(self.profile, window, self.peak_veh_per_hour * demand.scale)
 
     def trip_seed(self, demand: DemandSpec) -> int:
