@@ -23,3 +23,4 @@ def test_an_untrained_learner_is_named_as_learning_online(tmp_path: Path) -> Non
     text = (tmp_path / "report.md").read_text()
     assert "maql started untrained and learned during the measured day" in text
     assert "no learning controllers" not in text
+    assert "| person holds capped |" in text  # a column of the shield audit

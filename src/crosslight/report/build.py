@@ -552,16 +552,26 @@ def _shield_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[B
     for controller in ordered_controllers(summary["controller"]):
         mine = summary[summary["controller"] == controller]
         reasons: Counter[str] = Counter()
+        kinds: Counter[str] = Counter()  # "kind at intersection" of each violation
+        caps = 0
         for run_id in mine["run_id"]:
             shield = runs[run_id].info.get("shield") or {} if run_id in runs else {}
             reasons.update({str(k): int(v) for k, v in (shield.get("by_reason") or {}).items()})
+            for tls_id, audit in (shield.get("by_intersection") or {}).items():
+                caps += int(audit.get("ped_hold_caps", 0) or 0)
+                for kind, count in (audit.get("violations") or {}).items():
+                    kinds[f"{kind} at {tls_id}"] += int(count)
         by_reason = ", ".join(f"{k}: {v}" for k, v in reasons.most_common()) or "–"
+        violations = str(int(mine["shield_violations"].sum()))
+        if kinds:
+            violations += " (" + ", ".join(f"{k}: {v}" for k, v in kinds.most_common()) + ")"
         rows.append(
             (
                 controller,
                 str(len(mine)),
                 str(int(mine["shield_overrides"].sum())),
-                str(int(mine["shield_violations"].sum())),
+                violations,
+                str(caps),
                 str(int(mine["monitor_latches"].sum())),
                 by_reason,
             )
@@ -570,7 +580,10 @@ def _shield_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[B
         Heading(2, "Shield audit"),
         Paragraph(
             "Totals over all runs: proposals the safety shield replaced (overrides), unsafe "
-            "states the shield's own check found in what it sent (violations, must be 0), and "
+            "states the shield's own check found in what it sent (violations, must be 0; "
+            "by kind and intersection), the holds for a person still on a crossing that ran "
+            "to their cap (a person who does not leave cannot hold a signal for ever: after "
+            "the cap the green changes, and a person still there counts as cut off), and "
             "intersections the independent signal monitor latched (must be 0)."
         ),
         Table(
@@ -579,6 +592,7 @@ def _shield_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[B
                 "runs",
                 "overrides",
                 "violations",
+                "person holds capped",
                 "monitor latches",
                 "overrides by reason",
             ),
