@@ -9,11 +9,23 @@ phases follow the default sequence (the action set's state diagram, ``docs/trans
   one of its green movements, or any vehicle (moving or not) is on the detector lanes of an
   approach whose movements are all green (the snapshot's per-approach count; a partly green
   approach, e.g. a protected-left phase, only counts its own stop-line lanes).
-- **Gap-out.** After ``min_green_s`` the green ends once its direction has been inactive for
-  ``gap_s`` and some other direction has demand; it ends at ``max_green_s`` (max-out) if
-  demand elsewhere keeps waiting. With no demand elsewhere the green rests.
+- **Gap-out.** After ``min_green_s`` the green ends once the movements the change would stop
+  have been inactive for ``gap_s`` and some other direction has demand; it ends at
+  ``max_green_s`` (max-out) if demand elsewhere keeps waiting. With no demand elsewhere the
+  green rests. The movements a change *stops* are those green now that the next green does
+  not serve as well (a protected green turning permissive, or any green turning red): going
+  from ``N-left+through`` to ``NS-through`` stops only the protected north left, since the
+  north through runs on. So a green with a protected turn ends when that turn's queue has
+  cleared, as a dual-ring controller's left-turn phase gaps out on its own detector, not
+  when the whole approach is empty (which, under steady through traffic, held such a phase
+  as long as the full through phases and starved the opposing through: 6 and 8 actions
+  then waited twice as long as 4). Measured before and after, one 1,800 s run each:
+  docs/results.md, "Actuated control: what a change stops".
 - **Next green.** The first legal successor in cyclic order that serves waiting demand, else
-  the first legal successor: with demand everywhere that *is* the default sequence.
+  the first legal successor: with demand everywhere that *is* the default sequence. The
+  gap-out is judged on what the change to that green would stop. (Judging each successor
+  and taking the first that had gapped out jumped to whichever phase overlapped most with
+  the current one: on ``resco:ingolstadt7``'s program phases vehicles waited 17 % longer.)
 - **Push buttons.** A person standing at a crosswalk that does not show WALK presses its
   button (a latched request, the paper's "pedestrians need to manually press a button"; the
   queue behind the button is not counted). The request is demand for the actions serving
@@ -59,6 +71,10 @@ class MovementIndex:
     full_approaches: tuple[tuple[int, ...], ...]  # approaches with every vehicle link green
     crosswalks: tuple[tuple[int, ...], ...]  # crosswalks with WALK ('G' on all their links)
     approach_links: tuple[tuple[int, ...], ...]  # per approach, its vehicle links
+    # per (action a, action b): the green links of a that b stops (not 'G' in b, nor 'g' in
+    # both), and the full approaches of a all of whose links b stops (module docstring)
+    stopped_links: tuple[tuple[tuple[int, ...], ...], ...] = ()
+    stopped_approaches: tuple[tuple[tuple[int, ...], ...], ...] = ()
 
     @classmethod
     def build(cls, intersection: Intersection, action_set: ActionSet) -> MovementIndex:
@@ -82,7 +98,29 @@ class MovementIndex:
             walks.append(
                 tuple(c.index for c in inter.crosswalks if all(g[p] == "G" for p in c.links))
             )
-        return cls(tuple(green), tuple(full), tuple(walks), approach_links)
+        states = [action.green for action in action_set.actions]
+        stopped = tuple(
+            tuple(
+                tuple(i for i in green[a] if not _still_served(states[a][i], states[b][i]))
+                for b in range(len(states))
+            )
+            for a in range(len(states))
+        )
+        stopped_approaches = tuple(
+            tuple(
+                tuple(ap for ap in full[a] if set(approach_links[ap]) <= set(stopped[a][b]))
+                for b in range(len(states))
+            )
+            for a in range(len(states))
+        )
+        return cls(tuple(green), tuple(full), tuple(walks), approach_links, stopped,
+                   stopped_approaches)  # fmt: skip
+
+
+def _still_served(now: str, then: str) -> bool:
+    """A link green now (``now`` 'G' or 'g') that the next green serves as well: priority
+    there, or permissive in both."""
+    return then == "G" or (now == "g" and then == "g")
 
 
 def waiting_links(intersection: Intersection, snapshot: IntersectionSnapshot) -> list[bool]:
@@ -99,14 +137,31 @@ def waiting_links(intersection: Intersection, snapshot: IntersectionSnapshot) ->
     return waiting
 
 
-def green_direction_active(
-    index: MovementIndex, action: int, snapshot: IntersectionSnapshot, waiting: list[bool]
-) -> bool:
-    """A vehicle waits on a green movement or is on an approach that is all green."""
-    if any(waiting[i] for i in index.green_links[action]):
-        return True
+def note_activity(
+    sig: _Signal, action: int, snapshot: IntersectionSnapshot, waiting: list[bool], time: float
+) -> None:
+    """Record when each green movement was last active: a vehicle waits on the link, or is on
+    an approach that is all green (its detector lanes, moving or not)."""
+    index = sig.index
+    for i in index.green_links[action]:
+        if waiting[i]:
+            sig.link_active[i] = time
     present = snapshot.veh_approaching
-    return any(ap < len(present) and present[ap] > 0 for ap in index.full_approaches[action])
+    for ap in index.full_approaches[action]:
+        if ap < len(present) and present[ap] > 0:
+            sig.approach_active[ap] = time
+
+
+def last_active_before(sig: _Signal, a: int, b: int) -> float:
+    """When a movement that a change from green ``a`` to ``b`` would stop was last active
+    (the start of the green if none has been)."""
+    index = sig.index
+    since = sig.green_since
+    links, active = index.stopped_links[a][b], sig.link_active
+    times = [active[i] for i in links if i in active]
+    approaches, present = index.stopped_approaches[a][b], sig.approach_active
+    times.extend(present[ap] for ap in approaches if ap in present)
+    return max(times, default=since)
 
 
 @dataclass
@@ -116,7 +171,8 @@ class _Signal:
     requests: set[int] = field(default_factory=set)  # crosswalks whose button was pressed
     green_action: int = -1
     green_since: float = 0.0
-    last_active: float = 0.0
+    link_active: dict[int, float] = field(default_factory=dict)  # this green's, per link
+    approach_active: dict[int, float] = field(default_factory=dict)  # ... per full approach
 
 
 class Actuated:
@@ -169,17 +225,16 @@ class Actuated:
         if a != sig.green_action or signal.green_elapsed_s < 1e-6:
             sig.green_action = a
             sig.green_since = time - signal.green_elapsed_s
-            sig.last_active = sig.green_since
+            sig.link_active.clear()
+            sig.approach_active.clear()
         waiting = waiting_links(inter, snap)
-        if green_direction_active(sig.index, a, snap, waiting):
-            sig.last_active = time
+        note_activity(sig, a, snap, waiting, time)
         if not signal.may_switch:
             return None
         s = self.settings
         elapsed = signal.green_elapsed_s
-        gapped = elapsed >= s.min_green_s - 1e-6 and time - sig.last_active >= s.gap_s - 1e-6
         maxed = elapsed >= s.max_green_s - 1e-6
-        if not (gapped or maxed):
+        if elapsed < s.min_green_s - 1e-6 and not maxed:
             return None
         demand = self._demand(sig, a, waiting)
         # a button pressed at a crosswalk of this green waits for its next start: elsewhere too
@@ -193,7 +248,10 @@ class Actuated:
         ]
         if not order:
             return None
-        return next((b for b in order if demand[b]), order[0])
+        b = next((b for b in order if demand[b]), order[0])
+        if maxed or time - last_active_before(sig, a, b) >= s.gap_s - 1e-6:
+            return b
+        return None
 
     def _press_buttons(self, inter: Intersection, sig: _Signal, snap: IntersectionSnapshot) -> None:
         state = snap.signal_state
