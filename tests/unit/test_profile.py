@@ -83,7 +83,10 @@ def test_unknown_name_is_a_config_error() -> None:
 def test_parse_window() -> None:
     assert parse_window("07:00-08:30") == DemandWindow(start_s=25200, duration_s=5400)
     assert parse_window(" 16:15 - 17:00 ") == DemandWindow(start_s=58500, duration_s=2700)
-    for bad in ("07:00", "08:00-07:00", "7-8", "07:75-08:00", "25:00-26:00"):
+    # an end before the start is the next day: one hour across midnight
+    assert parse_window("23:30-00:30") == DemandWindow(start_s=84600, duration_s=3600)
+    assert parse_window("00:00-24:00") == DemandWindow(start_s=0, duration_s=86400)
+    for bad in ("07:00", "07:00-07:00", "7-8", "07:75-08:00", "25:00-26:00"):
         with pytest.raises(ConfigError):
             parse_window(bad)
 

@@ -133,18 +133,22 @@ def _hour(text: str | None, path: Path, line: int) -> int:
 _CLOCK = re.compile(r"^\s*(\d{1,2}):(\d{2})\s*$")
 
 
+_DAY_S = 24 * 3600
+
+
 def parse_window(text: str) -> DemandWindow:
-    """``"07:00-08:30"`` → the window starting at 25,200 s and lasting 5,400 s."""
+    """``"07:00-08:30"`` → the window starting at 25,200 s and lasting 5,400 s; an end
+    before the start is on the next day (``"23:30-00:30"``: one hour across midnight)."""
     parts = text.split("-")
     if len(parts) != 2:
         raise ConfigError(f"window {text!r} must look like 07:00-08:30 (start-end, 24 h clock)")
     start, end = (_clock_seconds(p, text) for p in parts)
-    if end <= start:
+    if end == start:
         raise ConfigError(
-            f"window {text!r} ends before it starts: "
-            "give start-end within one day, e.g. 07:00-08:30"
+            f"window {text!r} is empty: give start-end on a 24 h clock, e.g. 07:00-08:30"
         )
-    return DemandWindow(start_s=start, duration_s=end - start)
+    duration = end - start if end > start else end + _DAY_S - start  # across midnight
+    return DemandWindow(start_s=start % _DAY_S, duration_s=duration)
 
 
 def _clock_seconds(part: str, whole: str) -> int:
