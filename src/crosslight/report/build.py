@@ -706,7 +706,7 @@ def _safety_section(summary: pd.DataFrame) -> list[Block]:
             Bullets(
                 tuple(
                     f"{r.run_id} ({r.controller}, {r.ped_rate}, seed {r.seed}): "
-                    f"{r.teleports} teleports"
+                    f"{r.teleports} teleport{'' if r.teleports == 1 else 's'}"
                     for r in teleported.itertuples()
                 )
             ),
