@@ -497,7 +497,9 @@ def _intersection_section(
                 )
                 continue
             means = group.groupby(["controller", "tls_id"])[f"{kind}_delay_s"].mean()
-            network = group.groupby(["controller", "run_id"])[
+            always_green = _always_green(runs, group)
+            counted = group[~group["tls_id"].isin(always_green)]
+            network = counted.groupby(["controller", "run_id"])[
                 [f"{kind}_delay_total", f"{kind}_served"]
             ].sum()
             network_delay = (
@@ -508,7 +510,7 @@ def _intersection_section(
             rows = []
             grades: dict[str, dict[str, str]] = {c: {} for c in controllers}
             for tls_id in [*tls_ids, "all"]:
-                cells = [tls_id]
+                cells = [f"{tls_id} (one green)" if tls_id in always_green else tls_id]
                 for controller in controllers:
                     if tls_id == "all":
                         value = float(network_delay.get(controller, math.nan))
@@ -517,8 +519,16 @@ def _intersection_section(
                         grades[controller][tls_id] = grade(value)
                     cells.append("–" if math.isnan(value) else f"{value:.1f} {grade(value)}")
                 rows.append(tuple(cells))
+            note = (
+                f" The {len(always_green)} signals marked one green have a single green phase "
+                "(ramp signals: crosslight's controllers keep them green, SUMO's program cycles "
+                'them through a short red); they are left out of "all", which they would '
+                "dilute with vehicles that hardly stop."
+                if always_green and kind == "veh"
+                else ""
+            )
             blocks += [
-                Paragraph(f"Delay per {who[:-1]} (s) and LOS, {title}:"),
+                Paragraph(f"Delay per {who[:-1]} (s) and LOS, {title}:{note}"),
                 Table(("intersection", *controllers), tuple(rows)),
             ]
             drawing = _network_drawing(runs, group)
@@ -536,6 +546,36 @@ def _network_drawing(runs: dict[str, StoredRun], group: pd.DataFrame) -> Network
         if net and Path(net).is_file():
             return _drawing_of(str(net))
     return None
+
+
+def _always_green(runs: dict[str, StoredRun], group: pd.DataFrame) -> frozenset[str]:
+    """The signals of ``group``'s network with one green phase (a ramp signal: a controller
+    of crosslight's keeps it green, SUMO's program cycles it through a short red); empty if
+    the network file is not at hand."""
+    for run_id in group["run_id"].unique():
+        net = runs[str(run_id)].info.get("net_file") if str(run_id) in runs else None
+        if net and Path(net).is_file():
+            return _always_green_of(str(net))
+    return frozenset()
+
+
+@functools.lru_cache(maxsize=4)
+def _always_green_of(net_file: str) -> frozenset[str]:
+    from crosslight.model.build import build_network_model
+
+    model = build_network_model(Path(net_file))
+    found = set()
+    for tls_id in model.ids:
+        inter = model[tls_id]
+        vehicle = [k.index for k in inter.links if not k.is_pedestrian]
+        greens = {
+            "".join(p.state[i] for i in vehicle)
+            for p in inter.program
+            if any(p.state[i] in "Gg" for i in vehicle)
+        }
+        if len(greens) == 1:
+            found.add(tls_id)
+    return frozenset(found)
 
 
 @functools.lru_cache(maxsize=4)
