@@ -96,7 +96,9 @@ class LearnerOptions:
     """The learners' options (``maql``, ``marl``); defaults beyond the paper's literal
     settings where measured better (docs/results.md, "A learner that wins")."""
 
-    exploration: str = _option("eps", "eps, boltzmann or ucb.")
+    exploration: str = _option(
+        "eps", "eps, boltzmann, ucb or greedy (no exploration, still learning; see --greedy)."
+    )
     weights: str = _option("1/3,1/3,1/3", "Reward weights w1,w2,w3 of eq. (1).")
     decision_interval_s: int = _option(5, "Seconds between decisions.", flag="--decision-interval")
     # Read by nothing today, kept because run ids hash the learner options (old results
