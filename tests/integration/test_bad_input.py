@@ -9,6 +9,7 @@ subprocess at the end.
 
 from __future__ import annotations
 
+import gzip
 import hashlib
 import shutil
 import signal
@@ -448,6 +449,17 @@ CASES: dict[str, tuple[Args, str]] = {
     "scenario-build-builtin-name": (
         lambda p: ["scenario", "build", "--osm", p.file("a.osm", "<osm/>"), "--name", "grid"],
         "built-in",
+    ),
+    "scenario-build-compressed-osm": (
+        lambda p: [
+            "scenario",
+            "build",
+            "--osm",
+            p.file("a.osm", gzip.compress(b"<osm/>")),
+            "--name",
+            "x4",
+        ],
+        "a.osm is gzip-compressed but not named so: rename it a.osm.gz",
     ),
     "scenario-build-infinite-peak": (
         lambda p: [

@@ -313,6 +313,17 @@ def _plain_osm(osm: Path, work: Path) -> Path:
     return target
 
 
+_MAGIC: Final = ((b"\x1f\x8b", "gzip", ".gz"), (b"BZh", "bzip2", ".bz2"),
+                 (b"\xfd7zXZ\x00", "xz", ".xz"))  # fmt: skip
+
+
+def _compression_of(path: Path) -> tuple[str, str] | None:
+    """(name, suffix) of the compression ``path``'s first bytes show, if any."""
+    with path.open("rb") as handle:
+        head = handle.read(6)
+    return next(((name, suffix) for magic, name, suffix in _MAGIC if head.startswith(magic)), None)
+
+
 @dataclass(frozen=True)
 class _OsmCensus:
     signal_nodes: int
@@ -341,6 +352,12 @@ def _osm_census(plain: Path, shown: Path, dropped_kinds: frozenset[str] | set[st
                     dropped[str(highway)] += 1
                 elem.clear()
     except ET.ParseError as exc:
+        packed = _compression_of(plain)
+        if packed:
+            raise ScenarioError(
+                f"{shown} is {packed[0]}-compressed but not named so: rename it "
+                f"{shown.name}{packed[1]} (or decompress it)"
+            ) from None
         raise ScenarioError(f"{shown} is not OSM XML ({exc}): {hint}") from None
     except StopIteration:
         raise ScenarioError(f"{shown} is empty: {hint}") from None
