@@ -109,3 +109,10 @@ def test_a_window_without_traffic_is_refused() -> None:
     with pytest.raises(ScenarioError, match="no traffic from 07:00 to 07:05"):
         check_window_has_demand(night, parse_window("07:00-07:05"))
     check_window_has_demand(night, parse_window("07:00-08:30"))  # 08:00 has traffic
+
+
+def test_a_semicolon_separated_profile_is_named_as_such(tmp_path: Path) -> None:
+    path = tmp_path / "p.csv"
+    path.write_text("hour;share\n" + "".join(f"{h};1\n" for h in range(24)))
+    with pytest.raises(ConfigError, match="separates its columns with ';'"):
+        load_profile(str(path))

@@ -62,6 +62,12 @@ def _profile_from_csv(path: Path, column: str | None) -> HourlyProfile:
     header = [name for name in rows[0] if name is not None]
     hour_col = next((h for h in header if h.strip().lower() == _HOUR_COLUMN), None)
     if hour_col is None:
+        other = next((sep for sep in ";\t|" if len(header) == 1 and sep in header[0]), None)
+        if other is not None:
+            raise ConfigError(
+                f"profile {path} separates its columns with {other!r}: give a comma-separated "
+                "CSV (hour,share)"
+            )
         raise ConfigError(
             f"profile {path} has no 'hour' column (columns: {', '.join(header)}): "
             "add one with the hour of day 0-23"
