@@ -202,7 +202,7 @@ def test_markdown_references_existing_figures_and_reports_results(
     assert "| 16.7 % |" in marl_high and "| 7.0 % |" in marl_low  # the paper's, beside ours
     assert not any(line.startswith("| grid2 | medium |") for line in lines)
     assert "fixed-4_high_2 (fixed-4, high, seed 2): 2 teleports" in text
-    assert "| maql | 4 | 20 | 0 | 0 | min_green: 20 |" in text  # shield audit totals
+    assert "| maql | 4 | 20 | 0 | 0 | 0 | min_green: 20 |" in text  # shield audit totals
     assert "### Signal monitor" in text and "No run latched." in text
     # maql vs marl at high: ~42 vs ~50 -> about 16 % lower
     assert 10.0 < float(re.findall(r"(-?\d+\.\d) %", marl_high)[0]) < 22.0
@@ -437,3 +437,18 @@ def test_a_network_file_names_its_figures_by_its_file_not_its_path() -> None:
     here, there = _scenario_slug("/a/b/peds.net.xml"), _scenario_slug("/c/peds.net.xml")
     assert here.startswith("peds.net.xml-") and "/" not in here and "-a-b-" not in here
     assert here != there  # two files of one name stay apart
+
+
+def test_a_mean_that_prints_as_the_best_is_bold_too(tmp_path: Path) -> None:
+    maql = _row("maql", "low", 1)
+    near = dataclasses.replace(maql, controller="marl", run_id="marl_low_1",
+                               veh_wait_mean_s=maql.veh_wait_mean_s + 0.0004)  # fmt: skip
+    write_summary([_row("fixed-4", "low", 1), near, maql], tmp_path / "summary.csv")
+    md, _ = build_report(tmp_path, attribution="")
+    lines = md.read_text().splitlines()
+    start = lines.index("### grid2, low pedestrian rate")
+    header = lines[start + 2].split(" | ")
+    table = [line for line in lines[start + 2 : start + 8] if line.startswith("| ")][2:]
+    wait = header.index("veh wait (s)")
+    cells = [row.split(" | ")[wait] for row in table]
+    assert cells[1] == cells[2] and cells[1].startswith("**"), cells  # the same print: both

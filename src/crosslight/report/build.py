@@ -318,11 +318,16 @@ def _results_section(summary: pd.DataFrame, precision: _Precision) -> list[Block
             if means.empty:
                 continue
             best, low = str(means.idxmin()), float(means.min())
+            shown = [str(r[j + offset]).split(" ±")[0] for r in rows]  # the means as printed
+            best_shown = shown[controllers.index(best)] if best in controllers else None
             for i, controller in enumerate(controllers):
                 if controller not in means.index:
                     continue
-                if math.isclose(float(means[controller]), low, rel_tol=1e-12, abs_tol=1e-12):
-                    bold.add((i, j + offset))  # the best, and every mean tied with it
+                if (
+                    math.isclose(float(means[controller]), low, rel_tol=1e-12, abs_tol=1e-12)
+                    or shown[i] == best_shown
+                ):
+                    bold.add((i, j + offset))  # the best, and every mean tied with it as shown
                 elif _significant(mine, metric, controller, best) is False:
                     rows[i][j + offset] += " n.s."
         header = (
