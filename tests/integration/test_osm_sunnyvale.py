@@ -252,8 +252,11 @@ def test_bad_names_and_levels_are_refused(cache: Path, tmp_path: Path) -> None:
     osm = tmp_path / "x.osm"
     with pytest.raises(ScenarioError, match="scenario name"):
         build_osm_scenario(osm, "resco:x", profile=PEMS_I280, window=DemandWindow())
-    with pytest.raises(ScenarioError, match="positive"):
-        build_osm_scenario(osm, "x", profile=PEMS_I280, window=DemandWindow(), peak_veh_per_hour=0)
+    for level in (0.0, float("inf"), 1e9):
+        with pytest.raises(ScenarioError, match="more than 0 and at most 100,000"):
+            build_osm_scenario(
+                osm, "x", profile=PEMS_I280, window=DemandWindow(), peak_veh_per_hour=level
+            )
     with pytest.raises(ScenarioError, match="cannot keep"):
         build_osm_scenario(
             osm, "x", profile=PEMS_I280, window=DemandWindow(), keep_types=["motorway"]
