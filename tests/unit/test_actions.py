@@ -322,3 +322,25 @@ def test_five_leg_cluster_gets_split_phases_for_unserved_approaches() -> None:
     assert len(action_set) == 6
     assert "pedestrian-only phase" in action_set.note
     _assert_lane_complete(inter, action_set)
+
+
+def test_a_stop_first_turn_beside_a_green_without_priority_is_left_red() -> None:
+    """netconvert may show 's' (go after stopping) beside a green where each gives way to
+    the other; an action set serves 's' as a plain green without the stop, so it stays red
+    in that action (and is served in its own phase)."""
+    from _hand_made import plus_intersection
+
+    inter = plus_intersection("C", neighbours=())
+    n = inter.n_links
+    yields = tuple(tuple((i, j) in ((1, 10), (10, 1)) for j in range(n)) for i in range(n))
+    ns = "gGGrrrgGGrrr" + "rrrr"
+    ew = "rrrgGGrrrgGG" + "rrrr"
+    ns_with_stop = ns[:10] + "s" + ns[11:]
+    inter = replace(inter, yields=yields, program=(ProgramPhase(ns_with_stop, 30.0),
+                                                   ProgramPhase(ew, 30.0)))  # fmt: skip
+    assert inter.neither_has_priority(1, 10)
+    action_set = program_action_set(inter)
+    served = [a.green[10] for a in action_set.actions]
+    assert served[0] == "r" and any(c in "Gg" for c in served[1:])
+    assert "left red where they and a green each give way" in action_set.note
+    assert check_action_set(inter, action_set) == []

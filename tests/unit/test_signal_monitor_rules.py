@@ -186,3 +186,6 @@ def test_foes_that_each_give_way_to_the_other_cannot_share_a_green(state: str) -
     head = SignalHeadMonitor(table, MonitorConfig())
     assert head.check(0.0, "rr") == []
     assert [e.kind for e in head.check(1.0, state)] == [MonitorKind.CONFLICT]
+    # a stop first ('s', netconvert's right turn on red) sorts them out: compatible
+    stop = SignalHeadMonitor(table, MonitorConfig())
+    assert stop.check(0.0, "rr") == [] and stop.check(1.0, "Gs") == []

@@ -317,10 +317,14 @@ def program_action_set(intersection: Intersection, note: str = "") -> ActionSet:
     notes = [note] if note else []
     merged: dict[str, list[str]] = {}
     order: list[str] = []
+    stopped: set[int] = set()
     for phase in inter.program:
         if not phase.is_green or len(phase.state) != inter.n_links:
             continue
         chars = [_normalise(c) for c in phase.state]
+        for i in _stops_without_priority(inter, phase.state):
+            chars[i] = "r"  # served as a plain green it would not stop first: red here
+            stopped.add(i)
         for i, link in enumerate(inter.links):
             if link.is_pedestrian and chars[i] == "g":
                 chars[i] = "G"
@@ -355,6 +359,11 @@ def program_action_set(intersection: Intersection, note: str = "") -> ActionSet:
     if not any(phase.is_green for phase in inter.program):
         raise ConfigError(
             f"traffic light {inter.id!r} has no green phase in its program: no action set"
+        )
+    if stopped:
+        notes.append(
+            f"turns after a stop ('s') left red where they and a green each give way to the "
+            f"other: links {sorted(stopped)}"
         )
     greens = _drop_redundant_walk_only(inter, greens)
     for approach, state in _split_phases(inter, greens):
@@ -490,6 +499,18 @@ def _cover_crosswalks(inter: Intersection, greens: list[str]) -> list[int]:
                 chars[p] = "G"
         greens.append("".join(chars))
     return exclusive
+
+
+def _stops_without_priority(inter: Intersection, state: str) -> list[int]:
+    """The links a program shows 's' (go after stopping) together with an active foe that
+    each gives way to the other. A stop sorts them out in SUMO, but an action set serves
+    's' as a green without the stop ('g'), and two such greens both go (check_action_set)."""
+    active = [i for i, c in enumerate(state) if c in "GgsoO"]
+    return [
+        i
+        for i in active
+        if state[i] == "s" and any(j != i and inter.neither_has_priority(i, j) for j in active)
+    ]
 
 
 def _normalise(c: str) -> str:

@@ -13,8 +13,9 @@ whoever drives it (the shield, or SUMO's own static, actuated and delay-based pr
   that are foes may be active (green or yellow) together only if one of them shows a
   non-priority state (``g``, ``y``, ``s``) and must yield to the other by the junction's
   ``response`` bits while the other need not yield to it (where each must yield to the
-  other, netconvert's program never shows them together, and SUMO, with no rule for which
-  goes first, lets both go: they collide), or if they only merge onto the same road (SUMO,
+  other, netconvert's program shows them together only with one of them at ``s``, stop
+  first; as green or permissive green SUMO, with no rule for which goes first, lets both
+  go: they collide), or if they only merge onto the same road (SUMO,
   like drivers at a lane drop, keeps merging vehicles apart by car-following; RESCO's maps
   run double left-turn lanes into one lane this way; the shield's own, stricter check still
   rules merges out);
@@ -226,8 +227,8 @@ class SignalHeadMonitor:
             if p.unknown:
                 unknown += (p.i, p.j)
             elif not (
-                (p.i_gives_way and not p.j_gives_way and a in _MINOR)
-                or (p.j_gives_way and not p.i_gives_way and b in _MINOR)
+                (p.i_gives_way and a in _MINOR and (not p.j_gives_way or a == "s"))
+                or (p.j_gives_way and b in _MINOR and (not p.i_gives_way or b == "s"))
             ):
                 conflict += (p.i, p.j)
         if conflict:
