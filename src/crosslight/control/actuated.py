@@ -137,7 +137,7 @@ def waiting_links(intersection: Intersection, snapshot: IntersectionSnapshot) ->
     return waiting
 
 
-def note_activity(
+def _note_activity(
     sig: _Signal, action: int, snapshot: IntersectionSnapshot, waiting: list[bool], time: float
 ) -> None:
     """Record when each green movement was last active: a vehicle waits on the link, or is on
@@ -152,7 +152,7 @@ def note_activity(
             sig.approach_active[ap] = time
 
 
-def last_active_before(sig: _Signal, a: int, b: int) -> float:
+def _last_active_before(sig: _Signal, a: int, b: int) -> float:
     """When a movement that a change from green ``a`` to ``b`` would stop was last active
     (the start of the green if none has been)."""
     index = sig.index
@@ -228,7 +228,7 @@ class Actuated:
             sig.link_active.clear()
             sig.approach_active.clear()
         waiting = waiting_links(inter, snap)
-        note_activity(sig, a, snap, waiting, time)
+        _note_activity(sig, a, snap, waiting, time)
         if not signal.may_switch:
             return None
         s = self.settings
@@ -249,7 +249,7 @@ class Actuated:
         if not order:
             return None
         b = next((b for b in order if demand[b]), order[0])
-        if maxed or time - last_active_before(sig, a, b) >= s.gap_s - 1e-6:
+        if maxed or time - _last_active_before(sig, a, b) >= s.gap_s - 1e-6:
             return b
         return None
 
