@@ -484,14 +484,16 @@ class RichDisplay:
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.total = len(runs)
+        shown_on = console or err_console
         self.progress = Progress(
             TextColumn("{task.description}"),
             BarColumn(),
             MofNCompleteColumn(),
             TextColumn("{task.fields[status]}"),
             TimeElapsedColumn(),
-            console=console or err_console,
-            transient=False,
+            console=shown_on,
+            # a log file gets the per-run lines only, not the bars' last frame at the end
+            transient=not shown_on.is_terminal,
         )
         self.overall = self.progress.add_task("runs", total=self.total, status="")
         self.tasks: dict[str, TaskID] = {}

@@ -49,6 +49,7 @@ def test_redirected_output_has_one_line_per_run_with_count_elapsed_and_eta() -> 
         f"[2/2] done {two} (elapsed 20s, ETA 0s)",
     ]
     assert "\x1b[" not in out.getvalue()  # no terminal control codes in a log
+    assert "━" not in out.getvalue()  # nor the bars' last frame at the end
 
 
 def test_terminal_shows_bar_with_count_and_eta() -> None:
