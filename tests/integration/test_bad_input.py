@@ -90,6 +90,11 @@ def _out(p: Paths) -> list[str]:
     return ["--out", str(p.tmp / "out")]
 
 
+def _build(osm: str, name: str, *options: str) -> list[str]:
+    """``crosslight scenario build`` of the OSM file ``osm`` under ``name``."""
+    return ["scenario", "build", "--osm", osm, "--name", name, *options]
+
+
 def _net_without_crossings(p: Paths) -> str:
     """A 2x2 signalised grid with no sidewalk or crossing (netgenerate's plain roads)."""
     net = p.tmp / "plain.net.xml"
@@ -432,75 +437,37 @@ CASES: dict[str, tuple[Args, str]] = {
         "9",
     ),
     "scenario-build-missing-osm": (
-        lambda p: ["scenario", "build", "--osm", str(p.tmp / "gone.osm"), "--name", "x1"],
+        lambda p: _build(str(p.tmp / "gone.osm"), "x1"),
         "gone.osm",
     ),
     "scenario-build-garbage-osm": (
-        lambda p: [
-            "scenario",
-            "build",
-            "--osm",
-            p.file("bad.osm", "<osm><node"),
-            "--name",
-            "x2",
-        ],
+        lambda p: _build(p.file("bad.osm", "<osm><node"), "x2"),
         "bad.osm",
     ),
     "scenario-build-builtin-name": (
-        lambda p: ["scenario", "build", "--osm", p.file("a.osm", "<osm/>"), "--name", "grid"],
+        lambda p: _build(p.file("a.osm", "<osm/>"), "grid"),
         "built-in",
     ),
     "scenario-build-compressed-osm": (
-        lambda p: [
-            "scenario",
-            "build",
-            "--osm",
-            p.file("a.osm", gzip.compress(b"<osm/>")),
-            "--name",
-            "x4",
-        ],
+        lambda p: _build(p.file("a.osm", gzip.compress(b"<osm/>")), "x4"),
         "a.osm is gzip-compressed but not named so: rename it a.osm.gz",
     ),
     "scenario-build-infinite-peak": (
-        lambda p: [
-            "scenario",
-            "build",
-            "--osm",
-            p.file("a.osm", "<osm/>"),
-            "--name",
-            "x3",
-            "--peak-veh-per-hour=inf",
-        ],
+        lambda p: _build(p.file("a.osm", "<osm/>"), "x3", "--peak-veh-per-hour=inf"),
         "--peak-veh-per-hour must be more than 0 and at most 100,000",
     ),
     "scenario-build-bad-name": (
-        lambda p: ["scenario", "build", "--osm", p.file("a.osm", "<osm/>"), "--name", "a b!"],
+        lambda p: _build(p.file("a.osm", "<osm/>"), "a b!"),
         "scenario name",
     ),
     "scenario-build-bad-window": (
-        lambda p: [
-            "scenario",
-            "build",
-            "--osm",
-            p.file("a.osm", "<osm/>"),
-            "--name",
-            "x3",
-            "--window",
-            "25:00-26:00",
-        ],
+        lambda p: _build(p.file("a.osm", "<osm/>"), "x3", "--window", "25:00-26:00"),
         "",
     ),
     "scenario-build-bad-profile": (
-        lambda p: [
-            "scenario",
-            "build",
-            "--osm",
-            p.file("a.osm", "<osm/>"),
-            "--name",
-            "x4",
-            "--profile",
-            p.file("prof.csv", "nothing,here\n"),
-        ],
+        lambda p: _build(
+            p.file("a.osm", "<osm/>"), "x4", "--profile", p.file("prof.csv", "nothing,here\n")
+        ),
         "prof.csv",
     ),
     "scenario-fetch-bad-bbox": (
