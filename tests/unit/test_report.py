@@ -327,17 +327,23 @@ def test_ties_with_the_best_are_bold_and_a_single_run_is_never_called_n_s(
     controller there is no interval, so no "n.s." either."""
     maql = _row("maql", "low", 1)
     twin = dataclasses.replace(maql, controller="marl", run_id="marl_low_1")
-    write_summary([_row("fixed-4", "low", 1), twin, maql], tmp_path / "summary.csv")
-    md, _ = build_report(tmp_path, attribution="")
+    table, wait = _low_rate_results(tmp_path, [_row("fixed-4", "low", 1), twin, maql])
+    assert [row.split(" | ")[0] for row in table] == ["| fixed-4", "| marl", "| maql"]
+    assert "n.s." not in "".join(table)
+    bold = [row.split(" | ")[wait].startswith("**") for row in table]
+    assert bold == [False, True, True]  # maql waits least, marl's equal mean with it
+
+
+def _low_rate_results(folder: Path, rows: list[RunMetrics]) -> tuple[list[str], int]:
+    """The report's results table of ``rows`` (grid2, low rate): its rows as Markdown lines,
+    and the column of the vehicles' waiting."""
+    write_summary(rows, folder / "summary.csv")
+    md, _ = build_report(folder, attribution="")
     lines = md.read_text().splitlines()
     start = lines.index("### grid2, low pedestrian rate")
     header = lines[start + 2].split(" | ")
     table = [line for line in lines[start + 2 : start + 8] if line.startswith("| ")][2:]
-    assert [row.split(" | ")[0] for row in table] == ["| fixed-4", "| marl", "| maql"]
-    assert "n.s." not in "".join(table)
-    wait = header.index("veh wait (s)")
-    bold = [row.split(" | ")[wait].startswith("**") for row in table]
-    assert bold == [False, True, True]  # maql waits least, marl's equal mean with it
+    return table, header.index("veh wait (s)")
 
 
 def test_level_of_service_thresholds() -> None:
@@ -443,12 +449,6 @@ def test_a_mean_that_prints_as_the_best_is_bold_too(tmp_path: Path) -> None:
     maql = _row("maql", "low", 1)
     near = dataclasses.replace(maql, controller="marl", run_id="marl_low_1",
                                veh_wait_mean_s=maql.veh_wait_mean_s + 0.0004)  # fmt: skip
-    write_summary([_row("fixed-4", "low", 1), near, maql], tmp_path / "summary.csv")
-    md, _ = build_report(tmp_path, attribution="")
-    lines = md.read_text().splitlines()
-    start = lines.index("### grid2, low pedestrian rate")
-    header = lines[start + 2].split(" | ")
-    table = [line for line in lines[start + 2 : start + 8] if line.startswith("| ")][2:]
-    wait = header.index("veh wait (s)")
+    table, wait = _low_rate_results(tmp_path, [_row("fixed-4", "low", 1), near, maql])
     cells = [row.split(" | ")[wait] for row in table]
     assert cells[1] == cells[2] and cells[1].startswith("**"), cells  # the same print: both
