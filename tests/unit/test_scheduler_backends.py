@@ -149,13 +149,19 @@ class SignalledBackend(InMemoryBackend):
         os.kill(os.getpid(), signal.SIGTERM)
 
 
-def test_a_stop_while_a_run_starts_finds_the_run_recorded(tmp_path: Path) -> None:
-    todo = [(STATIC, ""), (FIXED, "")]
-    backend = SignalledBackend(slots=2, errors={})
+def _stopped_loop(tmp_path: Path, backend: InMemoryBackend) -> tuple[_Scheduler, CompareOutcome]:
+    """The scheduler of STATIC and FIXED on ``backend``, its loop ended by a stop signal."""
     outcome = CompareOutcome(_plan(tmp_path))
+    todo = [(STATIC, ""), (FIXED, "")]
     scheduler = _Scheduler(outcome.plan, todo, backend, SilentObserver(), outcome)
     with pytest.raises(Stopped), stop_on_signals():
         scheduler.loop()
+    return scheduler, outcome
+
+
+def test_a_stop_while_a_run_starts_finds_the_run_recorded(tmp_path: Path) -> None:
+    backend = SignalledBackend(slots=2, errors={})
+    scheduler, outcome = _stopped_loop(tmp_path, backend)
     # the signal landed once the first run was started and known to be running
     assert backend.started == [STATIC.run_id]
     assert list(scheduler.running) == [STATIC.run_id]
@@ -174,12 +180,7 @@ def test_a_stop_while_a_run_is_settled_keeps_it_in_the_outcome(
         return True
 
     monkeypatch.setattr(scheduler_module, "job_finished", finished_then_signalled)
-    todo = [(STATIC, ""), (FIXED, "")]
-    backend = InMemoryBackend(slots=1, errors={})
-    outcome = CompareOutcome(_plan(tmp_path))
-    scheduler = _Scheduler(outcome.plan, todo, backend, SilentObserver(), outcome)
-    with pytest.raises(Stopped), stop_on_signals():
-        scheduler.loop()
+    scheduler, outcome = _stopped_loop(tmp_path, InMemoryBackend(slots=1, errors={}))
     assert [s.run_id for s in outcome.ran] == [STATIC.run_id]  # not lost between the lists
     assert STATIC.run_id not in scheduler.running
     scheduler.stop()
