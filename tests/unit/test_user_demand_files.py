@@ -107,6 +107,11 @@ NET = (
 )
 
 
+def _written(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
 @pytest.mark.parametrize(
     ("text", "message"),
     [
@@ -122,23 +127,18 @@ NET = (
     ],
 )
 def test_route_files_are_refused_before_work(tmp_path: Path, text: str, message: str) -> None:
-    net = tmp_path / "n.net.xml"
-    net.write_text(NET)
-    routes = tmp_path / "r.rou.xml"
-    routes.write_text(text)
+    routes = _written(tmp_path / "r.rou.xml", text)
     with pytest.raises(ConfigError, match=message):
-        check_route_files(net, UserDemand(routes=(routes,)))
+        check_route_files(_written(tmp_path / "n.net.xml", NET), UserDemand(routes=(routes,)))
 
 
 def test_route_files_on_their_network_pass(tmp_path: Path) -> None:
-    net = tmp_path / "n.net.xml"
-    net.write_text(NET)
-    routes = tmp_path / "r.rou.xml"
-    routes.write_text(
+    routes = _written(
+        tmp_path / "r.rou.xml",
         '<routes><vehicle id="v" depart="0"><route edges="a b"/></vehicle>'
-        '<trip id="t" depart="3" from="a" to="b" via="b"/></routes>'
+        '<trip id="t" depart="3" from="a" to="b" via="b"/></routes>',
     )
-    check_route_files(net, UserDemand(routes=(routes,)))  # no error
+    check_route_files(_written(tmp_path / "n.net.xml", NET), UserDemand(routes=(routes,)))
 
 
 def test_a_source_with_the_users_demand_describes_only_its_network(tmp_path: Path) -> None:
@@ -146,10 +146,8 @@ def test_a_source_with_the_users_demand_describes_only_its_network(tmp_path: Pat
     from crosslight.scenarios.netfile import NetFileSource
     from crosslight.scenarios.user_demand import with_user_demand
 
-    routes = tmp_path / "r.rou.xml"
-    routes.write_text("<routes/>")
-    net = tmp_path / "n.net.xml"
-    net.write_text(NET)
+    routes = _written(tmp_path / "r.rou.xml", "<routes/>")
+    net = _written(tmp_path / "n.net.xml", NET)
     for base, own_demand in ((GridSource(), "PeMS"), (NetFileSource(net), "random demand")):
         assert own_demand in base.description
         described = with_user_demand(base, UserDemand(routes=(routes,))).description
