@@ -22,7 +22,7 @@ import pandas as pd
 
 from crosslight.control.actions import ActionSet, build_action_set
 from crosslight.control.options import ControllerOptions, learner_fields, parse_actions
-from crosslight.control.registry import builtin_names, controller_learns, resolve_factory
+from crosslight.control.registry import refuse_learner_options, resolve_factory
 from crosslight.control.timing import parse_timing
 from crosslight.errors import ConfigError
 from crosslight.experiment import store
@@ -219,17 +219,11 @@ def run(
 
 
 def _refuse_learner_options(controller: str, options: ControllerOptions) -> None:
-    """Learner options set for a built-in controller that does not learn are refused, as
-    ``crosslight run`` refuses them (they would change nothing, not even the run id)."""
-    if controller not in builtin_names() or controller_learns(controller):
-        return  # a learner, or a plugin (it gets every option and reads what it wants)
+    """Learner options set (away from their defaults) for a built-in controller that does
+    not learn are refused, as ``crosslight run`` refuses them."""
     default = ControllerOptions()
     changed = [f for f in learner_fields() if getattr(options, f) != getattr(default, f)]
-    if changed:
-        raise ConfigError(
-            f"options {', '.join(changed)}: learner options, and {controller} does not "
-            "learn: leave them out (they apply to maql and marl)"
-        )
+    refuse_learner_options(controller, f"options {', '.join(changed)}" if changed else "")
 
 
 @dataclass

@@ -131,17 +131,11 @@ def _refuse_learner_options(ctx: typer.Context, controller: str) -> None:
     """Learner options given to a built-in controller that does not learn are refused."""
     from crosslight.cli_options import given_options
     from crosslight.control.options import learner_fields, option_specs
-    from crosslight.control.registry import builtin_names, controller_learns
+    from crosslight.control.registry import refuse_learner_options
 
-    if controller not in builtin_names() or controller_learns(controller):
-        return  # a learner, or a plugin (it gets every option and reads what it wants)
     learner, given = set(learner_fields()), given_options(ctx)
     flags = [s.flag for s in option_specs() if s.field in learner and s.field in given]
-    if flags:
-        raise ConfigError(
-            f"{', '.join(flags)}: learner options, and {controller} does not learn: leave "
-            "them out (they apply to maql and marl)"
-        )
+    refuse_learner_options(controller, ", ".join(flags))
 
 
 @app.command("run")

@@ -226,6 +226,17 @@ def controller_learns(name: str) -> bool:
     return entry(name).learns
 
 
+def refuse_learner_options(controller: str, named: str) -> None:
+    """Refuse learner options (``named`` as the caller names them to the user, "" for none)
+    given to a built-in controller that does not learn: they would change nothing, not even
+    the run id. A plugin gets every option and reads what it wants."""
+    if named and controller in builtin_names() and not controller_learns(controller):
+        raise ConfigError(
+            f"{named}: learner options, and {controller} does not learn: leave them out "
+            "(they apply to maql and marl)"
+        )
+
+
 def result_families(name: str) -> tuple[OptionsFamily, ...]:
     """The option families that change ``name``'s result (its run id names them), without
     building it: a controller without an entry takes the run's --actions."""
