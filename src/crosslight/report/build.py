@@ -544,24 +544,27 @@ def _intersection_section(
     return blocks
 
 
-def _network_drawing(runs: dict[str, StoredRun], group: pd.DataFrame) -> NetworkDrawing | None:
-    """The map of the runs' network, from the net file they name, if it still exists."""
+def _net_file_of(runs: dict[str, StoredRun], group: pd.DataFrame) -> str | None:
+    """The net file ``group``'s runs name, if it still exists."""
     for run_id in group["run_id"].unique():
         net = runs[str(run_id)].info.get("net_file") if str(run_id) in runs else None
         if net and Path(net).is_file():
-            return _drawing_of(str(net))
+            return str(net)
     return None
+
+
+def _network_drawing(runs: dict[str, StoredRun], group: pd.DataFrame) -> NetworkDrawing | None:
+    """The map of the runs' network, from the net file they name, if it still exists."""
+    net = _net_file_of(runs, group)
+    return _drawing_of(net) if net is not None else None
 
 
 def _always_green(runs: dict[str, StoredRun], group: pd.DataFrame) -> frozenset[str]:
     """The signals of ``group``'s network with one green phase (a ramp signal: a controller
     of crosslight's keeps it green, SUMO's program cycles it through a short red); empty if
     the network file is not at hand."""
-    for run_id in group["run_id"].unique():
-        net = runs[str(run_id)].info.get("net_file") if str(run_id) in runs else None
-        if net and Path(net).is_file():
-            return _always_green_of(str(net))
-    return frozenset()
+    net = _net_file_of(runs, group)
+    return _always_green_of(net) if net is not None else frozenset()
 
 
 @functools.lru_cache(maxsize=4)
