@@ -15,10 +15,9 @@ whoever drives it (the shield, or SUMO's own static, actuated and delay-based pr
   ``response`` bits while the other need not yield to it (where each must yield to the
   other, netconvert's program shows them together only with one of them at ``s``, stop
   first; as green or permissive green SUMO, with no rule for which goes first, lets both
-  go: they collide), or if they only merge onto the same road (SUMO,
-  like drivers at a lane drop, keeps merging vehicles apart by car-following; RESCO's maps
-  run double left-turn lanes into one lane this way; the shield's own, stricter check still
-  rules merges out);
+  go: they collide), or if they only merge onto the same road (SUMO, like drivers at a lane
+  drop, keeps merging vehicles apart by car-following; RESCO's maps run double left-turn
+  lanes into one lane this way; the shield's own, stricter check still rules merges out);
   a link with no right-of-way row (*unknown*) conflicts with every link;
 - every vehicle green ends through yellow, and no yellow is shorter than the MMU's 2.7 s
   (or, where the network's own program shows a shorter one, that program's shortest yellow);

@@ -705,7 +705,7 @@ class OsmScenario:
             demand=demand,
             description=(
                 f"{self.description}; demand {self.profile.name} from "
-                f"{start // 3600:02d}:{start % 3600 // 60:02d}, peak {self.peak_veh_per_hour:g} "
+                f"{_clock(start)}, peak {self.peak_veh_per_hour:g} "
                 f"veh/h x {demand.scale:g}, pedestrians {demand.ped_rate.value}"
             ),
             attribution=self.attribution,

@@ -260,7 +260,7 @@ def _scan_route_files(
     persons: list[float] = []
     for path in paths:
         try:
-            _scan_route_file(path, edges, net, vehicles, persons)
+            _scan_route_file(path, edges, net.name if net is not None else "", vehicles, persons)
         except ET.ParseError as exc:
             raise ConfigError(f"route file {path}: not readable XML ({exc})") from None
     return vehicles, persons
@@ -268,8 +268,8 @@ def _scan_route_files(
 
 def _scan_route_file(
     path: Path,
-    edges: set[str] | None,
-    net: Path | None,
+    edges: set[str] | None,  # the network's, to check the file's edges against (None: no check)
+    net_name: str,
     vehicles: list[float],
     persons: list[float],
 ) -> None:
@@ -285,13 +285,13 @@ def _scan_route_file(
             if elem.get("id"):
                 owner = f" ({elem.tag} {elem.get('id')!r})"
             continue
-        if edges is not None and net is not None:
+        if edges is not None:
             for attribute in _EDGE_ATTRIBUTES:
                 for edge in (elem.get(attribute) or "").split():
                     if edge not in edges:
                         raise ConfigError(
                             f"route file {path.name}: edge {edge!r}{owner} is not in the "
-                            f"network {net.name}: give routes made for the scenario's network"
+                            f"network {net_name}: give routes made for the scenario's network"
                         )
         tag = elem.tag
         times = vehicles if tag in VEHICLE_TAGS else persons if tag in PERSON_TAGS else None
