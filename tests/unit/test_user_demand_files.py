@@ -8,6 +8,8 @@ from pathlib import Path
 import pytest
 
 from crosslight.errors import ConfigError
+from crosslight.scenarios.demand import SLICE_S
+from crosslight.scenarios.routes import sumo_seconds
 from crosslight.scenarios.user_demand import (
     UserDemand,
     check_route_files,
@@ -154,3 +156,58 @@ def test_a_source_with_the_users_demand_describes_only_its_network(tmp_path: Pat
         assert described.startswith(base.network_description), described
         assert own_demand not in described
         assert described.endswith("demand from route files r.rou.xml")
+
+
+SLICE_HOURS = SLICE_S / 3600
+
+
+@pytest.mark.parametrize(
+    ("flow", "expected"),
+    [
+        ('begin="0" end="1000" probability="0.1"', 100),  # binomial: 0.1 a second
+        ('begin="0" end="1000" period="exp(0.05)"', 50),  # Poisson: 0.05 a second
+        ('begin="0" end="1000" period="20"', 50),
+        ('begin="0" end="1000" vehsPerHour="360"', 100),
+        ('begin="0" end="1000" number="7"', 7),
+        ('begin="0:00:00" end="0:16:40" number="7"', 7),  # H:M:S, as SUMO reads it
+        ('begin="0" vehsPerHour="10"', 240),  # no end: SUMO's default, a day
+    ],
+)
+def test_every_kind_of_flow_counts_its_expected_vehicles(
+    tmp_path: Path, flow: str, expected: int
+) -> None:
+    routes = tmp_path / "f.rou.xml"
+    routes.write_text(f'<routes><flow id="f" {flow} from="a" to="b"/></routes>')
+    rates = vehicle_rates([routes], 86_400)
+    assert sum(rates) * SLICE_HOURS == pytest.approx(expected)
+
+
+def test_a_flow_of_probabilities_is_vehicle_demand(tmp_path: Path) -> None:
+    # sumo-rl's 2x2 grid gives its demand this way; it was once refused as holding none
+    net = tmp_path / "n.net.xml"
+    net.write_text('<net><edge id="a"/><edge id="b"/></net>')
+    routes = tmp_path / "p.rou.xml"
+    routes.write_text(
+        '<routes><flow id="f" from="a" to="b" begin="0" end="100000" probability="0.1"/></routes>'
+    )
+    check_route_files(net, UserDemand(routes=(routes,)))  # no error
+
+
+def test_departures_in_clock_time_place_the_window(tmp_path: Path) -> None:
+    routes = tmp_path / "c.rou.xml"
+    routes.write_text('<routes><trip id="t" depart="07:00:30" from="a" to="b"/></routes>')
+    assert window_begin([routes], 600) == 25_230
+
+
+@pytest.mark.parametrize(
+    ("text", "seconds"),
+    [("12.5", 12.5), ("07:00:00", 25_200.0), ("1:00:00:01", 86_401.0), (" 3 ", 3.0)],
+)
+def test_sumo_times_read_as_sumo_reads_them(text: str, seconds: float) -> None:
+    assert sumo_seconds(text) == seconds
+
+
+@pytest.mark.parametrize("text", ["1:30", "triggered", ""])
+def test_what_is_not_a_sumo_time_is_a_value_error(text: str) -> None:
+    with pytest.raises(ValueError):
+        sumo_seconds(text)

@@ -33,21 +33,66 @@ def count_departures(route_files: tuple[Path, ...], end_s: float) -> tuple[int, 
 
 def _departures_of(elem: ET.Element, end_s: float) -> int:
     if not elem.tag.endswith(("flow", "Flow")):
-        depart = elem.get("depart", "0")
         try:
-            return 1 if float(depart) < end_s else 0
+            return 1 if sumo_seconds(elem.get("depart", "0")) < end_s else 0
         except ValueError:  # "triggered" and friends: counted, they are part of the demand
             return 1
-    begin = float(elem.get("begin", "0"))
-    end = min(float(elem.get("end", str(end_s))), end_s)
-    if elem.get("number") is not None:
-        return int(elem.get("number", "0"))
-    for key, per_s in (("vehsPerHour", 1 / 3600), ("personsPerHour", 1 / 3600),
-                       ("perHour", 1 / 3600)):  # fmt: skip
-        if elem.get(key) is not None:
-            return round(max(0.0, end - begin) * float(elem.get(key, "0")) * per_s)
-    if elem.get("period") is not None:
-        return int(max(0.0, end - begin) // float(elem.get("period", "1")))
-    if elem.get("probability") is not None:
-        return round(max(0.0, end - begin) * float(elem.get("probability", "0")))
+    return sum(1 for t in flow_departures(elem) if t < end_s)
+
+
+# a flow without an end runs for a day (SUMO's default); its departures are listed up to a
+# week (a flow ending later counts as one ending then: the window is what is read)
+_FLOW_DEFAULT_S: Final = 86_400.0
+_FLOW_HORIZON_S: Final = 7 * 86_400.0
+
+
+def sumo_seconds(text: str) -> float:
+    """A SUMO time attribute in seconds: a number, or ``H:M:S`` / ``D:H:M:S`` as SUMO reads
+    them (``07:00:00`` is 25,200). A ``ValueError`` for anything else."""
+    parts = text.strip().split(":")
+    if len(parts) == 1:
+        return float(parts[0])
+    if len(parts) not in (3, 4):
+        raise ValueError(f"not a SUMO time: {text!r}")
+    scale = (86_400.0, 3_600.0, 60.0, 1.0)[-len(parts) :]
+    return sum(float(part) * unit for part, unit in zip(parts, scale, strict=True))
+
+
+def flow_departures(elem: ET.Element) -> list[float]:
+    """The departures of one ``<flow>`` (or ``<personFlow>``), spread evenly over its
+    interval: a fixed ``number``, a ``period`` (or ``exp(rate)``, Poisson arrivals), a
+    per-hour rate or a per-second ``probability``, each at its expected count (SUMO draws
+    the random ones at run time). A flow SUMO could not read has none (SUMO refuses the
+    file itself, with its own message)."""
+    try:
+        begin = sumo_seconds(elem.get("begin", "0"))
+        end = sumo_seconds(elem.get("end", str(begin + _FLOW_DEFAULT_S)))
+    except ValueError:
+        return []
+    span = max(0.0, min(end, begin + _FLOW_HORIZON_S) - begin)
+    n = _flow_count(elem, span)
+    if n <= 0:
+        return []
+    step = span / n
+    return [begin + k * step for k in range(n)]
+
+
+def _flow_count(elem: ET.Element, span: float) -> int:
+    """How many departures a flow of ``span`` seconds makes (its expected count)."""
+    try:
+        if (number := elem.get("number")) is not None:
+            return int(float(number))
+        if (period := elem.get("period")) is not None:
+            text = period.strip()
+            if text.startswith("exp(") and text.endswith(")"):  # Poisson: rate per second
+                return round(span * float(text[4:-1]))
+            seconds = float(text)
+            return int(span // seconds) if seconds > 0 else 0
+        if (probability := elem.get("probability")) is not None:  # per second (1 s steps)
+            return round(span * min(1.0, float(probability)))
+        for key in ("vehsPerHour", "personsPerHour", "perHour"):
+            if (value := elem.get(key)) is not None:
+                return round(span * float(value) / 3600)
+    except ValueError:
+        return 0
     return 0

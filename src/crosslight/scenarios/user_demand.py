@@ -46,7 +46,12 @@ from crosslight.scenarios.base import (
     params_key,
 )
 from crosslight.scenarios.demand import SLICE_S, pedestrian_trips
-from crosslight.scenarios.routes import PERSON_TAGS, VEHICLE_TAGS
+from crosslight.scenarios.routes import (
+    PERSON_TAGS,
+    VEHICLE_TAGS,
+    flow_departures,
+    sumo_seconds,
+)
 from crosslight.sim.sumo_home import run_tool
 
 COUNT_COLUMNS = ("begin", "end", "edge", "count")
@@ -297,31 +302,13 @@ def _scan_route_file(
         times = vehicles if tag in VEHICLE_TAGS else persons if tag in PERSON_TAGS else None
         if times is not None:
             if tag.endswith(("flow", "Flow")):
-                times.extend(_flow_departures(elem))
+                times.extend(flow_departures(elem))
             else:
                 try:
-                    times.append(float(elem.get("depart", "0")))
+                    times.append(sumo_seconds(elem.get("depart", "0")))
                 except ValueError:  # "triggered" and friends: count them at 0
                     times.append(0.0)
         elem.clear()
-
-
-def _flow_departures(elem: ET.Element) -> list[float]:
-    begin = float(elem.get("begin", "0"))
-    end = float(elem.get("end", str(begin + 3600)))
-    if elem.get("number") is not None:
-        n = int(elem.get("number", "0"))
-    elif elem.get("period") is not None:
-        n = int((end - begin) // float(elem.get("period", "1")))
-    else:
-        per_hour = next(
-            (float(v) for k in ("vehsPerHour", "personsPerHour", "perHour")
-             if (v := elem.get(k)) is not None),
-            0.0,
-        )  # fmt: skip
-        n = round((end - begin) * per_hour / 3600)
-    step = (end - begin) / max(n, 1)
-    return [begin + k * step for k in range(n)]
 
 
 def window_begin(route_files: Iterable[Path], duration_s: int) -> int:
