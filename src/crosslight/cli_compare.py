@@ -400,15 +400,25 @@ def _print_waiting_table(rows: Sequence[RunMetrics]) -> None:
     table.add_column("controller", no_wrap=True)
     for rate in rates:
         table.add_column(f"{rate} ped. rate", justify="right", no_wrap=True)
+    latched = False
     for controller in ordered_controllers({r.controller for r in rows}):
         cells = [controller]
         for rate in rates:
             mine = [r for r in rows if r.controller == controller and r.ped_rate == rate]
             veh = _mean(r.veh_wait_mean_s for r in mine)
             ped = _mean(r.ped_wait_mean_s for r in mine)
-            cells.append(f"{veh} / {ped}")
+            mark = " (latched)" if any(r.monitor_latches for r in mine) else ""
+            latched = latched or bool(mark)
+            cells.append(f"{veh} / {ped}{mark}")
         table.add_row(*cells)
     console.print(table)
+    if latched:
+        console.print(
+            "(latched): the signal monitor latched intersections of these runs (a conflicting "
+            "or yellow-skipping state); they flashed from then on: see the report's Signal "
+            "monitor section",
+            markup=False, soft_wrap=True,
+        )  # fmt: skip
 
 
 def _mean(values: Iterable[float]) -> str:

@@ -452,3 +452,27 @@ def test_a_mean_that_prints_as_the_best_is_bold_too(tmp_path: Path) -> None:
     table, wait = _low_rate_results(tmp_path, [_row("fixed-4", "low", 1), near, maql])
     cells = [row.split(" | ")[wait] for row in table]
     assert cells[1] == cells[2] and cells[1].startswith("**"), cells  # the same print: both
+
+
+def test_a_latched_controller_is_marked_and_never_the_best(tmp_path: Path) -> None:
+    """A run whose intersections the signal monitor latched measured flash from then on:
+    its row says so, with a note, and the best of a column is found among the others."""
+    fast = dataclasses.replace(
+        _row("fixed-4", "low", 1), veh_wait_mean_s=1.0, veh_travel_mean_s=2.0, monitor_latches=3
+    )
+    rows = [fast, _row("marl", "low", 1), _row("maql", "low", 1)]
+    table, wait = _low_rate_results(tmp_path, rows)
+    assert [row.split(" | ")[0] for row in table] == ["| fixed-4 (latched)", "| marl", "| maql"]
+    bold = [row.split(" | ")[wait].startswith("**") for row in table]
+    assert bold == [False, False, True]  # maql is the best of the unlatched
+    md = (tmp_path / "report.md").read_text()
+    note = "the signal monitor latched intersections in these runs (fixed-4: 1 of 1 run, 3 "
+    assert f"(latched): {note}intersections)" in md
+    improvement = [line for line in md.splitlines() if "| low | fixed-4 (latched) |" in line]
+    assert len(improvement) == 1, "the improvement table marks the latched baseline"
+
+
+def test_without_a_latch_nothing_is_marked(tmp_path: Path) -> None:
+    table, _ = _low_rate_results(tmp_path, [_row("fixed-4", "low", 1), _row("maql", "low", 1)])
+    assert "(latched)" not in (tmp_path / "report.md").read_text()
+    assert [row.split(" | ")[0] for row in table] == ["| fixed-4", "| maql"]

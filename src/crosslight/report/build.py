@@ -302,6 +302,7 @@ def _results_section(summary: pd.DataFrame, precision: _Precision) -> list[Block
         # nobody walks here (a map without pedestrians): the persons' columns have no values,
         # not a best of zeros
         nobody = not _anyone_walks(mine)
+        latched = _latched_runs(mine)
         rows = []
         bold: set[tuple[int, int]] = set()
         for controller in controllers:
@@ -310,11 +311,14 @@ def _results_section(summary: pd.DataFrame, precision: _Precision) -> list[Block
                 "–" if nobody and metric.startswith("ped_") else precision.mean_ci(metric, row)
                 for metric, _ in RESULT_METRICS
             ]
-            rows.append([controller, *([] if uniform_n else [str(int(row["n"]))]), *cells])
+            name = f"{controller} {LATCHED_MARK}" if controller in latched else controller
+            rows.append([name, *([] if uniform_n else [str(int(row["n"]))]), *cells])
+        # a row with a latch measured flash (or all-red) from then on: never the best
+        judged = mine[~mine["controller"].isin(latched)]
         for j, (metric, _) in enumerate(RESULT_METRICS):
             if nobody and metric.startswith("ped_"):
                 continue
-            means = mine.groupby("controller", observed=True)[metric].mean().dropna()
+            means = judged.groupby("controller", observed=True)[metric].mean().dropna()
             if means.empty:
                 continue
             best, low = str(means.idxmin()), float(means.min())
@@ -339,7 +343,39 @@ def _results_section(summary: pd.DataFrame, precision: _Precision) -> list[Block
             Heading(3, _rate_title(scenario, rate)),
             Table(header, tuple(tuple(r) for r in rows), frozenset(bold)),
         ]
+        if latched:
+            blocks.append(Paragraph(_latched_note(latched)))
     return blocks
+
+
+# marks a controller whose runs the signal monitor latched (results and improvement tables)
+LATCHED_MARK = "(latched)"
+
+
+def _latched_runs(runs: pd.DataFrame) -> dict[str, tuple[int, int, int]]:
+    """Per controller whose runs (summary rows) the signal monitor latched: (runs with a
+    latch, its runs, intersections latched over them)."""
+    out: dict[str, tuple[int, int, int]] = {}
+    for controller, group in runs.groupby("controller", observed=True):
+        latches = group["monitor_latches"].fillna(0).astype(int)
+        if int(latches.sum()) > 0:
+            out[str(controller)] = (int((latches > 0).sum()), len(group), int(latches.sum()))
+    return out
+
+
+def _latched_note(latched: Mapping[str, tuple[int, int, int]]) -> str:
+    parts = [
+        f"{controller}: {hit} of {n} run{'s' if n != 1 else ''}, {total} intersection"
+        f"{'s' if total != 1 else ''}"
+        for controller, (hit, n, total) in latched.items()
+    ]
+    return (
+        f"{LATCHED_MARK}: the signal monitor latched intersections in these runs "
+        f"({'; '.join(parts)}): a state SUMO showed had foes active together or a green "
+        "ending without yellow (see Signal monitor). From the latch on, such an "
+        "intersection flashes (or shows all-red) for the rest of the run, so the row "
+        "measures that, not the controller alone; it is never marked best."
+    )
 
 
 def _anyone_walks(runs: pd.DataFrame) -> bool:
@@ -385,18 +421,23 @@ def _improvement_section(summary: pd.DataFrame, precision: _Precision) -> list[B
         ped, on=["scenario", "ped_rate", "baseline"], how="left", suffixes=("_veh", "_ped")
     )
     rows = []
+    any_latched = False
     for (scenario, rate), group in _by_scenario_rate(merged):
         mine = summary[(summary["scenario"] == scenario) & (summary["ped_rate"] == rate)]
+        latched = _latched_runs(mine)
+        any_latched = any_latched or bool(latched)
         for baseline in ordered_controllers(group["baseline"]):
             r = group[group["baseline"] == baseline].iloc[0]
             paper = PAPER_VEH_WAIT_LOWER_THAN_MARL_PCT.get(rate) if baseline == "marl" else None
-            cells: list[str] = [str(r["scenario"]), rate, baseline]
+            shown = f"{baseline} {LATCHED_MARK}" if baseline in latched else baseline
+            cells: list[str] = [str(r["scenario"]), rate, shown]
             for kind, metric in (("veh", "veh_wait_mean_s"), ("ped", "ped_wait_mean_s")):
                 diff, half = difference_ci95(
                     _values(mine, metric, baseline), _values(mine, metric, OURS)
                 )
+                ours = precision.fmt(metric, r[f"of_mean_{kind}"])
                 cells += [
-                    f"{precision.fmt(metric, r[f'of_mean_{kind}'])} vs "
+                    f"{ours}{' ' + LATCHED_MARK if OURS in latched else ''} vs "
                     f"{precision.fmt(metric, r[f'baseline_mean_{kind}'])}",
                     _pct(r[f"improvement_pct_{kind}"]),
                     precision.diff(metric, diff, half),
@@ -416,7 +457,16 @@ def _improvement_section(summary: pd.DataFrame, precision: _Precision) -> list[B
         "ped wait lower by",
         "ped wait saved (s), 95 % CI",
     )
-    return [*blocks, Table(header, tuple(rows))]
+    blocks.append(Table(header, tuple(rows)))
+    if any_latched:
+        blocks.append(
+            Paragraph(
+                f"{LATCHED_MARK}: the signal monitor latched some of that controller's "
+                "intersections (see the results' note and Signal monitor): from the latch "
+                "on, the comparison is with flash (or all-red) operation."
+            )
+        )
+    return blocks
 
 
 def _intersection_section(
