@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import json
 import re
 import shutil
@@ -476,3 +477,32 @@ def test_without_a_latch_nothing_is_marked(tmp_path: Path) -> None:
     table, _ = _low_rate_results(tmp_path, [_row("fixed-4", "low", 1), _row("maql", "low", 1)])
     assert "(latched)" not in (tmp_path / "report.md").read_text()
     assert [row.split(" | ")[0] for row in table] == ["| fixed-4", "| maql"]
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("sumo_rl") is None, reason="needs the resco extra (sumo-rl)"
+)
+def test_setup_states_the_change_intervals_each_group_showed(tmp_path: Path) -> None:
+    """SUMO's programs keep the network's yellow whatever --timing says; the report says
+    what they showed against what mutcd made the shield show (cologne1's program: 5 s
+    phases of yellow and no all-red; ITE's all-red is at least a second)."""
+    from crosslight.report.build import StoredRun, _change_interval_lines
+    from crosslight.scenarios.resco import resco_files
+
+    net = str(resco_files("cologne1").net_file)
+
+    def stored(controller: str, drives: bool) -> StoredRun:
+        audit: dict[str, Any] = {"by_intersection": {"x": {}} if drives else {}}
+        info = {"controller": controller, "net_file": net, "shield": audit,
+                "settings": {"timing": "mutcd"}}  # fmt: skip
+        return StoredRun(tmp_path, info)
+
+    runs = {"a": stored("sumo-static", False), "b": stored("max-pressure", True)}
+    summary = pd.DataFrame({"run_id": ["a", "b"], "scenario": ["resco:cologne1"] * 2})
+    (line,) = _change_interval_lines(summary, runs)
+    assert line.startswith("Change intervals on resco:cologne1: SUMO's own programs (sumo-static)")
+    assert "network's, yellow 5 s and all-red 0 s" in line
+    assert "drives (max-pressure) show yellow 4–5 s and all-red 1–2 s" in line
+    # only SUMO's programs, or only the shield: nothing to set side by side
+    assert _change_interval_lines(summary[summary["run_id"] == "a"], runs) == []
+    assert _change_interval_lines(summary[summary["run_id"] == "b"], runs) == []

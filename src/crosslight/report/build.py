@@ -18,7 +18,7 @@ from collections import Counter, defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Final
+from typing import TYPE_CHECKING, Any, Final
 
 import pandas as pd
 
@@ -58,6 +58,9 @@ from crosslight.report.figures import (
 )
 from crosslight.scenarios.base import PedRate
 from crosslight.scenarios.registry import is_net_file
+
+if TYPE_CHECKING:
+    from crosslight.model.topology import NetworkModel
 
 SUMMARY_CSV: Final = store.SUMMARY_CSV
 FIGURES_DIR: Final = store.FIGURES_DIR
@@ -226,6 +229,7 @@ def _setup_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Bl
                 f"Change intervals (--timing): {values('timing', settings)} (mutcd: yellow and "
                 "all-red from ITE's formulas within MUTCD's limits; program: those of the "
                 "network's own signal programs; every other safety rule is the same under both)",
+                *_change_interval_lines(summary, runs),
                 f"crosslight version: {values('crosslight', versions)}; "
                 f"SUMO version: {values('sumo', versions)}",
             )
@@ -256,6 +260,75 @@ def _setup_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Bl
         *([Bullets(tuple(f"{n}: {text}" for n, text in descriptions))] if descriptions else []),
     ]
     return blocks
+
+
+def _drives_signals(info: Mapping[str, Any]) -> bool:
+    """Whether a stored run's controller drove the signals through the shield (its audit
+    has intersections), not SUMO's own programs."""
+    return bool((info.get("shield") or {}).get("by_intersection"))
+
+
+def _change_interval_lines(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[str]:
+    """Per scenario where SUMO's own programs ran beside controllers the shield drove with
+    mutcd timing: the change intervals each group showed (they switch at different costs)."""
+    lines = []
+    for scenario, group in summary.groupby("scenario", observed=True):
+        infos = [runs[str(r)].info for r in group["run_id"] if str(r) in runs]
+        programs = sorted({str(i["controller"]) for i in infos if not _drives_signals(i)})
+        shielded = sorted(
+            {
+                str(i["controller"])
+                for i in infos
+                if _drives_signals(i) and (i.get("settings") or {}).get("timing") == "mutcd"
+            }
+        )
+        net = _net_file_of(runs, group)
+        if not programs or not shielded or net is None:
+            continue
+        program, mutcd = _change_intervals_of(net)
+        lines.append(
+            f"Change intervals on {scenario}: SUMO's own programs ({', '.join(programs)}) "
+            f"show the network's, {program}, whatever --timing says; under mutcd the "
+            f"controllers the shield drives ({', '.join(ordered_controllers(shielded))}) "
+            f"show {mutcd} (over the signals' vehicle links): the two groups do not pay the "
+            "same lost time per change"
+        )
+    return lines
+
+
+@functools.lru_cache(maxsize=4)
+def _change_intervals_of(net_file: str) -> tuple[str, str]:
+    """The yellow and all-red ranges of ``net_file``'s own programs and of mutcd, as text."""
+    from crosslight.control.timing import (
+        ShieldConfig,
+        TimingProfile,
+        program_change_intervals,
+        signal_timing,
+    )
+
+    config = ShieldConfig(timing=TimingProfile.MUTCD)
+    prog_y: list[float] = []
+    prog_r: list[float] = []
+    mut_y: list[float] = []
+    mut_r: list[float] = []
+    model = _model_of(net_file)
+    for tls_id in model.ids:
+        inter = model[tls_id]
+        vehicle = [k.index for k in inter.links if not k.is_pedestrian]
+        copied = program_change_intervals(inter)
+        if copied is not None:
+            prog_y += [copied[0][i] for i in vehicle]
+            prog_r += [copied[1][i] for i in vehicle]
+        timing = signal_timing(inter, config)
+        mut_y += [config.steps(timing.yellow_s[i]) for i in vehicle]
+        mut_r += [config.steps(timing.all_red_s[i]) for i in vehicle]
+
+    def span(values: list[float]) -> str:
+        low, high = min(values), max(values)
+        return f"{_fmt(low)} s" if low == high else f"{_fmt(low)}–{_fmt(high)} s"
+
+    program = f"yellow {span(prog_y)} and all-red {span(prog_r)}" if prog_y else "no yellow at all"
+    return program, f"yellow {span(mut_y)} and all-red {span(mut_r)}"
 
 
 def _window_text(infos: Sequence[dict[str, Any]]) -> str:
@@ -618,10 +691,15 @@ def _always_green(runs: dict[str, StoredRun], group: pd.DataFrame) -> frozenset[
 
 
 @functools.lru_cache(maxsize=4)
-def _always_green_of(net_file: str) -> frozenset[str]:
+def _model_of(net_file: str) -> NetworkModel:
     from crosslight.model.build import build_network_model
 
-    model = build_network_model(Path(net_file))
+    return build_network_model(Path(net_file))
+
+
+@functools.lru_cache(maxsize=4)
+def _always_green_of(net_file: str) -> frozenset[str]:
+    model = _model_of(net_file)
     found = set()
     for tls_id in model.ids:
         inter = model[tls_id]
@@ -638,9 +716,7 @@ def _always_green_of(net_file: str) -> frozenset[str]:
 
 @functools.lru_cache(maxsize=4)
 def _drawing_of(net_file: str) -> NetworkDrawing:
-    from crosslight.model.build import build_network_model
-
-    model = build_network_model(Path(net_file))
+    model = _model_of(net_file)
     positions = {i: (model[i].x, model[i].y) for i in model.ids}
     return read_network_drawing(Path(net_file), positions)
 
