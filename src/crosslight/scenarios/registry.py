@@ -43,6 +43,31 @@ def shadowed_builds() -> list[str]:
 NET_SUFFIXES = (".net.xml", ".net.xml.gz")
 
 
+def sumocfg_hint(config: Path) -> str:
+    """What to give instead of a SUMO configuration: its network and its route files, read
+    from it (relative to its folder, as SUMO reads them) where it can be read."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(config).getroot()
+    except (OSError, ET.ParseError) as exc:
+        return f"cannot read {config} ({exc}): give a SUMO .net.xml file as --scenario"
+
+    def files(tag: str) -> list[str]:
+        elem = root.find(f".//{tag}")
+        value = elem.get("value", "") if elem is not None else ""
+        return [str(config.parent / part.strip()) for part in value.split(",") if part.strip()]
+
+    net, routes = files("net-file"), files("route-files")
+    if not net:
+        return f"{config} names no <net-file>: give a SUMO .net.xml file as --scenario"
+    routes_part = f" --routes {','.join(routes)}" if routes else ""
+    return (
+        f"{config} is a SUMO configuration, not a scenario: give its network and routes, "
+        f"--scenario {net[0]}{routes_part}"
+    )
+
+
 def is_net_file(name: str) -> bool:
     """Whether a scenario name is the path of a SUMO network (any case: ``A.NET.XML``)."""
     return name.lower().endswith(NET_SUFFIXES)
@@ -86,6 +111,8 @@ def get_source(name: str) -> ScenarioSource:
     found = load_built_scenario(name)
     if found is not None:
         return found
+    if name.lower().endswith(".sumocfg"):
+        raise ScenarioError(sumocfg_hint(Path(name)))
     choices = ", ".join(list_sources())
     raise ScenarioError(
         f"unknown scenario {name!r}: choose one of {choices}, a grid size such as grid:5x5, "
