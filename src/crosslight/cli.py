@@ -18,7 +18,12 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 from typer.exceptions import TyperException
 
-from crosslight.cli_options import PedRateOption, with_controller_options
+from crosslight.cli_options import (
+    CountsOption,
+    PedRateOption,
+    RoutesOption,
+    with_controller_options,
+)
 from crosslight.errors import ConfigError, CrosslightError, Stopped
 
 app = typer.Typer(
@@ -168,17 +173,8 @@ def run_command(
         str,
         typer.Option(help="Change intervals: mutcd (ITE/MUTCD) or program (the network's own)."),
     ] = "mutcd",
-    routes: Annotated[
-        list[str] | None,
-        typer.Option(
-            help="Your own SUMO route files for the vehicles (repeat, or comma-separate); "
-            "pedestrians at the --ped-rate ratio unless the files hold persons."
-        ),
-    ] = None,
-    counts: Annotated[
-        Path | None,
-        typer.Option(help="CSV begin,end,edge,count: edge counts routed by SUMO's routeSampler."),
-    ] = None,
+    routes: RoutesOption = None,
+    counts: CountsOption = None,
     fault: Annotated[
         list[str] | None,
         typer.Option(

@@ -26,7 +26,12 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from crosslight.cli_options import given_options, with_controller_options
+from crosslight.cli_options import (
+    CountsOption,
+    RoutesOption,
+    given_options,
+    with_controller_options,
+)
 from crosslight.errors import ConfigError, CrosslightError, Stopped
 from crosslight.experiment import store
 from crosslight.experiment.backends import OpenBackend, open_backend
@@ -152,14 +157,8 @@ def compare_command(
             help="Independent training runs per learner and rate (frozen). Default: preset's."
         ),
     ] = None,
-    routes: Annotated[
-        list[str] | None,
-        typer.Option(help="Your own SUMO route files for the vehicles (repeat or comma-separate)."),
-    ] = None,
-    counts: Annotated[
-        Path | None,
-        typer.Option(help="CSV begin,end,edge,count of edge counts, routed by routeSampler."),
-    ] = None,
+    routes: RoutesOption = None,
+    counts: CountsOption = None,
     config: Annotated[
         Path | None,
         typer.Option(help="Experiment file (TOML) with these options; given ones override it."),

@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
-from crosslight.cli_options import PedRateOption
+from crosslight.cli_options import CountsOption, PedRateOption, RoutesOption
 from crosslight.control.failsafe import WatchdogSettings
 from crosslight.errors import ConfigError
 from crosslight.faults.plan import FaultPlan, load_fault_file, plan_from_flags
@@ -75,12 +75,14 @@ def faults_command(
     ] = True,
     jobs: Annotated[int | None, typer.Option(help="Runs at once. Default: cores.")] = None,
     out: Annotated[Path, typer.Option(help="Results folder (resumable).")] = Path("faults"),
+    routes: RoutesOption = None,
+    counts: CountsOption = None,
 ) -> None:
     """Run the fault matrix: write OUT/faults.csv, OUT/summary.csv (fault-free runs) and the
     report with a section per fault kind and controller."""
     from crosslight.control.options import ControllerOptions
     from crosslight.control.registry import resolve_factory
-    from crosslight.experiment.checks import ped_rate_for
+    from crosslight.experiment.checks import check_user_demand, ped_rate_for
     from crosslight.experiment.fault_matrix import (
         DEFAULT_FAULTS,
         FaultMatrixPlan,
@@ -88,8 +90,11 @@ def faults_command(
     )
     from crosslight.experiment.plan import default_jobs, parse_list
     from crosslight.scenarios.registry import get_source
+    from crosslight.scenarios.user_demand import UserDemand
 
     get_source(scenario)
+    user_demand = UserDemand.from_options(routes or (), counts)
+    check_user_demand(scenario, user_demand)  # before any run, as compare
     names = tuple(dict.fromkeys(parse_list(controllers)))
     if not names:
         raise ConfigError("--controllers is empty")
@@ -121,6 +126,7 @@ def faults_command(
         faults=parse_faults(list(fault or DEFAULT_FAULTS), seed=fault_seed),
         watchdog=WatchdogSettings(agent_budget_s=agent_budget_ms / 1000.0),
         detector_diagnostics=detector_diagnostics,
+        user_demand=user_demand,
     )
     from crosslight.experiment import store
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import functools
 import inspect
 from collections.abc import Callable
+from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
 import typer
@@ -27,6 +28,18 @@ PedRateOption = Annotated[
     typer.Option(
         help="Pedestrian rate: high, medium, low, none. Default: high (none on vehicle-only maps)."
     ),
+]
+# ``--routes`` and ``--counts`` of ``run``, ``compare`` and ``faults``: the user's own demand
+RoutesOption = Annotated[
+    list[str] | None,
+    typer.Option(
+        help="Your own SUMO route files for the vehicles (repeat, or comma-separate); "
+        "pedestrians at the --ped-rate ratio unless the files hold persons."
+    ),
+]
+CountsOption = Annotated[
+    Path | None,
+    typer.Option(help="CSV begin,end,edge,count: edge counts routed by SUMO's routeSampler."),
 ]
 Command = TypeVar("Command", bound=Callable[..., Any])
 

@@ -156,6 +156,27 @@ def test_the_fault_matrix_command(tmp_path: Path) -> None:
     assert all(r["failsafe"]["agents"]["exceptions"] >= 1 for r in thrown)
 
 
+def test_the_fault_matrix_runs_the_users_own_demand(tmp_path: Path) -> None:
+    """--routes reaches every run of the matrix, fault-free and faulty alike."""
+    routes = tmp_path / "mine.rou.xml"
+    routes.write_text(
+        '<routes><flow id="we" begin="0" end="200" number="40" from="A1B1" to="B1C1"/>'
+        '<flow id="sn" begin="0" end="200" period="10" from="B0B1" to="B1B2"/></routes>'
+    )
+    out = tmp_path / "matrix"
+    proc = crosslight(
+        "faults", "--scenario", "grid", "--controllers", "max-pressure", "--seeds", "1",
+        "--duration", "200", "--ped-rate", "none", "--fault", "stuck-on:share=1",
+        "--routes", str(routes), "--jobs", "2", "--out", str(out),
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    runs = [json.loads(p.read_text()) for p in (out / "runs").glob("*/run.json")]
+    assert len(runs) == 2  # fault-free and stuck-on
+    for info in runs:
+        assert "mine.rou.xml" in info["scenario_description"]
+        assert info["veh_loaded"] == 40 + 20
+
+
 def test_the_fault_matrix_on_a_map_without_pedestrians(tmp_path: Path) -> None:
     """A vehicle-only map runs without pedestrians by default, and the degradation is that
     of the vehicles' waiting (no pedestrian trip: nothing to add), not NaN."""
@@ -184,6 +205,7 @@ def test_the_fault_matrix_on_a_map_without_pedestrians(tmp_path: Path) -> None:
         (("run", "--fallback-plan", "pray"), ("fallback plan",)),
         (("faults", "--fault", "dropout:p=1"), ("unknown key 'p'",)),
         (("faults", "--controllers", ""), ("--controllers is empty",)),
+        (("faults", "--routes", "missing.rou.xml"), ("demand file missing.rou.xml not found",)),
     ],
 )
 def test_bad_fault_options_are_one_line_errors(
