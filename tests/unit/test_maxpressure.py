@@ -17,6 +17,7 @@ from crosslight.control.maxpressure import (
     pressure,
 )
 from crosslight.errors import ConfigError
+from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import NetworkModel
 
 NS_LEFTS, NS_THROUGH, EW_LEFTS, EW_THROUGH = range(4)
@@ -87,6 +88,37 @@ def test_ties_keep_the_current_green() -> None:
     empty = snapshot_for(inter)
     status = SignalStatus(NS_THROUGH, Stage.GREEN, 30.0, True, aset.successors(NS_THROUGH))
     assert ctrl.decide(30.0, {inter.id: Observation(empty, status)}) == {}
+
+
+def test_an_empty_green_gives_way_to_demand_beyond_its_successors() -> None:
+    """From NS-lefts only NS-through may follow: with one car waiting on the EW through and
+    nobody for either NS phase, both press 0, and a tie kept the empty lefts for their
+    maximum green. An empty green gives way; a green serving somebody keeps the tie."""
+    inter = plus_intersection()
+    aset = build_action_set(inter, 4)
+    ctrl = MaxPressure()
+    ctrl.reset(NetworkModel("hand", {inter.id: inter}), {inter.id: aset}, seed=0)
+    lefts = SignalStatus(NS_LEFTS, Stage.GREEN, 12.0, True, aset.successors(NS_LEFTS))
+
+    def decide(t: float, snap: IntersectionSnapshot) -> dict[str, int]:
+        status = replace(lefts, green_elapsed_s=t)  # each call its own decision epoch
+        return dict(ctrl.decide(t, {inter.id: Observation(snap, status)}))
+
+    lone = snapshot_for(inter, lane_queues={"E2C_0": 1})
+    assert pressure(inter, lone, aset.actions[NS_THROUGH]) == 0.0
+    assert pressure(inter, lone, aset.actions[NS_LEFTS]) == 0.0
+    assert decide(10.0, lone) == {inter.id: NS_THROUGH}
+    # a car in the north left bay: the lefts serve it, and keep the green on a tie
+    served = snapshot_for(inter, lane_queues={"E2C_0": 1, "N2C_1": 1})
+    assert decide(15.0, served) == {}
+    # nobody anywhere: nothing to give way to
+    assert decide(20.0, snapshot_for(inter)) == {}
+    # nobody in a vehicle, one person waiting at a crosswalk the lefts do not walk
+    walks = set(inter.movements(aset.actions[NS_LEFTS].green).walk_crosswalks)
+    other = next(c for c in range(len(inter.crosswalks)) if c not in walks)
+    waiting = [(0, 0)] * len(inter.crosswalks)
+    waiting[other] = (1, 0)
+    assert decide(25.0, snapshot_for(inter, ped_waiting=waiting)) == {inter.id: NS_THROUGH}
 
 
 def test_upstream_lanes_add_what_feeds_each_stop_line_lane() -> None:

@@ -17,12 +17,18 @@ of the paper with unit saturation flows and, lacking turning ratios, equal share
 Decisions follow the literature's loop (Varaiya 2013; the fixed-interval form used by RESCO
 and sumo-rl): a green runs at least ``min_green_s``, then every ``decision_interval_s`` the
 legal phase with the largest pressure is chosen, keeping the current one on a tie (ties
-between others follow cyclic order). The shield's own minimum and pedestrian intervals still
-apply. Action sets are lane-aware (:mod:`crosslight.control.actions`), so every lane a phase
-greens can discharge: a protected left over a lane shared with the through, which would count
-the lane's whole queue and move nothing, is not offered. Pedestrians are not in the pressure:
-the shield shows WALK with every green serving a crosswalk (``ped_recall``) and its maximum
-green serves a crosswalk or movement with nobody else choosing it (I4).
+between others follow cyclic order). Varaiya's controller may pick any phase; the shield's
+phases follow a ring order, so the phase with demand may be two changes away. A green that
+serves nobody (no vehicle on or feeding a lane it greens, nobody at a crosswalk it shows
+WALK on) while somebody waits elsewhere therefore gives way at its decision to the best of
+its successors, as an actuated controller's green gaps out with a call on another phase;
+otherwise a lone vehicle behind an empty dual-left phase would wait for its maximum green.
+The shield's own minimum and pedestrian intervals still apply. Action sets are lane-aware
+(:mod:`crosslight.control.actions`), so every lane a phase greens can discharge: a protected
+left over a lane shared with the through, which would count the lane's whole queue and move
+nothing, is not offered. Pedestrians are not in the pressure: the shield shows WALK with
+every green serving a crosswalk (``ped_recall``) and its maximum green serves a crosswalk or
+movement with nobody else choosing it (I4).
 """
 
 from __future__ import annotations
@@ -213,7 +219,9 @@ class MaxPressure:
             inter = self._network[tls]
             a, n = signal.action, len(aset)
             candidates = sorted(signal.legal_next, key=lambda b: (b - a) % n)  # current first
-            best, best_p = a, -float("inf")
+            if len(candidates) > 1 and self._waits_elsewhere(inter, obs.snapshot, aset, a):
+                candidates.remove(a)  # an empty green gives way (module docstring)
+            best, best_p = candidates[0], -float("inf")
             for b in candidates:
                 p = self.action_pressure(inter, obs.snapshot, aset.actions[b])
                 if p > best_p + 1e-9:
@@ -221,6 +229,25 @@ class MaxPressure:
             if best != a:
                 proposals[tls] = best
         return proposals
+
+    def _waits_elsewhere(
+        self, intersection: Intersection, snapshot: IntersectionSnapshot, aset: ActionSet, a: int
+    ) -> bool:
+        """Whether action ``a``'s green serves nobody while somebody waits for another: no
+        vehicle on (or feeding) a lane it greens and no person at a crosswalk it shows WALK
+        on, but a vehicle on another incoming lane or a person at another crosswalk."""
+        upstream = lane_upstream_queues(intersection, snapshot, "present", "lanes")
+        moves = intersection.movements(aset.actions[a].green)
+        if any(upstream.get(lane, 0.0) > 0 for lane, _, _ in moves.lanes):
+            return False
+        waiting = snapshot.ped_waiting
+        walk = set(moves.walk_crosswalks)
+        if any(sum(waiting[c]) > 0 for c in walk if c < len(waiting)):
+            return False
+        served = {lane for lane, _, _ in moves.lanes}
+        if any(load > 0 for lane, load in upstream.items() if lane not in served):
+            return True
+        return any(sum(ends) > 0 for c, ends in enumerate(waiting) if c not in walk)
 
     def action_pressure(
         self, intersection: Intersection, snapshot: IntersectionSnapshot, action: Action

@@ -216,6 +216,13 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> _M
     return result(vehicle_times, person_times)
 
 
+# what an <additional> file given as --routes may hold: demand, as SUMO's route files do
+# (SUMO loads such a file as route file, with a warning about its root element)
+_DEMAND_TAGS: Final = frozenset(
+    {"vType", "vTypeDistribution", "route", "routeDistribution", "vehicle", "trip", "flow",
+     "person", "personFlow", "container", "containerFlow", "interval"}
+)  # fmt: skip
+
 # the attributes of route-file elements that name edges (space-separated where several)
 _EDGE_ATTRIBUTES: Final = ("edges", "from", "to", "via")
 
@@ -279,17 +286,27 @@ def _scan_route_file(
     persons: list[float],
 ) -> None:
     owner = ""  # the vehicle, person or route an element belongs to, for the message
-    root = True
+    root: str | None = None
+    depth = 0
     for event, elem in ET.iterparse(path, events=("start", "end")):
         if event == "start":
-            if root and elem.tag != "routes":
+            depth += 1
+            if root is None:
+                root = elem.tag
+                if root not in ("routes", "additional"):
+                    raise ConfigError(
+                        f"route file {path}: expected a SUMO <routes> file, found <{elem.tag}>"
+                    )
+            elif root == "additional" and depth == 2 and elem.tag not in _DEMAND_TAGS:
                 raise ConfigError(
-                    f"route file {path}: expected a SUMO <routes> file, found <{elem.tag}>"
+                    f"route file {path}: <{elem.tag}> is not demand; --routes files are loaded "
+                    "as SUMO route files (vehicle types, routes, vehicles and persons): give "
+                    "an additional file with only those, or leave it out"
                 )
-            root = False
             if elem.get("id"):
                 owner = f" ({elem.tag} {elem.get('id')!r})"
             continue
+        depth -= 1
         if edges is not None:
             for attribute in _EDGE_ATTRIBUTES:
                 for edge in (elem.get(attribute) or "").split():
