@@ -98,6 +98,38 @@ def test_bad_demand_files_are_one_config_error(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="edges not in the network"):
         crosslight.load_scenario("grid", duration_s=100, counts=counts)
     bad = tmp_path / "bad.rou.xml"
-    bad.write_text("<additional/>", encoding="utf-8")
-    with pytest.raises(ConfigError, match="routes"):
+    bad.write_text("<net/>", encoding="utf-8")
+    with pytest.raises(ConfigError, match="expected a SUMO <routes> file, found <net>"):
         crosslight.load_scenario("grid", duration_s=100, routes=[bad])
+    empty = tmp_path / "empty.add.xml"  # an additional file is read as SUMO reads it: no demand
+    empty.write_text("<additional/>", encoding="utf-8")
+    with pytest.raises(ConfigError, match="hold no vehicle"):
+        crosslight.load_scenario("grid", duration_s=100, routes=[empty])
+    detectors = tmp_path / "det.add.xml"
+    detectors.write_text(
+        '<additional><e1Detector id="d" lane="A1B1_0" pos="5" period="60" file="d.xml"/>'
+        "</additional>",
+        encoding="utf-8",
+    )
+    with pytest.raises(ConfigError, match="<e1Detector> is not demand"):
+        crosslight.load_scenario("grid", duration_s=100, routes=[detectors])
+
+
+def test_vehicle_types_from_an_additional_file(tmp_path: Path) -> None:
+    """A vType file with an <additional> root (as SUMO's tools write them) goes before the
+    routes that use it, as SUMO loads it among route files."""
+    types = tmp_path / "types.add.xml"
+    types.write_text(
+        '<additional><vType id="bus" vClass="bus" length="12"/></additional>', encoding="utf-8"
+    )
+    buses = tmp_path / "buses.rou.xml"
+    buses.write_text(
+        '<routes><flow id="b" type="bus" begin="0" end="120" number="6" from="A1B1" '
+        'to="B1C1" departLane="best"/></routes>',
+        encoding="utf-8",
+    )
+    result = crosslight.run("grid", "fixed-4", ped_rate="none", duration_s=180,
+                            routes=[types, buses], out=tmp_path / "out")  # fmt: skip
+    assert result.summary["veh_loaded"] == 6
+    vehicles = result.trips[result.trips["kind"] == "vehicle"]
+    assert len(vehicles) == 6 and set(vehicles["id"].str.rsplit(".", n=1).str[0]) == {"b"}
