@@ -118,7 +118,9 @@ def _written(path: Path, text: str) -> Path:
     ("text", "message"),
     [
         ("<routes><vehicle", "not readable XML"),
-        ("<additional/>", r"expected a SUMO <routes> file, found <additional>"),
+        ("<net/>", r"expected a SUMO <routes> file, found <net>"),
+        ("<additional/>", "hold no vehicle, trip or flow"),  # read as SUMO reads it
+        ('<additional><busStop id="s" lane="a_0"/></additional>', "<busStop> is not demand"),
         (
             '<routes><vehicle id="v" depart="0"><route edges="a zz"/></vehicle></routes>',
             r"edge 'zz' \(vehicle 'v'\) is not in the network n.net.xml",
