@@ -31,7 +31,7 @@ def test_a_flows_departures_before_the_end_are_counted(
     tmp_path: Path, flow: str, before_600: int
 ) -> None:
     path = _routes(tmp_path, f'<flow id="f" {flow} from="a" to="b"/>')
-    assert count_departures((path,), 600.0) == (before_600, 0)
+    assert count_departures((path,), 0.0, 600.0) == (before_600, 0)
 
 
 def test_vehicles_and_persons_count_by_their_departure(tmp_path: Path) -> None:
@@ -44,4 +44,16 @@ def test_vehicles_and_persons_count_by_their_departure(tmp_path: Path) -> None:
         '<personFlow id="pf" begin="0" end="600" number="4"><walk edges="a"/></personFlow>',
     )
     # v (599 s) and the triggered trip count; t departs at the end; p and the person flow's 4
-    assert count_departures((path,), 600.0) == (2, 5)
+    assert count_departures((path,), 0.0, 600.0) == (2, 5)
+
+
+def test_what_departs_before_the_day_begins_is_not_loaded(tmp_path: Path) -> None:
+    """SUMO discards departures before --begin: they are not the day's demand."""
+    path = _routes(
+        tmp_path,
+        '<trip id="early" depart="25199" from="a" to="b"/>'
+        '<trip id="first" depart="25200" from="a" to="b"/>'
+        '<flow id="f" begin="25000" end="25400" number="4" from="a" to="b"/>'  # 25000..25300
+        '<person id="p" depart="100"><walk edges="a"/></person>',
+    )
+    assert count_departures((path,), 25_200.0, 26_100.0) == (1 + 2, 0)

@@ -1048,7 +1048,9 @@ def run(
         if settings.train_days > 0 or learner is not None:
             _write_training_csv(partial / store.TRAINING_CSV, rows)
 
-        veh_loaded, ped_loaded = count_departures(scenario.route_files, scenario.end_s)
+        veh_loaded, ped_loaded = count_departures(
+            scenario.route_files, scenario.begin_s, scenario.end_s
+        )
         meta = {
             "run_id": settings.run_id,
             "scenario": settings.scenario,

@@ -14,30 +14,34 @@ VEHICLE_TAGS: Final = ("vehicle", "trip", "flow")
 PERSON_TAGS: Final = ("person", "personFlow")
 
 
-def count_departures(route_files: tuple[Path, ...], end_s: float) -> tuple[int, int]:
-    """Vehicles and persons in the route files departing before ``end_s``, flows expanded,
-    counted in one reading of the files."""
+def count_departures(
+    route_files: tuple[Path, ...], begin_s: float, end_s: float
+) -> tuple[int, int]:
+    """Vehicles and persons in the route files departing in ``[begin_s, end_s)``, flows
+    expanded, counted in one reading of the files. SUMO discards what departs before the
+    simulation's begin (a route file may start before the day's window: RESCO's cologne3
+    holds 1,638 vehicles before its 07:00)."""
     vehicles = persons = 0
     for path in route_files:
         for _event, elem in ET.iterparse(path):
             tag = elem.tag
             if tag in VEHICLE_TAGS:
-                vehicles += _departures_of(elem, end_s)
+                vehicles += _departures_of(elem, begin_s, end_s)
             elif tag in PERSON_TAGS:
-                persons += _departures_of(elem, end_s)
+                persons += _departures_of(elem, begin_s, end_s)
             elif tag not in ("route", "walk", "personTrip"):
                 continue
             elem.clear()
     return vehicles, persons
 
 
-def _departures_of(elem: ET.Element, end_s: float) -> int:
+def _departures_of(elem: ET.Element, begin_s: float, end_s: float) -> int:
     if not elem.tag.endswith(("flow", "Flow")):
         try:
-            return 1 if sumo_seconds(elem.get("depart", "0")) < end_s else 0
+            return 1 if begin_s <= sumo_seconds(elem.get("depart", "0")) < end_s else 0
         except ValueError:  # "triggered" and friends: counted, they are part of the demand
             return 1
-    return sum(1 for t in flow_departures(elem) if t < end_s)
+    return sum(1 for t in flow_departures(elem) if begin_s <= t < end_s)
 
 
 # a flow without an end runs for a day (SUMO's default); its departures are listed up to a
