@@ -213,3 +213,25 @@ def test_sumo_times_read_as_sumo_reads_them(text: str, seconds: float) -> None:
 def test_what_is_not_a_sumo_time_is_a_value_error(text: str) -> None:
     with pytest.raises(ValueError):
         sumo_seconds(text)
+
+
+def test_a_vehicle_type_no_file_defines_is_refused_before_work(tmp_path: Path) -> None:
+    net = _written(tmp_path / "n.net.xml", NET)
+    buses = _written(
+        tmp_path / "buses.rou.xml",
+        '<routes><flow id="b" type="bus" begin="0" end="60" number="2" from="a" to="b"/></routes>',
+    )
+    with pytest.raises(ConfigError, match=r"vehicle type 'bus' \(flow 'b'\) is defined in none"):
+        check_route_files(net, UserDemand(routes=(buses,)))
+    types = _written(
+        tmp_path / "types.add.xml",
+        '<additional><vTypeDistribution id="mix"><vType id="bus" vClass="bus"/>'
+        "</vTypeDistribution></additional>",
+    )
+    check_route_files(net, UserDemand(routes=(types, buses)))  # defined: no error
+    sumo_own = _written(
+        tmp_path / "own.rou.xml",
+        '<routes><trip id="t" type="DEFAULT_VEHTYPE" depart="0" from="a" to="b"/>'
+        '<trip id="u" type="mix" depart="1" from="a" to="b"/></routes>',
+    )
+    check_route_files(net, UserDemand(routes=(types, sumo_own)))  # SUMO's own, a distribution

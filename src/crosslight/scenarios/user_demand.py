@@ -270,12 +270,50 @@ def _scan_route_files(
     edges = _edge_ids(net) if net is not None else None
     vehicles: list[float] = []
     persons: list[float] = []
-    for path in paths:
+    types = _TypeUse()
+    files = list(paths)
+    for path in files:
         try:
-            _scan_route_file(path, edges, net.name if net is not None else "", vehicles, persons)
+            _scan_route_file(
+                path, edges, net.name if net is not None else "", vehicles, persons, types
+            )
         except ET.ParseError as exc:
             raise ConfigError(f"route file {path}: not readable XML ({exc})") from None
+    if net is not None:  # the check before any run: a type no file defines
+        types.check(files)
     return vehicles, persons
+
+
+# the vehicle types SUMO defines itself (a vehicle, person or container may name them)
+_SUMO_TYPES: Final = frozenset(
+    {"DEFAULT_VEHTYPE", "DEFAULT_PEDTYPE", "DEFAULT_BIKETYPE", "DEFAULT_CONTAINERTYPE",
+     "DEFAULT_TAXITYPE", "DEFAULT_RAILTYPE"}
+)  # fmt: skip
+_TYPE_DEFINITIONS: Final = ("vType", "vTypeDistribution")
+
+
+@dataclass
+class _TypeUse:
+    """The vehicle types the route files define, and the first user of each type named."""
+
+    defined: set[str] = field(default_factory=set)
+    used: dict[str, tuple[Path, str]] = field(default_factory=dict)  # type -> (file, owner)
+
+    def note(self, path: Path, elem: ET.Element) -> None:
+        if elem.tag in _TYPE_DEFINITIONS:
+            self.defined.add(elem.get("id", ""))
+        elif (kind := elem.get("type")) and (elem.tag in VEHICLE_TAGS or elem.tag in PERSON_TAGS):
+            self.used.setdefault(kind, (path, f"{elem.tag} {elem.get('id')!r}"))
+
+    def check(self, files: Sequence[Path]) -> None:
+        for kind, (path, owner) in self.used.items():
+            if kind not in self.defined and kind not in _SUMO_TYPES:
+                names = ", ".join(p.name for p in files)
+                raise ConfigError(
+                    f"route file {path.name}: vehicle type {kind!r} ({owner}) is defined in "
+                    f"none of {names}: give the file with its <vType> too, before the routes "
+                    "(--routes types.add.xml,routes.rou.xml)"
+                )
 
 
 def _scan_route_file(
@@ -284,6 +322,7 @@ def _scan_route_file(
     net_name: str,
     vehicles: list[float],
     persons: list[float],
+    types: _TypeUse,
 ) -> None:
     owner = ""  # the vehicle, person or route an element belongs to, for the message
     root: str | None = None
@@ -305,6 +344,7 @@ def _scan_route_file(
                 )
             if elem.get("id"):
                 owner = f" ({elem.tag} {elem.get('id')!r})"
+            types.note(path, elem)
             continue
         depth -= 1
         if edges is not None:
