@@ -48,20 +48,17 @@ def sumocfg_hint(config: Path) -> str:
     from it (relative to its folder, as SUMO reads them) where it can be read."""
     import xml.etree.ElementTree as ET
 
+    from crosslight.scenarios.sumocfg import listed_files, read_sumocfg
+
     try:
-        root = ET.parse(config).getroot()
+        options = read_sumocfg(config)
     except (OSError, ET.ParseError) as exc:
         return f"cannot read {config} ({exc}): give a SUMO .net.xml file as --scenario"
-
-    def files(tag: str) -> list[str]:
-        elem = root.find(f".//{tag}")
-        value = elem.get("value", "") if elem is not None else ""
-        return [str(config.parent / part.strip()) for part in value.split(",") if part.strip()]
-
-    net, routes = files("net-file"), files("route-files")
+    net = listed_files(config, options.get("net-file", ""))
+    routes = listed_files(config, options.get("route-files", ""))
     if not net:
         return f"{config} names no <net-file>: give a SUMO .net.xml file as --scenario"
-    routes_part = f" --routes {','.join(routes)}" if routes else ""
+    routes_part = f" --routes {','.join(map(str, routes))}" if routes else ""
     return (
         f"{config} is a SUMO configuration, not a scenario: give its network and routes, "
         f"--scenario {net[0]}{routes_part}"

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from crosslight.errors import ScenarioError
 from crosslight.scenarios.base import DemandSpec, Scenario, files_key
+from crosslight.scenarios.sumocfg import listed_files, read_sumocfg
 
 PREFIX = "resco:"
 RESCO_MAPS: tuple[str, ...] = (
@@ -61,18 +62,18 @@ def resco_files(name: str) -> RescoFiles:
     folder = resco_dir() / name
     config = folder / f"{name}.sumocfg"
     try:
-        root = ET.parse(config).getroot()
+        options = read_sumocfg(config)
     except (OSError, ET.ParseError) as exc:
         raise ScenarioError(f"cannot read {config} ({exc}): reinstall sumo-rl") from None
 
     def value(tag: str) -> str:
-        elem = root.find(f".//{tag}")
-        if elem is None or not elem.get("value"):
+        found = options.get(tag)
+        if not found:
             raise ScenarioError(f"{config} has no <{tag}>: reinstall sumo-rl")
-        return str(elem.get("value"))
+        return found
 
     net = folder / value("net-file")
-    routes = tuple(folder / part.strip() for part in value("route-files").split(",") if part)
+    routes = listed_files(config, value("route-files"))
     for path in (net, *routes):
         if not path.is_file():
             raise ScenarioError(f"RESCO map {name}: {path} is missing: reinstall sumo-rl")
