@@ -392,7 +392,7 @@ def _print_failure(failure: RunFailure) -> None:
 
 
 def _print_waiting_table(rows: Sequence[RunMetrics]) -> None:
-    from crosslight.report.figures import ordered_controllers, ordered_ped_rates
+    from crosslight.report.figures import LATCHED_MARK, ordered_controllers, ordered_ped_rates
 
     rates = ordered_ped_rates({r.ped_rate for r in rows})
     table = Table(title="mean waiting time per trip, s: vehicles / pedestrians (mean over seeds)")
@@ -406,16 +406,16 @@ def _print_waiting_table(rows: Sequence[RunMetrics]) -> None:
             mine = [r for r in rows if r.controller == controller and r.ped_rate == rate]
             veh = _mean(r.veh_wait_mean_s for r in mine)
             ped = _mean(r.ped_wait_mean_s for r in mine)
-            mark = " (latched)" if any(r.monitor_latches for r in mine) else ""
+            mark = f" {LATCHED_MARK}" if any(r.monitor_latches for r in mine) else ""
             latched = latched or bool(mark)
             cells.append(f"{veh} / {ped}{mark}")
         table.add_row(*cells)
     console.print(table)
     if latched:
         console.print(
-            "(latched): the signal monitor latched intersections of these runs (a conflicting "
-            "or yellow-skipping state); they flashed from then on: see the report's Signal "
-            "monitor section",
+            f"{LATCHED_MARK}: the signal monitor latched intersections of these runs (a "
+            "conflicting or yellow-skipping state); they flashed from then on: see the report's "
+            "Signal monitor section",
             markup=False, soft_wrap=True,
         )  # fmt: skip
 

@@ -43,6 +43,7 @@ from crosslight.report.drawing import FigureDrawer, figure_drawer
 from crosslight.report.faults import faults_section
 from crosslight.report.figures import (
     BAR_FIGURES,
+    LATCHED_MARK,
     NetworkDrawing,
     bar_figure,
     clock_text,
@@ -419,10 +420,6 @@ def _results_section(summary: pd.DataFrame, precision: _Precision) -> list[Block
         if latched:
             blocks.append(Paragraph(_latched_note(latched)))
     return blocks
-
-
-# marks a controller whose runs the signal monitor latched (results and improvement tables)
-LATCHED_MARK = "(latched)"
 
 
 def _latched_runs(runs: pd.DataFrame) -> dict[str, tuple[int, int, int]]:

@@ -103,6 +103,11 @@ BAR_FIGURES: Final[dict[str, tuple[str, tuple[BarPanel, ...]]]] = {
 }
 
 
+# after a controller's name in tables (the report, compare's closing table): its runs had
+# intersections the signal monitor latched, which flashed from then on
+LATCHED_MARK = "(latched)"
+
+
 def ordered_controllers(present: Iterable[str]) -> list[str]:
     """The controllers in ``present``, registered ones in their entries' order, others after
     (by name)."""
