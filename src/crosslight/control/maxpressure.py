@@ -238,16 +238,14 @@ class MaxPressure:
         on, but a vehicle on another incoming lane or a person at another crosswalk."""
         upstream = lane_upstream_queues(intersection, snapshot, "present", "lanes")
         moves = intersection.movements(aset.actions[a].green)
-        if any(upstream.get(lane, 0.0) > 0 for lane, _, _ in moves.lanes):
-            return False
-        waiting = snapshot.ped_waiting
-        walk = set(moves.walk_crosswalks)
-        if any(sum(waiting[c]) > 0 for c in walk if c < len(waiting)):
-            return False
         served = {lane for lane, _, _ in moves.lanes}
-        if any(load > 0 for lane, load in upstream.items() if lane not in served):
-            return True
-        return any(sum(ends) > 0 for c, ends in enumerate(waiting) if c not in walk)
+        walk = set(moves.walk_crosswalks)
+        vehicles_served = any(load > 0 for lane, load in upstream.items() if lane in served)
+        people = [sum(ends) > 0 for ends in snapshot.ped_waiting]
+        if vehicles_served or any(w for c, w in enumerate(people) if c in walk):
+            return False
+        vehicles_elsewhere = any(load > 0 for lane, load in upstream.items() if lane not in served)
+        return vehicles_elsewhere or any(w for c, w in enumerate(people) if c not in walk)
 
     def action_pressure(
         self, intersection: Intersection, snapshot: IntersectionSnapshot, action: Action
