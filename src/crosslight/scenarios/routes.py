@@ -36,12 +36,22 @@ def count_departures(
 
 
 def _departures_of(elem: ET.Element, begin_s: float, end_s: float) -> int:
-    if not elem.tag.endswith(("flow", "Flow")):
-        try:
-            return 1 if begin_s <= sumo_seconds(elem.get("depart", "0")) < end_s else 0
-        except ValueError:  # "triggered" and friends: counted, they are part of the demand
-            return 1
-    return sum(1 for t in flow_departures(elem) if begin_s <= t < end_s)
+    times = departure_times(elem)
+    if times is None:  # "triggered" and friends: counted, they are part of the demand
+        return 1
+    return sum(1 for t in times if begin_s <= t < end_s)
+
+
+def departure_times(elem: ET.Element) -> list[float] | None:
+    """When a vehicle, person or flow element departs: its ``depart``, or a flow's
+    departures (:func:`flow_departures`); ``None`` for a departure at no time of its own
+    (``triggered``, ``containerTriggered``, ...)."""
+    if elem.tag.endswith(("flow", "Flow")):
+        return flow_departures(elem)
+    try:
+        return [sumo_seconds(elem.get("depart", "0"))]
+    except ValueError:
+        return None
 
 
 # a flow without an end runs for a day (SUMO's default); its departures are listed up to a

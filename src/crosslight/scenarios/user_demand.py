@@ -46,12 +46,7 @@ from crosslight.scenarios.base import (
     params_key,
 )
 from crosslight.scenarios.demand import SLICE_S, pedestrian_trips
-from crosslight.scenarios.routes import (
-    PERSON_TAGS,
-    VEHICLE_TAGS,
-    flow_departures,
-    sumo_seconds,
-)
+from crosslight.scenarios.routes import PERSON_TAGS, VEHICLE_TAGS, departure_times
 from crosslight.sim.sumo_home import run_tool
 
 COUNT_COLUMNS = ("begin", "end", "edge", "count")
@@ -358,13 +353,8 @@ def _scan_route_file(
         tag = elem.tag
         times = vehicles if tag in VEHICLE_TAGS else persons if tag in PERSON_TAGS else None
         if times is not None:
-            if tag.endswith(("flow", "Flow")):
-                times.extend(flow_departures(elem))
-            else:
-                try:
-                    times.append(sumo_seconds(elem.get("depart", "0")))
-                except ValueError:  # "triggered" and friends: count them at 0
-                    times.append(0.0)
+            departs = departure_times(elem)
+            times.extend([0.0] if departs is None else departs)  # "triggered": at 0
         elem.clear()
 
 
