@@ -15,6 +15,7 @@ class OverrideReason(StrEnum):
     PED_OCCUPIED = "pedestrian_on_crosswalk"
     ILLEGAL = "illegal_transition"
     MAX_GREEN = "max_green"
+    PED_MAX_WAIT = "pedestrian_max_wait"  # a request waited max_ped_wait_s: served first
     CHANGE = "change_interval"  # yellow or all-red in progress
     FALLBACK = "fallback"
 
@@ -30,6 +31,7 @@ class ShieldAudit:
     illegal_proposals: int = 0
     switches: int = 0
     forced_by_max_green: int = 0
+    forced_by_ped_wait: int = 0  # changes made toward a crosswalk whose request was overdue
     ped_hold_caps: int = 0
     ped_recycles: int = 0
     all_red_extensions: int = 0

@@ -8,7 +8,10 @@ string per simulated step, and guarantees docs/safety.md's invariants by constru
 - I3 all-red ``R = (W + 6.1)/v`` (clamped 1–6 s) when a gaining green conflicts with one
   that just ended;
 - I4 min green ≤ green ≤ max green (max green forces the next action of the default
-  sequence when demand waits elsewhere, never while pedestrians are being protected);
+  sequence when demand waits elsewhere, never while pedestrians are being protected); a
+  pedestrian request that has waited ``max_ped_wait_s`` is served first: the shield
+  changes, over legal successors, toward a green serving its crosswalk (or re-opens its
+  WALK in the green being shown), whatever the controller proposes;
 - I5/I6 WALK ≥ 7 s, then clearance = length / 1.07 m/s; the green serving a crosswalk does
   not end before its clearance is over and nobody is on it (hold capped, caps counted);
   a person waiting at a red crosswalk is a request: the next WALK for it gives ≥ 13 s of
@@ -171,6 +174,8 @@ class Shield:
             for a in range(n_a)
         )
         self._clearance = tuple(cfg.steps(s) for s in self.timing.clearance_s)
+        self._toward = self._paths_to_service()
+        self._max_wait = cfg.max_ped_wait_s - EPS if cfg.max_ped_wait_s is not None else None
         self._startup_all_red = cfg.steps(max([1.0, *self.timing.all_red_s]))
         self._min_green = cfg.min_green_s - EPS
         self._max_green = cfg.max_green_s - EPS
@@ -205,6 +210,40 @@ class Shield:
         )
         return _Pair(change, lose, tuple(sorted(guard_always)), tuple(sorted(guard_walk)), walk_ar)
 
+    def _paths_to_service(self) -> tuple[tuple[int | None, ...], ...]:
+        """Per action a and crosswalk c: the legal successor of a on a shortest way (in legal
+        changes) to a green serving c, the default sequence's order breaking ties; None
+        where a serves c or no way leads there."""
+        n_a = self._n_a
+        toward: list[tuple[int | None, ...]] = []
+        for a in range(n_a):
+            first_hop: dict[int, int] = {}  # action reached -> the successor of a leading there
+            frontier = [a]
+            seen = {a}
+            while frontier:
+                nxt: list[int] = []
+                for x in frontier:
+                    for k in range(1, n_a):
+                        b = (x + k) % n_a
+                        if b in seen or not self._allowed[x][b]:
+                            continue
+                        seen.add(b)
+                        first_hop[b] = b if x == a else first_hop[x]
+                        nxt.append(b)
+                frontier = nxt
+            row: list[int | None] = []
+            for c in range(self._n_cw):
+                hop = None
+                if c not in self._served[a]:
+                    # the nearest action serving c: BFS order is insertion order of first_hop
+                    for b, first in first_hop.items():
+                        if c in self._served[b]:
+                            hop = first
+                            break
+                row.append(hop)
+            toward.append(tuple(row))
+        return tuple(toward)
+
     # ------------------------------------------------------------------ public
     def reset(self, initial_action: int = 0) -> None:
         """Start (again) with a start-up all-red, then ``initial_action``'s green."""
@@ -229,6 +268,7 @@ class Shield:
         self._cw_start = [0.0] * n_cw
         self._cw_walk = [0.0] * n_cw
         self._request = [False] * n_cw
+        self._request_since = [0.0] * n_cw  # when each standing request was made
         self._occ: Sequence[int] = (0,) * n_cw
         self._last_time: float | None = None
         self.last_proposal_illegal = False
@@ -326,6 +366,8 @@ class Shield:
         if len(waiting) == self._n_cw:
             for c, (left, right) in enumerate(waiting):
                 if left + right > 0 and self._cw_phase[c] != _WALK:
+                    if not self._request[c]:
+                        self._request_since[c] = time
                     self._request[c] = True  # waiting at a red crosswalk (IV-E.2)
         if self._latched_at is not None:  # the signal monitor drives the signal now
             self._audit.fallback_steps += 1
@@ -365,7 +407,19 @@ class Shield:
                 )
         elapsed = t - self._green_start
         forced = False
-        if self._pending is None and elapsed >= self._max_green and self._demand_elsewhere(a, snap):
+        overdue = self._overdue_hop(a, t) if self._max_wait is not None else None
+        overdue_hop = None
+        if overdue is not None:
+            overdue_hop, c = overdue
+            if self._pending is not None and c in self._served[self._pending]:
+                overdue_hop = self._pending  # the controller's own change serves it
+        if overdue_hop is not None and self._pending != overdue_hop:
+            if proposal is not None and proposal != overdue_hop and reason is None:
+                reason = OverrideReason.PED_MAX_WAIT
+            self._pending = overdue_hop
+        elif (
+            self._pending is None and elapsed >= self._max_green and self._demand_elsewhere(a, snap)
+        ):
             self._pending = self._default_next(a, snap)
             forced = True
             if proposal is not None and reason is None:
@@ -375,6 +429,8 @@ class Shield:
             if blocker is None:
                 if forced:
                     self._audit.forced_by_max_green += 1
+                elif overdue_hop is not None:
+                    self._audit.forced_by_ped_wait += 1
                 self._startchange_interval(t, a, self._pending)
             elif proposal is not None and proposal != a and reason is None:
                 reason = blocker
@@ -397,12 +453,37 @@ class Shield:
                 self._cw_phase[c] = _REST
         return dirty
 
+    def _overdue_hop(self, a: int, t: float) -> tuple[int, int] | None:
+        """(the change toward it, the crosswalk) for the request that has waited longest,
+        once it has waited ``max_ped_wait_s``; None: no request is overdue, or every overdue
+        one is served by ``a`` or cannot be reached from it."""
+        max_wait = self._max_wait
+        assert max_wait is not None
+        found: tuple[int, int] | None = None
+        oldest = t
+        toward = self._toward[a]
+        for c in range(self._n_cw):
+            if self._request[c] and t - self._request_since[c] >= max_wait:
+                b = toward[c]
+                if b is not None and self._request_since[c] < oldest:
+                    found, oldest = (b, c), self._request_since[c]
+        return found
+
+    def _overdue(self, c: int, t: float) -> bool:
+        max_wait = self._max_wait
+        return max_wait is not None and self._request[c] and t - self._request_since[c] >= max_wait
+
     def _recycle(self, t: float, a: int, elapsed: float) -> bool:
-        if not self.config.ped_recycle or self._pending is not None or elapsed >= self._max_green:
-            return False
+        # an ordinary recycle: no change pending and below max green; an overdue request
+        # re-opens its WALK in any case (I4)
+        ordinary = self.config.ped_recycle and self._pending is None and elapsed < self._max_green
         dirty = False
         for c in self._served[a]:
-            if self._cw_phase[c] == _REST and self._request[c]:
+            if (
+                self._cw_phase[c] == _REST
+                and self._request[c]
+                and (ordinary or self._overdue(c, t))
+            ):
                 self._start_walk(c, t)
                 self._audit.ped_recycles += 1
                 dirty = True

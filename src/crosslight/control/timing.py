@@ -68,6 +68,12 @@ class ShieldConfig:
     speed and the intersection width (ITE, see module docstring). ``max_ped_hold_s``: how
     long after clearance a person still on a crosswalk may hold a change (a walker at
     1.07 m/s has long finished; whoever is still there is stuck or jammed).
+    ``max_ped_wait_s``: the longest a pedestrian request (somebody waiting at a red
+    crosswalk) waits before the shield serves it whatever the controller proposes (I4: no
+    demand waits forever); ``None``: no bound. A controller that weighs only vehicles never
+    picks a green that serves nothing but crosswalks (netconvert's exclusive pedestrian
+    phase); SUMO lets a pedestrian who has waited 300 s (``--pedestrian.striping.jamtime``)
+    walk on red.
     """
 
     min_green_s: float = 5.0
@@ -80,6 +86,7 @@ class ShieldConfig:
     ped_recall: bool = True
     ped_recycle: bool = True
     max_ped_hold_s: float = 30.0
+    max_ped_wait_s: float | None = 120.0
     illegal: Literal["repick", "penalise"] = "repick"
     step_length_s: float = 1.0
     timing: TimingProfile = TimingProfile.MUTCD
@@ -108,6 +115,10 @@ class ShieldConfig:
         )
         need(self.ped_request_green_s >= 0, "ped_request_green_s must be >= 0")
         need(self.max_ped_hold_s >= 0, "max_ped_hold_s must be >= 0")
+        need(
+            self.max_ped_wait_s is None or self.max_ped_wait_s >= self.min_green_s,
+            "max_ped_wait_s must be None or at least min_green_s",
+        )
         need(self.illegal in ("repick", "penalise"), "illegal must be 'repick' or 'penalise'")
         need(
             self.timing in tuple(TimingProfile),
