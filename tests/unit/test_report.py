@@ -70,8 +70,14 @@ def _row(controller: str, rate: str, seed: int) -> RunMetrics:
     )
 
 
-def _store_run(results: Path, m: RunMetrics, detectors: str | None = None) -> None:
-    """A stored run of ``m``; ``detectors``: the text of its ``detectors.xml``."""
+def _store_run(
+    results: Path,
+    m: RunMetrics,
+    detectors: str | None = None,
+    by_intersection: dict[str, dict[str, Any]] | None = None,
+) -> None:
+    """A stored run of ``m``; ``detectors``: the text of its ``detectors.xml``;
+    ``by_intersection``: its shield audit per intersection."""
     run_dir = results / "runs" / m.run_id
     run_dir.mkdir(parents=True)
     if detectors is not None:
@@ -99,7 +105,7 @@ def _store_run(results: Path, m: RunMetrics, detectors: str | None = None) -> No
             "overrides": m.shield_overrides,
             "violations": 0,
             "by_reason": {"min_green": m.shield_overrides} if learning else {},
-            "by_intersection": {},
+            "by_intersection": by_intersection or {},
         },
         "status": "done",
     }
@@ -506,3 +512,24 @@ def test_setup_states_the_change_intervals_each_group_showed(tmp_path: Path) -> 
     # only SUMO's programs, or only the shield: nothing to set side by side
     assert _change_interval_lines(summary[summary["run_id"] == "a"], runs) == []
     assert _change_interval_lines(summary[summary["run_id"] == "b"], runs) == []
+
+
+def test_the_shield_audit_counts_the_changes_made_at_the_wait_bound(tmp_path: Path) -> None:
+    forced = _row("maql", "low", 1)
+    audit = {"ped_hold_caps": 0, "forced_by_ped_wait": 3, "violations": {}}
+    _store_run(
+        tmp_path, forced, by_intersection={"A0": audit, "B1": {**audit, "forced_by_ped_wait": 2}}
+    )
+    plain = _row("fixed-4", "low", 1)
+    _store_run(tmp_path, plain)
+    write_summary([plain, forced], tmp_path / "summary.csv")
+    md, _ = build_report(tmp_path, attribution="")
+    lines = md.read_text().splitlines()
+    header = next(line for line in lines if line.startswith("| controller | runs | overrides |"))
+    column = header.split(" | ").index("served at the wait bound")
+    rows = {
+        line.split(" | ")[0]: line.split(" | ")[column]
+        for line in lines[lines.index(header) :]
+        if line.startswith(("| maql |", "| fixed-4 |"))
+    }
+    assert rows == {"| maql": "5", "| fixed-4": "0"}

@@ -724,12 +724,13 @@ def _shield_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[B
         mine = summary[summary["controller"] == controller]
         reasons: Counter[str] = Counter()
         kinds: Counter[str] = Counter()  # "kind at intersection" of each violation
-        caps = 0
+        caps = served_at_bound = 0
         for run_id in mine["run_id"]:
             shield = runs[run_id].info.get("shield") or {} if run_id in runs else {}
             reasons.update({str(k): int(v) for k, v in (shield.get("by_reason") or {}).items()})
             for tls_id, audit in (shield.get("by_intersection") or {}).items():
                 caps += int(audit.get("ped_hold_caps", 0) or 0)
+                served_at_bound += int(audit.get("forced_by_ped_wait", 0) or 0)
                 for kind, count in (audit.get("violations") or {}).items():
                     kinds[f"{kind} at {tls_id}"] += int(count)
         by_reason = ", ".join(f"{k}: {v}" for k, v in reasons.most_common()) or "–"
@@ -743,6 +744,7 @@ def _shield_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[B
                 str(int(mine["shield_overrides"].sum())),
                 violations,
                 str(caps),
+                str(served_at_bound),
                 str(int(mine["monitor_latches"].sum())),
                 by_reason,
             )
@@ -754,8 +756,10 @@ def _shield_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[B
             "states the shield's own check found in what it sent (violations, must be 0; "
             "by kind and intersection), the holds for a person still on a crossing that ran "
             "to their cap (a person who does not leave cannot hold a signal for ever: after "
-            "the cap the green changes, and a person still there counts as cut off), and "
-            "intersections the independent signal monitor latched (must be 0)."
+            "the cap the green changes, and a person still there counts as cut off), the "
+            "changes made for a pedestrian who had waited the longest a request may wait "
+            "(120 s; the controller's proposal set aside), and intersections the independent "
+            "signal monitor latched (must be 0)."
         ),
         Table(
             (
@@ -764,6 +768,7 @@ def _shield_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[B
                 "overrides",
                 "violations",
                 "person holds capped",
+                "served at the wait bound",
                 "monitor latches",
                 "overrides by reason",
             ),
