@@ -209,7 +209,7 @@ def test_markdown_references_existing_figures_and_reports_results(
     assert "| 16.7 % |" in marl_high and "| 7.0 % |" in marl_low  # the paper's, beside ours
     assert not any(line.startswith("| grid2 | medium |") for line in lines)
     assert "fixed-4_high_2 (fixed-4, high, seed 2): 2 teleports" in text
-    assert "| maql | 4 | 20 | 0 | 0 | 0 | min_green: 20 |" in text  # shield audit totals
+    assert "| maql | 4 | 20 | 0 | 0 | 0 | 0 | min_green: 20 |" in text  # shield audit totals
     assert "### Signal monitor" in text and "No run latched." in text
     # maql vs marl at high: ~42 vs ~50 -> about 16 % lower
     assert 10.0 < float(re.findall(r"(-?\d+\.\d) %", marl_high)[0]) < 22.0
