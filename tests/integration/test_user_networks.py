@@ -107,3 +107,57 @@ def test_a_policy_is_refused_on_another_network_with_the_same_ids(tmp_path: Path
     assert "drives on the left" in _crosslight("scenario", "show", str(left)).stdout
     assert "drives on the left" not in _crosslight("scenario", "show", str(right)).stdout
     assert "Traceback" not in other.stderr and len(other.stderr.splitlines()) == 1
+
+
+def test_random_demand_is_sized_by_the_signals_where_approaches_meet(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """netgenerate's ``-j traffic_light`` with turn-arounds puts a light on every dead end
+    (it controls only the turn-around): 2x2 junctions plus 8 dead ends are 12 lights, and
+    the demand is that of the 4 intersections."""
+    from crosslight.model.build import build_network_model
+    from crosslight.scenarios.base import DemandSpec
+    from crosslight.scenarios.netfile import VEH_PER_HOUR_PER_SIGNAL, NetFileSource, demand_signals
+
+    monkeypatch.setenv("CROSSLIGHT_CACHE", str(tmp_path / "cache"))
+    net = tmp_path / "ends.net.xml"
+    subprocess.run(
+        [str(Path(sys.executable).with_name("netgenerate")), "--grid", "--grid.number", "2",
+         "--grid.attach-length", "100", "-j", "traffic_light", "-o", str(net)],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    model = build_network_model(net)
+    assert len(model) == 12
+    assert demand_signals(model) == 4
+    scenario = NetFileSource(net).materialise(DemandSpec(PedRate.NONE, seed=1, duration_s=900))
+    (routes,) = scenario.route_files
+    assert f"-p{VEH_PER_HOUR_PER_SIGNAL * 4:g}" in routes.parent.name  # the peak of 4 signals
+    departures = routes.read_text().count("<vehicle ")
+    # the peak hour's rate (the first 15 minutes of 07:00 are below it) over 900 s
+    assert 0 < departures <= VEH_PER_HOUR_PER_SIGNAL * 4 / 4 * 1.2
+
+
+def test_a_small_network_gets_vehicle_trips_and_none_at_all_is_refused(tmp_path: Path) -> None:
+    """randomTrips' 300 m between a trip's ends fits no trip on a network less than 300 m
+    across: the distance shrinks to half its diagonal; a demand still without a vehicle is
+    refused before any file is kept (its every result would have no vehicle in it)."""
+    from crosslight.errors import ScenarioError
+    from crosslight.scenarios.demand import write_demand
+    from crosslight.scenarios.netfile import trip_min_distance_m
+
+    net = tmp_path / "small.net.xml"
+    subprocess.run(
+        [str(Path(sys.executable).with_name("netgenerate")), "--grid", "--grid.number", "3",
+         "--grid.length", "40", "--grid.attach-length", "100", "-j", "traffic_light",
+         "--no-turnarounds", "true", "-o", str(net)],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    distance = trip_min_distance_m(net)
+    assert 150 < distance < 300  # 80 m of grid and 100 m of road on each side
+    rates = [400.0]
+    routes = write_demand(net, tmp_path / "fits", rates, 900, 1, 0.0, min_distance_m=distance)
+    assert routes[0].read_text().count("<vehicle ") > 10
+    with pytest.raises(ScenarioError, match="no vehicle trip could be generated on small"):
+        write_demand(net, tmp_path / "none", rates, 900, 1, 0.0, min_distance_m=300.0)
+    assert not (tmp_path / "none").exists()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".gen-")] == []

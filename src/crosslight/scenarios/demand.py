@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from crosslight.errors import ConfigError
+from crosslight.errors import ConfigError, ScenarioError
 from crosslight.files import give_default_folder_mode
 from crosslight.scenarios.base import COMPLETE_MARKER, cache_complete, mark_complete
 from crosslight.sim.sumo_home import run_tool
@@ -168,10 +168,28 @@ def _truncate(route_file: Path, end_s: int) -> None:
     tree.write(route_file, encoding="utf-8", xml_declaration=True)
 
 
+def _vehicle_count(route_file: Path) -> int:
+    import xml.etree.ElementTree as ET
+
+    return sum(1 for child in ET.parse(route_file).getroot() if child.tag in ("vehicle", "trip"))
+
+
 def write_demand(
-    net: Path, folder: Path, rates: Sequence[float], duration_s: int, seed: int, ped_ratio: float
+    net: Path,
+    folder: Path,
+    rates: Sequence[float],
+    duration_s: int,
+    seed: int,
+    ped_ratio: float,
+    *,
+    min_distance_m: float = 300.0,
 ) -> tuple[Path, ...]:
-    """Vehicle (and, if ``ped_ratio`` > 0, pedestrian) routes in ``folder``, built once.
+    """Vehicle (and, if ``ped_ratio`` > 0, pedestrian) routes in ``folder``, built once;
+    ``min_distance_m``: the shortest straight-line distance between a vehicle trip's ends.
+
+    A demand whose vehicles come out as none (a network too small for the distance, or
+    without a route between its fringe edges) is refused with the fix: every result of it
+    would be an empty vehicle column.
 
     The files are generated in a private folder beside ``folder`` and renamed into place with
     a ``.complete`` marker, so parallel runs asking for the same demand never see half of it.
@@ -184,7 +202,15 @@ def write_demand(
     work = Path(tempfile.mkdtemp(prefix=".gen-", dir=folder.parent))
     give_default_folder_mode(work)
     try:
-        vehicle_trips(net, work / vehicles.name, rates, duration_s, seed)
+        vehicle_trips(
+            net, work / vehicles.name, rates, duration_s, seed, min_distance_m=min_distance_m
+        )
+        if max(rates, default=0.0) > 0 and _vehicle_count(work / vehicles.name) == 0:
+            raise ScenarioError(
+                f"no vehicle trip could be generated on {net.name}: SUMO's randomTrips found "
+                f"no two edges {min_distance_m:g} m apart with a route between them; give "
+                "your own demand with --routes FILE.rou.xml"
+            )
         ped_rates = [r * ped_ratio for r in rates]
         if ped_ratio > 0:
             pedestrian_trips(net, work / pedestrians.name, ped_rates, duration_s, seed)

@@ -3,15 +3,51 @@
 from __future__ import annotations
 
 import gzip
+import math
 import os
 import shutil
 from pathlib import Path
 
 from crosslight.errors import NetworkError
+from crosslight.model.topology import NetworkModel
 from crosslight.scenarios.base import DemandSpec, Scenario, cache_root, files_key, params_key
 from crosslight.scenarios.demand import PEMS_I280, DemandWindow, slice_rates, write_demand
 
 VEH_PER_HOUR_PER_SIGNAL = 250.0  # rule of thumb: real queues without gridlock on city grids
+
+
+TRIP_MIN_DISTANCE_M = 300.0  # randomTrips' --min-distance for vehicles: trips that cross signals
+
+
+def trip_min_distance_m(net: Path) -> float:
+    """The vehicle trips' shortest distance on ``net``: 300 m, or half the diagonal of the
+    network's extent (SUMO's ``convBoundary``) where that is shorter. On a network less than
+    300 m across no two edges lie 300 m apart, and randomTrips would write no trip at all."""
+    import xml.etree.ElementTree as ET
+
+    for _, element in ET.iterparse(net, events=("start",)):
+        if element.tag == "location":
+            bounds = [float(v) for v in (element.get("convBoundary") or "").split(",") if v]
+            if len(bounds) == 4:
+                width, height = bounds[2] - bounds[0], bounds[3] - bounds[1]
+                return min(TRIP_MIN_DISTANCE_M, round(0.5 * math.hypot(width, height), 1))
+            break
+        if element.tag == "edge":  # past the header: no location element
+            break
+    return TRIP_MIN_DISTANCE_M
+
+
+def demand_signals(model: NetworkModel) -> int:
+    """The signals the random demand is sized by: those where two or more approaches meet.
+
+    A traffic light on one approach (netgenerate's ``-j traffic_light`` puts one on every
+    dead end, where it controls only the turn-around) crosses no flows: counted, it would
+    size the demand as if for intersections that are not there (12 of a 3x3 grid's 21 lights,
+    2.3 times the demand, a gridlock under every controller). A network with no such signal
+    counts every one.
+    """
+    meeting = sum(1 for tls_id in model.ids if len(model[tls_id].approaches) >= 2)
+    return meeting or len(model)
 
 
 class NetFileSource:
@@ -77,11 +113,15 @@ class NetFileSource:
 
         net = self.network()
         model = build_network_model(net)  # validates: a readable net with traffic lights
-        peak = VEH_PER_HOUR_PER_SIGNAL * len(model) * demand.scale
+        peak = VEH_PER_HOUR_PER_SIGNAL * demand_signals(model) * demand.scale
         rates = slice_rates(PEMS_I280, DemandWindow(7 * 3600, demand.duration_s), peak)
+        distance = trip_min_distance_m(net)
+        key = f"{demand.key()}-p{peak:g}"  # the folder names the peak and the distance
+        if distance != TRIP_MIN_DISTANCE_M:
+            key += f"-m{distance:g}"
         routes = write_demand(
-            net, self.folder / demand.key(), rates, demand.duration_s, demand.seed,
-            demand.ped_rate.ratio,
+            net, self.folder / key, rates, demand.duration_s, demand.seed,
+            demand.ped_rate.ratio, min_distance_m=distance,
         )  # fmt: skip
         return Scenario(
             name=self.name,
