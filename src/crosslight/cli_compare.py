@@ -35,7 +35,7 @@ from crosslight.cli_options import (
 from crosslight.errors import ConfigError, CrosslightError, Stopped
 from crosslight.experiment import store
 from crosslight.experiment.backends import OpenBackend, open_backend
-from crosslight.experiment.checks import check_cache_writable
+from crosslight.experiment.checks import check_cache_writable, check_random_demand
 from crosslight.experiment.metrics import RunMetrics
 from crosslight.experiment.plan import (
     DEFAULT_CONTROLLERS,
@@ -199,6 +199,9 @@ def compare_command(
         )  # fmt: skip
     store.check_writable_folder(plan.out)
     check_cache_writable()
+    check_random_demand(
+        plan.scenario, plan.ped_rates[0], plan.seeds[0], plan.duration_s, plan.user_demand
+    )
     with store.locked(plan.out):
         code = run_compare(plan, where)
     sys.exit(code)

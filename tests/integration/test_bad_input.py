@@ -107,6 +107,19 @@ def _net_without_crossings(p: Paths) -> str:
     return str(net)
 
 
+def _net_for_buses_only(p: Paths) -> str:
+    """A 2x2 signalised grid whose roads only buses may use: no car trip can be made."""
+    net = p.tmp / "buses.net.xml"
+    netgenerate = Path(sys.executable).with_name("netgenerate")
+    subprocess.run(
+        [str(netgenerate), "--grid", "--grid.number", "2", "--grid.attach-length", "100",
+         "-j", "traffic_light", "--no-turnarounds", "true", "--default.allow", "bus",
+         "-o", str(net)],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    return str(net)
+
+
 PERSON = '<person id="p" depart="0"><walk from="A0B0" to="B0A0"/></person>'
 VTYPE_ONLY = '<routes><vType id="car"/></routes>'
 ELSEWHERE = '<routes><vehicle id="v1" depart="0"><route edges="A1B1 Nowhere1"/></vehicle></routes>'
@@ -276,6 +289,14 @@ CASES: dict[str, tuple[Args, str]] = {
     "run-routes-only-persons": (
         lambda p: [*RUN, "--routes", p.file("p.rou.xml", f"<routes>{PERSON}</routes>"), *_out(p)],
         "only persons",
+    ),
+    "run-no-car-may-drive-the-net": (
+        lambda p: ["run", "--scenario", _net_for_buses_only(p), *_out(p)],
+        "--routes",
+    ),
+    "compare-no-car-may-drive-the-net": (
+        lambda p: [*PLAIN_COMPARE, _net_for_buses_only(p), "--controllers", "fixed-4", *_out(p)],
+        "--routes",
     ),
     "run-peds-on-a-net-without-crossings": (
         lambda p: ["run", "--scenario", _net_without_crossings(p), "--ped-rate", "low", *_out(p)],

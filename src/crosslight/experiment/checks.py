@@ -81,6 +81,20 @@ def check_user_demand(scenario: str, user: UserDemand | None) -> None:
     check_route_files(get_source(scenario).network(), user)
 
 
+def check_random_demand(
+    scenario: str, ped_rate: PedRate, seed: int, duration_s: int, user: UserDemand | None
+) -> None:
+    """A network file's random demand for the first run, made before any run starts (it is
+    cached: that run reuses it). A network that yields no vehicle trip is then refused once,
+    with the fix, instead of failing every run of a study one by one."""
+    from crosslight.scenarios.base import DemandSpec
+    from crosslight.scenarios.registry import get_source, is_net_file
+
+    if not is_net_file(scenario) or user is not None:  # the user's own: checked above
+        return
+    get_source(scenario).materialise(DemandSpec(ped_rate, seed, duration_s))
+
+
 def existing_run_note(settings: RunSettings, out_root: Path, *, force: bool) -> str:
     """Refuse to overwrite a finished run without ``force``; return a note to show when a
     run found on disk is redone (damaged, or ``force``), else ""."""

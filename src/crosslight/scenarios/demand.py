@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from crosslight.errors import ConfigError, ScenarioError
+from crosslight.errors import ConfigError, CrosslightError, ScenarioError
 from crosslight.files import give_default_folder_mode
 from crosslight.scenarios.base import COMPLETE_MARKER, cache_complete, mark_complete
 from crosslight.sim.sumo_home import run_tool
@@ -108,19 +108,24 @@ def vehicle_trips(
     prefix: str = "veh",
 ) -> Path:
     """Random vehicle trips at the given 15-min rates, routed and validated."""
-    run_tool(
-        "randomTrips.py",
-        [
-            "-n", str(net), "-r", str(out), "-o", str(out.with_suffix(".trips.xml")),
-            "--seed", str(seed), "--prefix", prefix,
-            "--fringe-factor", str(fringe_factor), "--min-distance", str(min_distance_m),
-            "--validate", "--remove-loops", "--random-depart",
-            "--trip-attributes", 'departLane="best" departSpeed="max"',
-            *_rate_args(rates, duration_s),
-        ],
-        cwd=out.parent,
-        what="generating vehicle trips",
-    )  # fmt: skip
+    try:
+        run_tool(
+            "randomTrips.py",
+            [
+                "-n", str(net), "-r", str(out), "-o", str(out.with_suffix(".trips.xml")),
+                "--seed", str(seed), "--prefix", prefix,
+                "--fringe-factor", str(fringe_factor), "--min-distance", str(min_distance_m),
+                "--validate", "--remove-loops", "--random-depart",
+                "--trip-attributes", 'departLane="best" departSpeed="max"',
+                *_rate_args(rates, duration_s),
+            ],
+            cwd=out.parent,
+            what="generating vehicle trips",
+        )  # fmt: skip
+    except CrosslightError as exc:  # randomTrips' own hint names its options, not ours
+        raise ScenarioError(
+            f"{exc} (on {net.name}; give your own demand with --routes FILE.rou.xml)"
+        ) from None
     _truncate(out, duration_s)
     return out
 
