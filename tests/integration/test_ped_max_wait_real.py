@@ -2,9 +2,10 @@
 pedestrian green serves, a controller that weighs vehicles alone is made to serve them.
 
 netgenerate's six-armed spider gets such a green at its centre (netconvert cannot run six
-crossings beside the traffic). Before the bound, max-pressure never chose it in a 600 s day
-at 1:1 pedestrians and somebody waited at the centre's crosswalks for 514 s on end, until
-SUMO let its jammed pedestrians walk on red (after 300 s).
+crossings beside the traffic). Before the bound (and with the random demand of then, trips
+at least 300 m long), max-pressure never chose it in a 600 s day at 1:1 pedestrians and
+somebody waited at the centre's crosswalks for 514 s on end, until SUMO let its jammed
+pedestrians walk on red (after 300 s).
 """
 
 from __future__ import annotations
