@@ -23,7 +23,7 @@ import pandas as pd
 from crosslight.control.actions import ActionSet, build_action_set
 from crosslight.control.options import ControllerOptions, learner_fields, parse_actions
 from crosslight.control.registry import refuse_learner_options, resolve_factory
-from crosslight.control.timing import parse_timing
+from crosslight.control.timing import DEFAULT_PED_MAX_WAIT_S, parse_timing
 from crosslight.errors import ConfigError
 from crosslight.experiment import store
 from crosslight.experiment.backends import open_backend
@@ -179,6 +179,7 @@ def run(
     options: ControllerOptions | None = None,
     actions: str | int | None = None,
     timing: str = "mutcd",
+    ped_max_wait_s: float | None = DEFAULT_PED_MAX_WAIT_S,
     routes: str | Path | Sequence[str | Path] | None = None,
     counts: str | Path | None = None,
     load_policy: str | Path | None = None,
@@ -190,7 +191,8 @@ def run(
     ``controller`` is a built-in name, ``module:Name`` or an entry-point name
     (:mod:`crosslight.control.registry`); ``options`` are the learners' and max-pressure's
     settings (``actions`` overrides ``options.actions``: 4, 6, 8 or ``"program"``).
-    ``ped_rate`` defaults to ``high`` (``none`` on vehicle-only maps). A finished run is not
+    ``ped_rate`` defaults to ``high`` (``none`` on vehicle-only maps). ``ped_max_wait_s``:
+    the shield's bound on a pedestrian's wait (``None``: no bound). A finished run is not
     run again unless ``force``; the inputs are checked as ``crosslight run`` checks them.
     """
     resolve_factory(controller)
@@ -207,6 +209,7 @@ def run(
         train_days=train_days,
         options=opts,
         timing=parse_timing(timing),
+        ped_max_wait_s=ped_max_wait_s,
         load_policy=Path(load_policy) if load_policy is not None else None,
         save_policy=Path(save_policy) if save_policy is not None else None,
         user_demand=UserDemand.from_options(_paths(routes), counts),
@@ -284,6 +287,7 @@ def compare(
     actions: str | int = 4,
     exploration: str = "eps",
     timing: str = "mutcd",
+    ped_max_wait_s: float | None = DEFAULT_PED_MAX_WAIT_S,
     routes: str | Path | Sequence[str | Path] | None = None,
     counts: str | Path | None = None,
     evals: str = "frozen",
@@ -319,6 +323,7 @@ def compare(
             preset=preset,
             options={"actions": actions, "exploration": exploration, **(options or {})},
             timing=timing,
+            ped_max_wait=ped_max_wait_s,
             out=Path(out),
             routes=_paths(routes) or [],
             counts=Path(counts) if counts is not None else None,

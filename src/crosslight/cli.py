@@ -20,6 +20,7 @@ from typer.exceptions import TyperException
 
 from crosslight.cli_options import (
     CountsOption,
+    PedMaxWaitOption,
     PedRateOption,
     RoutesOption,
     with_controller_options,
@@ -173,6 +174,7 @@ def run_command(
         str,
         typer.Option(help="Change intervals: mutcd (ITE/MUTCD) or program (the network's own)."),
     ] = "mutcd",
+    ped_max_wait: PedMaxWaitOption = "120",
     routes: RoutesOption = None,
     counts: CountsOption = None,
     fault: Annotated[
@@ -211,7 +213,7 @@ def run_command(
     """Run one simulation and write its outputs under OUT/runs/<run id>/."""
     from crosslight.control.options import build_options
     from crosslight.control.registry import resolve_factory
-    from crosslight.control.timing import parse_timing
+    from crosslight.control.timing import parse_ped_max_wait, parse_timing
     from crosslight.experiment import store
     from crosslight.experiment.checks import check_run_inputs, existing_run_note, ped_rate_for
     from crosslight.experiment.runner import RunSettings, StepProgress, run
@@ -253,6 +255,7 @@ def run_command(
         gui_quit_on_end=gui_quit_on_end,
         time_to_teleport_s=time_to_teleport,
         timing=timing_profile,
+        ped_max_wait_s=parse_ped_max_wait(ped_max_wait),
         load_policy=load_policy,
         save_policy=save_policy,
         user_demand=UserDemand.from_options(routes, counts),

@@ -28,6 +28,7 @@ from rich.table import Table
 
 from crosslight.cli_options import (
     CountsOption,
+    PedMaxWaitOption,
     RoutesOption,
     given_options,
     with_controller_options,
@@ -142,6 +143,7 @@ def compare_command(
         str,
         typer.Option(help="Change intervals: mutcd (ITE/MUTCD) or program (the network's own)."),
     ] = "mutcd",
+    ped_max_wait: PedMaxWaitOption = "120",
     evals: Annotated[
         str,
         typer.Option(
@@ -177,6 +179,7 @@ def compare_command(
         preset=preset,
         options=controller_options or {},
         timing=timing,
+        ped_max_wait=ped_max_wait,
         evals=evals,
         train_runs=train_runs,
         out=out,

@@ -41,6 +41,14 @@ CountsOption = Annotated[
     Path | None,
     typer.Option(help="CSV begin,end,edge,count: edge counts routed by SUMO's routeSampler."),
 ]
+# ``--ped-max-wait`` of ``run`` and ``compare``: the shield's bound on a pedestrian's wait
+PedMaxWaitOption = Annotated[
+    str,
+    typer.Option(
+        help="Seconds a pedestrian waits at most before the shield serves the crosswalk "
+        "whatever the controller proposes (at least 5), or none (no bound)."
+    ),
+]
 Command = TypeVar("Command", bound=Callable[..., Any])
 
 

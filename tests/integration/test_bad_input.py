@@ -364,6 +364,14 @@ CASES: dict[str, tuple[Args, str]] = {
     ),
     "compare-bad-actions": (lambda p: [*COMPARE, "--actions", "7", *_out(p)], "7"),
     "compare-bad-timing": (lambda p: [*COMPARE, "--timing", "whenever", *_out(p)], "whenever"),
+    "compare-ped-max-wait-not-seconds": (
+        lambda p: [*COMPARE, "--ped-max-wait", "soon", *_out(p)],
+        "--ped-max-wait",
+    ),
+    "run-ped-max-wait-below-min-green": (
+        lambda p: [*RUN, "--ped-max-wait", "2", *_out(p)],
+        "--ped-max-wait",
+    ),
     "compare-out-is-a-file": (lambda p: [*COMPARE, "--out", p.file("f", "x")], "is a file"),
     "compare-peds-on-a-net-without-crossings": (
         lambda p: [*PLAIN_COMPARE, _net_without_crossings(p), "--ped-rates", "none,high", *_out(p)],

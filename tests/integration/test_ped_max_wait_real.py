@@ -46,17 +46,22 @@ def _longest_wait_stretch(waiting: pd.Series) -> int:
     return best
 
 
-def test_the_exclusive_pedestrian_green_is_served_within_the_bound(
-    spider: Path, tmp_path: Path
-) -> None:
+def _run_on(spider: Path, out: Path, *extra: str) -> Path:
     run = subprocess.run(
         [sys.executable, "-m", "crosslight.cli", "run", "--scenario", str(spider),
          "--controller", "max-pressure", "--ped-rate", "high", "--duration", "600",
-         "--seed", "1", "--out", str(tmp_path)],
+         "--seed", "1", "--out", str(out), *extra],
         capture_output=True, text=True, check=False,
     )  # fmt: skip
     assert run.returncode == 0, run.stderr
-    (folder,) = (tmp_path / "runs").iterdir()
+    (folder,) = (out / "runs").iterdir()
+    return folder
+
+
+def test_the_exclusive_pedestrian_green_is_served_within_the_bound(
+    spider: Path, tmp_path: Path
+) -> None:
+    folder = _run_on(spider, tmp_path)
     shield = json.loads((folder / "run.json").read_text())["shield"]
     centre = shield["by_intersection"]["A1"]
     assert centre["action_set"] == "program"
@@ -68,3 +73,17 @@ def test_the_exclusive_pedestrian_green_is_served_within_the_bound(
     assert (at_centre["action"] == walk_only).any()
     # the bound, then at most a change interval, a min green and one more on the way
     assert _longest_wait_stretch(at_centre["ped_waiting"]) <= BOUND_S + 40
+
+
+def test_without_the_bound_the_pedestrian_green_is_never_shown(
+    spider: Path, tmp_path: Path
+) -> None:
+    folder = _run_on(spider, tmp_path, "--ped-max-wait", "none")
+    record = json.loads((folder / "run.json").read_text())
+    assert record["settings"]["ped_max_wait_s"] is None
+    assert record["identity"]["ped_max_wait_s"] is None  # another run than the default's
+    assert record["shield"]["by_intersection"]["A1"]["forced_by_ped_wait"] == 0
+    series = pd.read_parquet(folder / "timeseries.parquet")
+    at_centre = series[series["tls_id"] == "A1"]
+    assert not (at_centre["action"] == 3).any()
+    assert _longest_wait_stretch(at_centre["ped_waiting"]) > BOUND_S + 40

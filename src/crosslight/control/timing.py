@@ -47,6 +47,26 @@ class TimingProfile(StrEnum):
     PROGRAM = "program"
 
 
+DEFAULT_PED_MAX_WAIT_S = 120.0  # ShieldConfig.max_ped_wait_s, --ped-max-wait
+
+
+def parse_ped_max_wait(text: str | float | None) -> float | None:
+    """``--ped-max-wait``: seconds (at least the 5 s minimum green), or ``none`` (no bound)."""
+    if text is None or (isinstance(text, str) and text.strip().lower() in ("none", "off")):
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise ConfigError(
+            f"--ped-max-wait must be seconds (e.g. 120) or none, not {text!r}"
+        ) from None
+    if not math.isfinite(value) or value < 5.0:
+        raise ConfigError(
+            f"--ped-max-wait must be at least 5 s (the minimum green) or none, not {text!r}"
+        )
+    return value
+
+
 def parse_timing(text: str) -> TimingProfile:
     """``--timing``: ``mutcd`` or ``program``."""
     try:
@@ -86,7 +106,7 @@ class ShieldConfig:
     ped_recall: bool = True
     ped_recycle: bool = True
     max_ped_hold_s: float = 30.0
-    max_ped_wait_s: float | None = 120.0
+    max_ped_wait_s: float | None = DEFAULT_PED_MAX_WAIT_S
     illegal: Literal["repick", "penalise"] = "repick"
     step_length_s: float = 1.0
     timing: TimingProfile = TimingProfile.MUTCD

@@ -34,7 +34,12 @@ from crosslight.control.registry import (
     default_controllers,
     resolve_factory,
 )
-from crosslight.control.timing import TimingProfile, parse_timing
+from crosslight.control.timing import (
+    DEFAULT_PED_MAX_WAIT_S,
+    TimingProfile,
+    parse_ped_max_wait,
+    parse_timing,
+)
 from crosslight.errors import ConfigError
 from crosslight.experiment import store
 from crosslight.experiment.checks import check_user_demand
@@ -95,6 +100,7 @@ class ComparePlan:
     jobs: int
     options: ControllerOptions = field(default_factory=ControllerOptions)
     timing: TimingProfile = TimingProfile.MUTCD
+    ped_max_wait_s: float | None = DEFAULT_PED_MAX_WAIT_S
     out: Path = Path("results")
     # The learners' protocol: "frozen" trains each learner train_runs times on training
     # seeds, then evaluates each frozen policy (no learning, no exploration) on every seed;
@@ -141,6 +147,7 @@ class ComparePlan:
             duration_s=self.duration_s,
             options=kw.pop("options", self.options),
             timing=self.timing,
+            ped_max_wait_s=self.ped_max_wait_s,
             user_demand=self.user_demand,
             **kw,
         )
@@ -222,6 +229,7 @@ class PlanRequest:
     # {"actions": "6", "exploration": "ucb"}; the rest keep their defaults
     options: Mapping[str, Any] = field(default_factory=dict)
     timing: str = "mutcd"
+    ped_max_wait: str | float | None = DEFAULT_PED_MAX_WAIT_S  # seconds, or "none"
     out: Path = Path("results")
     evals: str = "frozen"
     train_runs: int | None = None
@@ -275,6 +283,7 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
     if seeds < 1:
         raise ConfigError(f"--seeds must be 1 or more, not {seeds}")
     timing = parse_timing(request.timing)
+    ped_max_wait_s = parse_ped_max_wait(request.ped_max_wait)
     evals = []
     for name in parse_list(request.evals):
         try:
@@ -306,6 +315,7 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
         jobs=default_jobs() if request.jobs is None else request.jobs,
         options=options,
         timing=timing,
+        ped_max_wait_s=ped_max_wait_s,
         out=request.out,
         evals=tuple(dict.fromkeys(evals)),
         train_runs=preset.train_runs if request.train_runs is None else request.train_runs,

@@ -52,7 +52,12 @@ from crosslight.control.options import (
 )
 from crosslight.control.registry import make_controller, result_families
 from crosslight.control.signal_monitor import MonitorConfig, MonitorEvent, SignalMonitor
-from crosslight.control.timing import ShieldConfig, TimingProfile
+from crosslight.control.timing import (
+    DEFAULT_PED_MAX_WAIT_S,
+    ShieldConfig,
+    TimingProfile,
+    parse_ped_max_wait,
+)
 from crosslight.errors import ConfigError
 from crosslight.experiment import store
 from crosslight.experiment.intersections import write_detectors
@@ -132,6 +137,8 @@ class RunSettings:
     gui_quit_on_end: bool = False
     time_to_teleport_s: int = 300
     timing: TimingProfile = TimingProfile.MUTCD
+    # the shield's bound on a pedestrian request's wait (ShieldConfig.max_ped_wait_s); None: none
+    ped_max_wait_s: float | None = DEFAULT_PED_MAX_WAIT_S
     load_policy: Path | None = None
     save_policy: Path | None = None
     # "train": only the training days, into TRAINING_DIR, checkpointed after each day (the
@@ -168,6 +175,7 @@ class RunSettings:
             raise ConfigError("--seed must be 0 or more")
         if self.role == "train" and self.train_days < 1:
             raise ConfigError("a training run needs --train-days 1 or more")
+        parse_ped_max_wait(self.ped_max_wait_s)  # at least the minimum green, or None
 
     @property
     def diagnostics_on(self) -> bool:
@@ -230,6 +238,12 @@ class RunSettings:
             "faults": self.faults.describe() if self.faults is not None else None,
             "failsafe": {**asdict(self.watchdog), "diagnostics": self.detector_diagnostics},
             "versions": {"crosslight": __version__, "sumo": sumo_version()},
+            # the bound's default is how every run ran since it came (run ids unchanged)
+            **(
+                {"ped_max_wait_s": self.ped_max_wait_s}
+                if self.ped_max_wait_s != DEFAULT_PED_MAX_WAIT_S
+                else {}
+            ),
         }
 
     @cached_property
@@ -536,7 +550,9 @@ class Day:
         from crosslight.control.shield import Shield
         from crosslight.faults.cabinet import Cabinet
 
-        config = ShieldConfig(timing=self.settings.timing)
+        config = ShieldConfig(
+            timing=self.settings.timing, max_ped_wait_s=self.settings.ped_max_wait_s
+        )
         n_actions = self.settings.options.actions
         if isinstance(controller, ShapesShield):  # its own set size, push buttons, ...
             config = replace(config, **dict(controller.shield_options))

@@ -44,6 +44,7 @@ STUDY_KEYS: Final[dict[str, tuple[type, ...]]] = {
     "jobs": (int,),
     "preset": (str,),
     "timing": (str,),
+    "ped_max_wait": (str, int, float),  # seconds, or "none"
     "eval": (list, str),
     "train_runs": (int,),
     "out": (str,),

@@ -231,6 +231,8 @@ def _setup_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Bl
                 "all-red from ITE's formulas within MUTCD's limits; program: those of the "
                 "network's own signal programs; every other safety rule is the same under both)",
                 *_change_interval_lines(summary, runs),
+                "A pedestrian's longest wait before the shield serves the crosswalk "
+                f"(--ped-max-wait): {_ped_max_wait_text(settings)}",
                 f"crosslight version: {values('crosslight', versions)}; "
                 f"SUMO version: {values('sumo', versions)}",
             )
@@ -716,6 +718,19 @@ def _drawing_of(net_file: str) -> NetworkDrawing:
     model = _model_of(net_file)
     positions = {i: (model[i].x, model[i].y) for i in model.ids}
     return read_network_drawing(Path(net_file), positions)
+
+
+def _ped_max_wait_text(settings: Sequence[Mapping[str, Any]]) -> str:
+    """The bounds the runs' shields kept (a run from before the bound has none recorded)."""
+    found: set[str] = set()
+    for s in settings:
+        if "ped_max_wait_s" not in s:
+            found.add("none (runs from before the bound)")
+        elif s["ped_max_wait_s"] is None:
+            found.add("none (--ped-max-wait none)")
+        else:
+            found.add(f"{float(s['ped_max_wait_s']):g} s")
+    return ", ".join(sorted(found)) or "not recorded"
 
 
 def _shield_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Block]:
