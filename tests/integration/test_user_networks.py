@@ -161,3 +161,24 @@ def test_a_small_network_gets_vehicle_trips_and_none_at_all_is_refused(tmp_path:
         write_demand(net, tmp_path / "none", rates, 900, 1, 0.0, min_distance_m=300.0)
     assert not (tmp_path / "none").exists()
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".gen-")] == []
+
+
+@pytest.mark.parametrize(("size", "entries", "worth"), [(3, 12, 9.0), (6, 24, 20.68)])
+def test_a_bigger_networks_demand_grows_with_its_entries_as_the_grids_does(
+    tmp_path: Path, size: int, entries: int, worth: float
+) -> None:
+    """Trips run fringe to fringe: a 6x6 grid's trips cross twice the signals of a 3x3's,
+    so its demand follows its 24 entries (as the built-in grid's), not its 36 signals."""
+    from crosslight.model.build import build_network_model
+    from crosslight.scenarios.netfile import demand_signals, demand_size, fringe_entries
+
+    net = tmp_path / f"g{size}.net.xml"
+    subprocess.run(
+        [str(Path(sys.executable).with_name("netgenerate")), "--grid", "--grid.number",
+         str(size), "--grid.attach-length", "100", "-j", "traffic_light", "-o", str(net)],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    model = build_network_model(net)
+    assert demand_signals(model) == size * size  # the dead ends' lights are not counted
+    assert fringe_entries(net) == entries
+    assert demand_size(model, net) == worth

@@ -12,6 +12,7 @@ from crosslight.errors import NetworkError
 from crosslight.model.topology import NetworkModel
 from crosslight.scenarios.base import DemandSpec, Scenario, cache_root, files_key, params_key
 from crosslight.scenarios.demand import PEMS_I280, DemandWindow, slice_rates, write_demand
+from crosslight.scenarios.grid import REFERENCE, VEHICLE_EXPONENT
 
 VEH_PER_HOUR_PER_SIGNAL = 250.0  # rule of thumb: real queues without gridlock on city grids
 
@@ -35,6 +36,49 @@ def trip_min_distance_m(net: Path) -> float:
         if element.tag == "edge":  # past the header: no location element
             break
     return TRIP_MIN_DISTANCE_M
+
+
+def fringe_entries(net: Path) -> int:
+    """Roads by which vehicles enter the network from outside: edges leaving a dead end (a
+    node whose roads all lead to one neighbour, e.g. the far end of a road cut by the map's
+    edge), whatever its junction type (netgenerate's ``-j traffic_light`` signalises those
+    too). Read from the network's plain edges (no internal, crossing or walking area)."""
+    import xml.etree.ElementTree as ET
+
+    neighbours: dict[str, set[str]] = {}
+    edges: list[str] = []  # the from-node of each plain edge
+    for _, element in ET.iterparse(net, events=("end",)):
+        if element.tag == "edge" and element.get("function") is None:
+            start, end = element.get("from"), element.get("to")
+            if start is not None and end is not None and start != end:
+                neighbours.setdefault(start, set()).add(end)
+                neighbours.setdefault(end, set()).add(start)
+                edges.append(start)
+        if element.tag in ("edge", "junction", "connection"):
+            element.clear()
+    return sum(1 for start in edges if len(neighbours[start]) == 1)
+
+
+def demand_size(model: NetworkModel, net: Path) -> float:
+    """How many signals' worth of demand the network gets: :func:`demand_signals`, at most
+    what its entries carry on the built-in grid.
+
+    randomTrips starts and ends most trips on the fringe (fringe factor 10), and a trip
+    crosses the network, so a bigger network's trips cross more signals each: per signal the
+    load would grow with the network's size. The built-in grid keeps it level by scaling its
+    vehicles with its entries (``grid_demand_scales``: 9 signals' worth for 12 entries,
+    exponent 1.2); a network file gets the same where that is less. netgenerate's 6x6 grid
+    (36 intersections, 24 entries): 20.7 signals' worth, not 36. At 36 every controller
+    jammed (waits of 186 s and 237 s); at 20.7 fixed-4 waited 80 s and max-pressure 47 s.
+    """
+    signals = demand_signals(model)
+    entries = fringe_entries(net)
+    if entries == 0:  # no dead end: trips start anywhere
+        return float(signals)
+    by_entries = float(
+        REFERENCE.signals * (entries / REFERENCE.boundary_entries) ** VEHICLE_EXPONENT
+    )
+    return min(float(signals), round(by_entries, 2))
 
 
 def demand_signals(model: NetworkModel) -> int:
@@ -113,7 +157,7 @@ class NetFileSource:
 
         net = self.network()
         model = build_network_model(net)  # validates: a readable net with traffic lights
-        peak = VEH_PER_HOUR_PER_SIGNAL * demand_signals(model) * demand.scale
+        peak = VEH_PER_HOUR_PER_SIGNAL * demand_size(model, net) * demand.scale
         rates = slice_rates(PEMS_I280, DemandWindow(7 * 3600, demand.duration_s), peak)
         distance = trip_min_distance_m(net)
         key = f"{demand.key()}-p{peak:g}"  # the folder names the peak and the distance
