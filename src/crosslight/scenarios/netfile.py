@@ -69,7 +69,7 @@ def demand_size(model: NetworkModel, net: Path) -> float:
     vehicles with its entries (``grid_demand_scales``: 9 signals' worth for 12 entries,
     exponent 1.2); a network file gets the same where that is less. netgenerate's 6x6 grid
     (36 intersections, 24 entries): 20.7 signals' worth, not 36. At 36 every controller
-    jammed (waits of 186 s and 237 s); at 20.7 fixed-4 waited 80 s and max-pressure 47 s.
+    jammed (waits of 186 s and 237 s); at 20.7 fixed-4 waited 81 s and max-pressure 49 s.
     """
     signals = demand_signals(model)
     entries = fringe_entries(net)
