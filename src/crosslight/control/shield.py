@@ -407,12 +407,7 @@ class Shield:
                 )
         elapsed = t - self._green_start
         forced = False
-        overdue = self._overdue_hop(a, t) if self._max_wait is not None else None
-        overdue_hop = None
-        if overdue is not None:
-            overdue_hop, c = overdue
-            if self._pending is not None and c in self._served[self._pending]:
-                overdue_hop = self._pending  # the controller's own change serves it
+        overdue_hop = self._toward_overdue(a, t)
         if overdue_hop is not None and self._pending != overdue_hop:
             if proposal is not None and proposal != overdue_hop and reason is None:
                 reason = OverrideReason.PED_MAX_WAIT
@@ -452,6 +447,19 @@ class Shield:
             elif phase == _CLEAR and t - self._cw_start[c] >= self._clearance[c] - EPS:
                 self._cw_phase[c] = _REST
         return dirty
+
+    def _toward_overdue(self, a: int, t: float) -> int | None:
+        """The change to make for an overdue pedestrian request (I4), or None: the pending
+        change when it serves the request's crosswalk (the controller's own), else the
+        legal successor on the way to a green serving it."""
+        if self._max_wait is None:
+            return None
+        overdue = self._overdue_hop(a, t)
+        if overdue is None:
+            return None
+        hop, c = overdue
+        pending = self._pending
+        return pending if pending is not None and c in self._served[pending] else hop
 
     def _overdue_hop(self, a: int, t: float) -> tuple[int, int] | None:
         """(the change toward it, the crosswalk) for the request that has waited longest,
