@@ -76,6 +76,7 @@ def scenario_show(
     from crosslight.control.actions import build_action_set
     from crosslight.control.options import parse_actions
     from crosslight.model.build import build_network_model
+    from crosslight.scenarios.netfile import NetFileSource
     from crosslight.scenarios.registry import get_source
 
     n_actions = parse_actions(actions)
@@ -83,6 +84,8 @@ def scenario_show(
     model = build_network_model(source.network())
     console.print(f"[bold]{name}[/bold]: {source.description}", soft_wrap=True)
     console.print(f"signalised intersections: {len(model)}", soft_wrap=True)
+    if isinstance(source, NetFileSource):  # its random demand depends on the network's shape
+        console.print(source.demand_summary(model), soft_wrap=True, markup=False, highlight=False)
     if any(model[t].lefthand for t in model.ids):
         console.print("traffic drives on the left: the right turn crosses the oncoming traffic")
     console.print(f"network: {source.network()}", soft_wrap=True, markup=False)

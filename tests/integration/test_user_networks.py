@@ -182,3 +182,13 @@ def test_a_bigger_networks_demand_grows_with_its_entries_as_the_grids_does(
     assert demand_signals(model) == size * size  # the dead ends' lights are not counted
     assert fringe_entries(net) == entries
     assert demand_size(model, net) == worth
+
+
+def test_scenario_show_says_how_the_random_demand_is_sized(walkable: Path) -> None:
+    shown = _crosslight("scenario", "show", str(walkable))
+    assert shown.returncode == 0, shown.stderr
+    (line,) = [x for x in shown.stdout.splitlines() if x.startswith("random demand:")]
+    # 2x2 junctions, 8 entries: 4 signals' worth (the entries would carry 5.3)
+    assert "1,000 vehicles an hour at the peak" in line
+    assert "4 signals where approaches meet, 8 entries from outside" in line
+    assert "m apart" in line

@@ -152,6 +152,18 @@ class NetFileSource:
     def content_key(self) -> str:
         return files_key(self._given())
 
+    def demand_summary(self, model: NetworkModel) -> str:
+        """One line on how the random demand is sized (``scenario show``)."""
+        net = self.network()
+        signals, entries = demand_signals(model), fringe_entries(net)
+        worth = demand_size(model, net)
+        return (
+            f"random demand: {VEH_PER_HOUR_PER_SIGNAL * worth:,.0f} vehicles an hour at the peak "
+            f"({VEH_PER_HOUR_PER_SIGNAL:g} per signal's worth x {worth:g}: {signals} signals "
+            f"where approaches meet, {entries} entries from outside); trips' ends at least "
+            f"{trip_min_distance_m(net):g} m apart"
+        )
+
     def materialise(self, demand: DemandSpec) -> Scenario:
         from crosslight.model.build import build_network_model
 
