@@ -170,7 +170,12 @@ def test_a_bigger_networks_demand_grows_with_its_entries_as_the_grids_does(
     """Trips run fringe to fringe: a 6x6 grid's trips cross twice the signals of a 3x3's,
     so its demand follows its 24 entries (as the built-in grid's), not its 36 signals."""
     from crosslight.model.build import build_network_model
-    from crosslight.scenarios.netfile import demand_signals, demand_size, fringe_entries
+    from crosslight.scenarios.netfile import (
+        DemandSize,
+        demand_signals,
+        demand_size,
+        fringe_entries,
+    )
 
     net = tmp_path / f"g{size}.net.xml"
     subprocess.run(
@@ -181,7 +186,7 @@ def test_a_bigger_networks_demand_grows_with_its_entries_as_the_grids_does(
     model = build_network_model(net)
     assert demand_signals(model) == size * size  # the dead ends' lights are not counted
     assert fringe_entries(net) == entries
-    assert demand_size(model, net) == worth
+    assert demand_size(model, net) == DemandSize(size * size, entries, worth)
 
 
 def test_scenario_show_says_how_the_random_demand_is_sized(walkable: Path) -> None:

@@ -449,33 +449,24 @@ class Shield:
         return dirty
 
     def _toward_overdue(self, a: int, t: float) -> int | None:
-        """The change to make for an overdue pedestrian request (I4), or None: the pending
-        change when it serves the request's crosswalk (the controller's own), else the
-        legal successor on the way to a green serving it."""
+        """The change to make for the request that has waited longest, once it has waited
+        ``max_ped_wait_s`` (I4): the pending change when it serves that crosswalk (the
+        controller's own), else the legal successor on the way to a green serving it. None:
+        no request is overdue, or every overdue one is served by ``a`` or out of reach."""
         if self._max_wait is None:
             return None
-        overdue = self._overdue_hop(a, t)
-        if overdue is None:
-            return None
-        hop, c = overdue
-        pending = self._pending
-        return pending if pending is not None and c in self._served[pending] else hop
-
-    def _overdue_hop(self, a: int, t: float) -> tuple[int, int] | None:
-        """(the change toward it, the crosswalk) for the request that has waited longest,
-        once it has waited ``max_ped_wait_s``; None: no request is overdue, or every overdue
-        one is served by ``a`` or cannot be reached from it."""
-        max_wait = self._max_wait
-        assert max_wait is not None
-        found: tuple[int, int] | None = None
-        oldest = t
-        toward = self._toward[a]
+        toward, since = self._toward[a], self._request_since
+        oldest: int | None = None
         for c in range(self._n_cw):
-            if self._request[c] and t - self._request_since[c] >= max_wait:
-                b = toward[c]
-                if b is not None and self._request_since[c] < oldest:
-                    found, oldest = (b, c), self._request_since[c]
-        return found
+            reachable = toward[c] is not None and self._overdue(c, t)
+            if reachable and (oldest is None or since[c] < since[oldest]):
+                oldest = c
+        if oldest is None:
+            return None
+        pending = self._pending
+        if pending is not None and oldest in self._served[pending]:
+            return pending
+        return toward[oldest]
 
     def _overdue(self, c: int, t: float) -> bool:
         max_wait = self._max_wait

@@ -8,6 +8,7 @@ by SUMO's ``randomTrips.py`` (the paper's tool) and validated by duarouter.
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import tempfile
 from collections.abc import Sequence
@@ -17,6 +18,7 @@ from pathlib import Path
 from crosslight.errors import ConfigError, CrosslightError, ScenarioError
 from crosslight.files import give_default_folder_mode
 from crosslight.scenarios.base import COMPLETE_MARKER, cache_complete, mark_complete
+from crosslight.scenarios.routes import count_departures
 from crosslight.sim.sumo_home import run_tool
 
 # Caltrans PeMS typical weekday (Tue-Thu, Mar-May and Sep-Nov 2017), mean of the four I-280
@@ -173,12 +175,6 @@ def _truncate(route_file: Path, end_s: int) -> None:
     tree.write(route_file, encoding="utf-8", xml_declaration=True)
 
 
-def _vehicle_count(route_file: Path) -> int:
-    import xml.etree.ElementTree as ET
-
-    return sum(1 for child in ET.parse(route_file).getroot() if child.tag in ("vehicle", "trip"))
-
-
 def write_demand(
     net: Path,
     folder: Path,
@@ -210,7 +206,8 @@ def write_demand(
         vehicle_trips(
             net, work / vehicles.name, rates, duration_s, seed, min_distance_m=min_distance_m
         )
-        if max(rates, default=0.0) > 0 and _vehicle_count(work / vehicles.name) == 0:
+        made, _ = count_departures((work / vehicles.name,), 0.0, math.inf)
+        if max(rates, default=0.0) > 0 and made == 0:
             raise ScenarioError(
                 f"no vehicle trip could be generated on {net.name}: SUMO's randomTrips found "
                 f"no two edges {min_distance_m:g} m apart with a route between them; give "

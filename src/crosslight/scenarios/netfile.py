@@ -6,6 +6,7 @@ import gzip
 import math
 import os
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
 
 from crosslight.errors import NetworkError
@@ -59,7 +60,16 @@ def fringe_entries(net: Path) -> int:
     return sum(1 for start in edges if len(neighbours[start]) == 1)
 
 
-def demand_size(model: NetworkModel, net: Path) -> float:
+@dataclass(frozen=True)
+class DemandSize:
+    """How a network file's random demand is sized: :func:`demand_size`."""
+
+    signals: int  # where two or more approaches meet (:func:`demand_signals`)
+    entries: int  # roads coming in from outside (:func:`fringe_entries`)
+    worth: float  # the signals' worth of demand it gets
+
+
+def demand_size(model: NetworkModel, net: Path) -> DemandSize:
     """How many signals' worth of demand the network gets: :func:`demand_signals`, at most
     what its entries carry on the built-in grid.
 
@@ -74,11 +84,11 @@ def demand_size(model: NetworkModel, net: Path) -> float:
     signals = demand_signals(model)
     entries = fringe_entries(net)
     if entries == 0:  # no dead end: trips start anywhere
-        return float(signals)
+        return DemandSize(signals, entries, float(signals))
     by_entries = float(
         REFERENCE.signals * (entries / REFERENCE.boundary_entries) ** VEHICLE_EXPONENT
     )
-    return min(float(signals), round(by_entries, 2))
+    return DemandSize(signals, entries, min(float(signals), round(by_entries, 2)))
 
 
 def demand_signals(model: NetworkModel) -> int:
@@ -155,13 +165,12 @@ class NetFileSource:
     def demand_summary(self, model: NetworkModel) -> str:
         """One line on how the random demand is sized (``scenario show``)."""
         net = self.network()
-        signals, entries = demand_signals(model), fringe_entries(net)
-        worth = demand_size(model, net)
+        size = demand_size(model, net)
         return (
-            f"random demand: {VEH_PER_HOUR_PER_SIGNAL * worth:,.0f} vehicles an hour at the peak "
-            f"({VEH_PER_HOUR_PER_SIGNAL:g} per signal's worth x {worth:g}: {signals} signals "
-            f"where approaches meet, {entries} entries from outside); trips' ends at least "
-            f"{trip_min_distance_m(net):g} m apart"
+            f"random demand: {VEH_PER_HOUR_PER_SIGNAL * size.worth:,.0f} vehicles an hour at "
+            f"the peak ({VEH_PER_HOUR_PER_SIGNAL:g} per signal's worth x {size.worth:g}: "
+            f"{size.signals} signals where approaches meet, {size.entries} entries from "
+            f"outside); trips' ends at least {trip_min_distance_m(net):g} m apart"
         )
 
     def materialise(self, demand: DemandSpec) -> Scenario:
@@ -169,7 +178,7 @@ class NetFileSource:
 
         net = self.network()
         model = build_network_model(net)  # validates: a readable net with traffic lights
-        peak = VEH_PER_HOUR_PER_SIGNAL * demand_size(model, net) * demand.scale
+        peak = VEH_PER_HOUR_PER_SIGNAL * demand_size(model, net).worth * demand.scale
         rates = slice_rates(PEMS_I280, DemandWindow(7 * 3600, demand.duration_s), peak)
         distance = trip_min_distance_m(net)
         key = f"{demand.key()}-p{peak:g}"  # the folder names the peak and the distance
