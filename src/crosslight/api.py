@@ -29,7 +29,6 @@ from crosslight.experiment import store
 from crosslight.experiment.backends import open_backend
 from crosslight.experiment.checks import (
     check_cache_writable,
-    check_random_demand,
     check_run_inputs,
     existing_run_note,
     ped_rate_for,
@@ -334,9 +333,7 @@ def compare(
     plan = resolved.plan
     store.check_writable_folder(plan.out)
     check_cache_writable()
-    check_random_demand(
-        plan.scenario, plan.ped_rates[0], plan.seeds[0], plan.duration_s, plan.user_demand
-    )
+    plan.check_random_demand()
     with store.locked(plan.out):
         outcome = execute(plan, backend=where)
         finished = outcome.finished_runs()

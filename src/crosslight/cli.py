@@ -19,6 +19,7 @@ from rich.table import Table
 from typer.exceptions import TyperException
 
 from crosslight.cli_options import (
+    PED_MAX_WAIT_DEFAULT,
     CountsOption,
     PedMaxWaitOption,
     PedRateOption,
@@ -177,7 +178,7 @@ def run_command(
         str,
         typer.Option(help="Change intervals: mutcd (ITE/MUTCD) or program (the network's own)."),
     ] = "mutcd",
-    ped_max_wait: PedMaxWaitOption = "120",
+    ped_max_wait: PedMaxWaitOption = PED_MAX_WAIT_DEFAULT,
     routes: RoutesOption = None,
     counts: CountsOption = None,
     fault: Annotated[

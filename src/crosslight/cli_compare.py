@@ -27,6 +27,7 @@ from rich.progress import (
 from rich.table import Table
 
 from crosslight.cli_options import (
+    PED_MAX_WAIT_DEFAULT,
     CountsOption,
     PedMaxWaitOption,
     RoutesOption,
@@ -36,7 +37,7 @@ from crosslight.cli_options import (
 from crosslight.errors import ConfigError, CrosslightError, Stopped
 from crosslight.experiment import store
 from crosslight.experiment.backends import OpenBackend, open_backend
-from crosslight.experiment.checks import check_cache_writable, check_random_demand
+from crosslight.experiment.checks import check_cache_writable
 from crosslight.experiment.metrics import RunMetrics
 from crosslight.experiment.plan import (
     DEFAULT_CONTROLLERS,
@@ -143,7 +144,7 @@ def compare_command(
         str,
         typer.Option(help="Change intervals: mutcd (ITE/MUTCD) or program (the network's own)."),
     ] = "mutcd",
-    ped_max_wait: PedMaxWaitOption = "120",
+    ped_max_wait: PedMaxWaitOption = PED_MAX_WAIT_DEFAULT,
     evals: Annotated[
         str,
         typer.Option(
@@ -202,9 +203,7 @@ def compare_command(
         )  # fmt: skip
     store.check_writable_folder(plan.out)
     check_cache_writable()
-    check_random_demand(
-        plan.scenario, plan.ped_rates[0], plan.seeds[0], plan.duration_s, plan.user_demand
-    )
+    plan.check_random_demand()
     with store.locked(plan.out):
         code = run_compare(plan, where)
     sys.exit(code)

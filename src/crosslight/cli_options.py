@@ -19,6 +19,7 @@ from typing import Annotated, Any, TypeVar
 import typer
 
 from crosslight.control.options import OptionSpec, option_specs
+from crosslight.control.timing import DEFAULT_PED_MAX_WAIT_S
 
 PARAMETER = "controller_options"
 
@@ -49,6 +50,7 @@ PedMaxWaitOption = Annotated[
         "whatever the controller proposes (at least 5), or none (no bound)."
     ),
 ]
+PED_MAX_WAIT_DEFAULT = f"{DEFAULT_PED_MAX_WAIT_S:g}"  # the option's default, as typed
 Command = TypeVar("Command", bound=Callable[..., Any])
 
 

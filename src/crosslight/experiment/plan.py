@@ -42,7 +42,7 @@ from crosslight.control.timing import (
 )
 from crosslight.errors import ConfigError
 from crosslight.experiment import store
-from crosslight.experiment.checks import check_user_demand
+from crosslight.experiment.checks import check_random_demand, check_user_demand
 from crosslight.experiment.runner import MAX_DURATION_S, RunSettings, training_dir
 from crosslight.scenarios.base import PedRate
 from crosslight.scenarios.user_demand import UserDemand
@@ -129,6 +129,12 @@ class ComparePlan:
             raise ConfigError(f"--train-runs must be 1 or more, not {self.train_runs}")
         if not self.evals:
             raise ConfigError("--eval is empty: use frozen, online or both")
+
+    def check_random_demand(self) -> None:
+        """:func:`~crosslight.experiment.checks.check_random_demand` for the first run."""
+        check_random_demand(
+            self.scenario, self.ped_rates[0], self.seeds[0], self.duration_s, self.user_demand
+        )
 
     def _learners(self) -> set[str]:
         return {c for c in self.controllers if controller_learns(c)}

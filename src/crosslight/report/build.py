@@ -773,8 +773,8 @@ def _shield_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[B
             "to their cap (a person who does not leave cannot hold a signal for ever: after "
             "the cap the green changes, and a person still there counts as cut off), the "
             "changes made for a pedestrian who had waited the longest a request may wait "
-            "(120 s; the controller's proposal set aside), and intersections the independent "
-            "signal monitor latched (must be 0)."
+            "(--ped-max-wait, in the set-up above; the controller's proposal set aside), and "
+            "intersections the independent signal monitor latched (must be 0)."
         ),
         Table(
             (
