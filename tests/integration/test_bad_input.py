@@ -120,6 +120,31 @@ def _net_for_buses_only(p: Paths) -> str:
     return str(net)
 
 
+def _net_with_only_rail_lights(p: Paths) -> str:
+    """A road crossing a railway at a level crossing between two rail signals: sumolib
+    lists three traffic lights, none of them with a program crosslight could drive."""
+    nodes = [("W", -300, 0, "priority"), ("E", 300, 0, "priority"), ("R", 0, 0, "rail_crossing"),
+             ("N", 0, 400, "priority"), ("NS", 0, 150, "rail_signal"),
+             ("SS", 0, -150, "rail_signal"), ("S", 0, -400, "priority")]  # fmt: skip
+    edges = [("WR", "W", "R", ""), ("RE", "R", "E", ""), ("ER", "E", "R", ""),
+             ("RW", "R", "W", ""), ("r1", "N", "NS", "rail"), ("r2", "NS", "R", "rail"),
+             ("r3", "R", "SS", "rail"), ("r4", "SS", "S", "rail")]  # fmt: skip
+    nod = p.file(
+        "rail.nod.xml",
+        "<nodes>"
+        + "".join(f'<node id="{i}" x="{x}" y="{y}" type="{t}"/>' for i, x, y, t in nodes)
+        + "</nodes>",
+    )
+    edg = p.file("rail.edg.xml", "<edges>" + "".join(
+        f'<edge id="{i}" from="{a}" to="{b}"' + (f' allow="{c}"' if c else "") + "/>"
+        for i, a, b, c in edges) + "</edges>")  # fmt: skip
+    net = p.tmp / "railway.net.xml"
+    netconvert = Path(sys.executable).with_name("netconvert")
+    subprocess.run([str(netconvert), "-n", nod, "-e", edg, "-o", str(net)], check=True,
+                   capture_output=True)  # fmt: skip
+    return str(net)
+
+
 PERSON = '<person id="p" depart="0"><walk from="A0B0" to="B0A0"/></person>'
 VTYPE_ONLY = '<routes><vType id="car"/></routes>'
 ELSEWHERE = '<routes><vehicle id="v1" depart="0"><route edges="A1B1 Nowhere1"/></vehicle></routes>'
@@ -261,6 +286,10 @@ CASES: dict[str, tuple[Args, str]] = {
     "run-network-without-signals": (
         lambda p: ["run", "--scenario", p.file("empty.net.xml", NET), *_out(p)],
         "empty.net.xml",
+    ),
+    "run-network-with-only-rail-signals": (
+        lambda p: ["run", "--scenario", _net_with_only_rail_lights(p), *_out(p)],
+        "rail signals or level crossings",
     ),
     "run-routes-missing": (
         lambda p: [*RUN, "--routes", str(p.tmp / "gone.rou.xml"), *_out(p)],

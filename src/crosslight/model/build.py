@@ -109,10 +109,14 @@ def build_network_model(
 ) -> NetworkModel:
     """The :class:`NetworkModel` of every traffic light in ``net_file``."""
     net = read_net(net_file)
-    tls_list = net.getTrafficLights()
+    tls_list = drivable_signals(net)
     if not tls_list:
-        raise NetworkError(f"network {Path(net_file).name} has no traffic lights: {_NO_TLS_HINT}")
-    node_tls = _node_to_tls(net)
+        rail = len(net.getTrafficLights())
+        what = f" (only {rail} rail signals or level crossings, which SUMO drives)" if rail else ""
+        raise NetworkError(
+            f"network {Path(net_file).name} has no traffic lights{what}: {_NO_TLS_HINT}"
+        )
+    node_tls = _node_to_tls(tls_list)
     lefthand = _is_lefthand(Path(net_file))
     partial = {
         tls.getID(): _build_intersection(net, tls, node_tls, detection_range_m, lefthand)
@@ -147,10 +151,18 @@ def _is_lefthand(net_file: Path) -> bool:
     return False
 
 
-def _node_to_tls(net: Any) -> dict[str, str]:
+def drivable_signals(net: Any) -> list[Any]:
+    """The network's traffic lights with a signal program (``<tlLogic>``): the ones a
+    controller may drive. sumolib also lists rail signals and level crossings (the
+    ``tl`` of their connections), which have no program: SUMO drives them from the trains
+    themselves, and a state set from outside would cut across that."""
+    return [tls for tls in net.getTrafficLights() if tls.getPrograms()]
+
+
+def _node_to_tls(tls_list: list[Any]) -> dict[str, str]:
     """Which traffic light controls each junction (joined clusters map several to one)."""
     result: dict[str, str] = {}
-    for tls in net.getTrafficLights():
+    for tls in tls_list:
         for in_lane, _out, _idx in tls.getConnections():
             result[in_lane.getEdge().getToNode().getID()] = tls.getID()
     return result
