@@ -189,3 +189,35 @@ def test_foes_that_each_give_way_to_the_other_cannot_share_a_green(state: str) -
     # a stop first ('s', netconvert's right turn on red) sorts them out: compatible
     stop = SignalHeadMonitor(table, MonitorConfig())
     assert stop.check(0.0, "rr") == [] and stop.check(1.0, "Gs") == []
+
+
+def _one_sided_head() -> SignalHeadMonitor:
+    """Two links where only link 0's row marks link 1 as a foe and neither must give way by
+    ``response``: netconvert's table for a bicycle's left turn from the outer lane against
+    the opposing left turn, which its own programs show together."""
+    request = JunctionRequest(("10", "00"), ("00", "00"))
+    rows = ((LinkRow("J", 0),), (LinkRow("J", 1),))
+    right_of_way = SignalRightOfWay("T", 2, rows, (False, False), {"J": request}, 4.0)
+    head = SignalHeadMonitor(right_of_way, MonitorConfig())
+    assert head.check(0.0, "rr") == []
+    return head
+
+
+def test_the_side_that_looks_out_for_a_foe_gives_way_to_it() -> None:
+    request = JunctionRequest(("10", "00"), ("00", "00"))
+    assert request.watches(0, 1) and not request.watches(1, 0)
+    both = JunctionRequest(("10", "01"), ("00", "00"))  # each marks the other: nobody watches
+    assert not both.watches(0, 1) and not both.watches(1, 0)
+    ruled = JunctionRequest(("10", "00"), ("00", "01"))  # response decides: not a watch
+    assert not ruled.watches(0, 1)
+
+
+@pytest.mark.parametrize(("state", "latches"), [("gg", False), ("gG", False), ("Gg", True),
+                                                ("GG", True), ("yG", False)])  # fmt: skip
+def test_a_one_sided_foe_is_compatible_only_while_the_watching_side_is_permissive(
+    state: str, latches: bool
+) -> None:
+    head = _one_sided_head()
+    events = head.check(1.0, state)
+    assert head.latched is latches
+    assert [e.kind for e in events] == ([MonitorKind.CONFLICT] if latches else [])

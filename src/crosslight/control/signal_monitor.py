@@ -40,7 +40,7 @@ from types import MappingProxyType
 from typing import Any, Protocol
 
 from crosslight.errors import ConfigError
-from crosslight.model.right_of_way import SignalRightOfWay, read_right_of_way
+from crosslight.model.right_of_way import JunctionRequest, SignalRightOfWay, read_right_of_way
 from crosslight.model.traffic_engineering import MMU_MIN_YELLOW_S, YELLOW_RANGE_S
 
 log = logging.getLogger(__name__)
@@ -291,10 +291,16 @@ def _foe_pairs(row: SignalRightOfWay) -> tuple[_FoePair, ...]:
             ]
             if not meets:
                 continue
-            i_yields = all(row.requests[a.junction].yields(a.row, b.row) for a, b in meets)
-            j_yields = all(row.requests[a.junction].yields(b.row, a.row) for a, b in meets)
+            i_yields = all(_gives_way(row.requests[a.junction], a.row, b.row) for a, b in meets)
+            j_yields = all(_gives_way(row.requests[a.junction], b.row, a.row) for a, b in meets)
             pairs.append(_FoePair(i, j, i_yields, j_yields, False))
     return tuple(pairs)
+
+
+def _gives_way(request: JunctionRequest, i: int, j: int) -> bool:
+    """Row ``i`` gives way to row ``j``: by ``response``, or by looking out for it where
+    ``j`` does not look out for ``i`` (:meth:`JunctionRequest.watches`)."""
+    return request.yields(i, j) or request.watches(i, j)
 
 
 @functools.lru_cache(maxsize=4)

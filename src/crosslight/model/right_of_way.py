@@ -41,6 +41,20 @@ class JunctionRequest:
         """Row ``i`` must give way to row ``j`` (``response``)."""
         return _bit(self.response, i, j)
 
+    def watches(self, i: int, j: int) -> bool:
+        """Row ``i`` looks out for row ``j`` where row ``j`` does not look out for it: ``i``
+        marks ``j`` as a foe, ``j`` does not mark ``i``, and neither must give way by
+        ``response``. SUMO's vehicles on row ``i`` then brake for a vehicle of row ``j``
+        inside the junction, while row ``j``'s never see them: ``i`` gives way. netconvert
+        writes such pairs for bicycle lanes (a bicycle's left turn from the outer lane
+        across the opposing left turn) and shows both in its own programs."""
+        return (
+            _bit(self.foes, i, j)
+            and not _bit(self.foes, j, i)
+            and not _bit(self.response, i, j)
+            and not _bit(self.response, j, i)
+        )
+
 
 def _bit(rows: tuple[str, ...], i: int, j: int) -> bool:
     if i >= len(rows):
