@@ -149,6 +149,11 @@ PERSON = '<person id="p" depart="0"><walk from="A0B0" to="B0A0"/></person>'
 VTYPE_ONLY = '<routes><vType id="car"/></routes>'
 ELSEWHERE = '<routes><vehicle id="v1" depart="0"><route edges="A1B1 Nowhere1"/></vehicle></routes>'
 PLAIN_COMPARE = ["compare", "--scenario"]
+# SUMO would drop v2 (it departs before v1, above it in the file) without a word
+UNSORTED = (
+    '<routes><vehicle id="v1" depart="20"><route edges="A1B1"/></vehicle>'
+    '<vehicle id="v2" depart="10"><route edges="A1B1"/></vehicle></routes>'
+)
 
 
 CASES: dict[str, tuple[Args, str]] = {
@@ -310,6 +315,10 @@ CASES: dict[str, tuple[Args, str]] = {
     "run-routes-unknown-edge": (
         lambda p: [*RUN, "--routes", p.file("e.rou.xml", ELSEWHERE), *_out(p)],
         "'Nowhere1' (vehicle 'v1') is not in the network",
+    ),
+    "run-routes-out-of-departure-order": (
+        lambda p: [*RUN, "--routes", p.file("late.rou.xml", UNSORTED), *_out(p)],
+        "sort it by departure time",
     ),
     "run-routes-without-vehicles": (
         lambda p: [*RUN, "--routes", p.file("t.rou.xml", VTYPE_ONLY), *_out(p)],

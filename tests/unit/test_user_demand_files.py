@@ -136,6 +136,57 @@ def test_route_files_are_refused_before_work(tmp_path: Path, text: str, message:
         check_route_files(_written(tmp_path / "n.net.xml", NET), UserDemand(routes=(routes,)))
 
 
+def _vehicle(vid: str, depart: str, extra: str = "") -> str:
+    return f'<vehicle id="{vid}" depart="{depart}"{extra}><route edges="a b"/></vehicle>'
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        (_vehicle("v1", "10") + _vehicle("v2", "5"),
+         r"vehicle 'v2' departs at 5 s after vehicle 'v1' at 10 s"),
+        ('<flow id="f" begin="60" end="90" number="2" from="a" to="b"/>' + _vehicle("v", "0"),
+         r"vehicle 'v' departs at 0 s after flow 'f' at 60 s"),
+        (_vehicle("v", "0:01:00") + '<person id="p" depart="30"><walk edges="a"/></person>',
+         r"person 'p' departs at 30 s after vehicle 'v' at 60 s"),
+        # a public transport line does not move the latest departure; a later one still counts
+        (_vehicle("bus", "50", ' line="7"') + _vehicle("v", "10") + _vehicle("w", "5"),
+         r"vehicle 'w' departs at 5 s after vehicle 'v' at 10 s"),
+    ],
+)  # fmt: skip
+def test_a_route_file_out_of_departure_order_is_refused(
+    tmp_path: Path, body: str, message: str
+) -> None:
+    """SUMO reads a route file ahead in time and drops, with a warning crosslight's SUMO
+    does not print, whatever departs before a departure above it in the file."""
+    routes = _written(tmp_path / "r.rou.xml", f"<routes>{body}</routes>")
+    with pytest.raises(ConfigError, match=message) as refused:
+        check_route_files(_written(tmp_path / "n.net.xml", NET), UserDemand(routes=(routes,)))
+    assert "sort_routes.py" in str(refused.value)
+
+
+@pytest.mark.parametrize(
+    "body",
+    [
+        _vehicle("v1", "5") + _vehicle("v2", "5") + _vehicle("v3", "6"),  # ties keep their order
+        _vehicle("bus", "50", ' line="7"') + _vehicle("v", "10"),  # a line is read in advance
+        _vehicle("v", "10") + _vehicle("t", "triggered"),  # no time of its own
+        _vehicle("v", "10") + '<flow id="f" end="90" number="2" from="a" to="b"/>',  # no begin
+    ],
+)
+def test_route_files_in_departure_order_pass(tmp_path: Path, body: str) -> None:
+    routes = _written(tmp_path / "r.rou.xml", f"<routes>{body}</routes>")
+    check_route_files(_written(tmp_path / "n.net.xml", NET), UserDemand(routes=(routes,)))
+
+
+def test_the_order_counts_within_each_file(tmp_path: Path) -> None:
+    """SUMO reads each route file with its own reader: two files may interleave."""
+    early = _written(tmp_path / "a.rou.xml", f"<routes>{_vehicle('a', '100')}</routes>")
+    late = _written(tmp_path / "b.rou.xml", f"<routes>{_vehicle('b', '0')}</routes>")
+    net = _written(tmp_path / "n.net.xml", NET)
+    check_route_files(net, UserDemand(routes=(early, late)))
+
+
 def test_route_files_on_their_network_pass(tmp_path: Path) -> None:
     routes = _written(
         tmp_path / "r.rou.xml",

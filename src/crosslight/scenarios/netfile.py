@@ -169,8 +169,9 @@ class NetFileSource:
         return (
             f"random demand: {VEH_PER_HOUR_PER_SIGNAL * size.worth:,.0f} vehicles an hour at "
             f"the peak ({VEH_PER_HOUR_PER_SIGNAL:g} per signal's worth x {size.worth:g}: "
-            f"{size.signals} signals where approaches meet, {size.entries} entries from "
-            f"outside); trips' ends at least {trip_min_distance_m(net):g} m apart"
+            f"{_count(size.signals, 'signal')} where approaches meet, "
+            f"{_count(size.entries, 'entry', 'entries')} from outside); trips' ends at least "
+            f"{trip_min_distance_m(net):g} m apart"
         )
 
     def materialise(self, demand: DemandSpec) -> Scenario:
@@ -197,3 +198,7 @@ class NetFileSource:
             description=self.description,
             clock_start_s=7 * 3600,
         )
+
+
+def _count(n: int, one: str, many: str | None = None) -> str:
+    return f"{n} {one if n == 1 else (many or one + 's')}"

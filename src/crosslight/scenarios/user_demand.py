@@ -46,7 +46,7 @@ from crosslight.scenarios.base import (
     params_key,
 )
 from crosslight.scenarios.demand import SLICE_S, pedestrian_trips
-from crosslight.scenarios.routes import PERSON_TAGS, VEHICLE_TAGS, departure_times
+from crosslight.scenarios.routes import PERSON_TAGS, VEHICLE_TAGS, departure_times, sumo_seconds
 from crosslight.sim.sumo_home import run_tool
 
 COUNT_COLUMNS = ("begin", "end", "edge", "count")
@@ -224,7 +224,8 @@ _EDGE_ATTRIBUTES: Final = ("edges", "from", "to", "via")
 
 def check_route_files(net: Path, user: UserDemand | None) -> None:
     """Refuse, before any work, route files that cannot run on ``net``: not readable, not
-    SUMO routes, naming an edge the network does not have, or holding no vehicle. What a
+    SUMO routes, naming an edge the network does not have, out of departure order (SUMO
+    would drop part of the demand), or holding no vehicle. What a
     run would otherwise learn from SUMO's start (or from an empty day), one run at a time."""
     if user is None or not user.routes:
         return
@@ -261,7 +262,8 @@ def _scan_route_files(
 ) -> tuple[list[float], list[float]]:
     """The departure times of the vehicles and of the persons in ``paths``, flows expanded,
     in one reading of each file, which also refuses a file that is not readable XML or not
-    a SUMO ``<routes>`` file and, with ``net``, one naming an edge ``net`` does not have."""
+    a SUMO ``<routes>`` file and, with ``net``, one naming an edge ``net`` does not have or
+    one out of departure order (:class:`_DepartOrder`)."""
     edges = _edge_ids(net) if net is not None else None
     vehicles: list[float] = []
     persons: list[float] = []
@@ -311,6 +313,43 @@ class _TypeUse:
                 )
 
 
+_ORDERED_TAGS: Final = (*VEHICLE_TAGS, *PERSON_TAGS, "container", "containerFlow")
+
+
+@dataclass
+class _DepartOrder:
+    """SUMO's rule for a route file read ahead in time: a vehicle, flow or person departing
+    before the latest departure above it in the file is dropped with a warning (``Route file
+    should be sorted by departure time, ignoring ...``), which crosslight's SUMO does not
+    print. A departure of a public transport line (``line=``) does not move the latest one,
+    as SUMO reads those in advance; one at no time of its own (``triggered``) is never
+    dropped. Each file is read on its own, so the order counts within a file."""
+
+    path: Path
+    latest: tuple[float, str] | None = None  # (seconds, what departed then)
+
+    def note(self, elem: ET.Element) -> None:
+        if elem.tag not in _ORDERED_TAGS:
+            return
+        given = elem.get("begin" if elem.tag.endswith(("flow", "Flow")) else "depart")
+        if given is None:  # a flow from the simulation's begin: left to SUMO
+            return
+        try:
+            depart = sumo_seconds(given)
+        except ValueError:
+            return  # triggered, containerTriggered, now, ...
+        what = f"{elem.tag} {elem.get('id')!r}"
+        if self.latest is not None and depart < self.latest[0]:
+            raise ConfigError(
+                f"route file {self.path.name}: {what} departs at {depart:g} s after "
+                f"{self.latest[1]} at {self.latest[0]:g} s, and SUMO drops every departure "
+                "earlier than one above it in the file: sort it by departure time, e.g. "
+                f"python $SUMO_HOME/tools/route/sort_routes.py {self.path} -o sorted.rou.xml"
+            )
+        if not elem.get("line"):
+            self.latest = (depart, what)
+
+
 def _scan_route_file(
     path: Path,
     edges: set[str] | None,  # the network's, to check the file's edges against (None: no check)
@@ -322,6 +361,7 @@ def _scan_route_file(
     owner = ""  # the vehicle, person or route an element belongs to, for the message
     root: str | None = None
     depth = 0
+    order = _DepartOrder(path) if edges is not None else None  # the check before any run
     for event, elem in ET.iterparse(path, events=("start", "end")):
         if event == "start":
             depth += 1
@@ -340,6 +380,8 @@ def _scan_route_file(
             if elem.get("id"):
                 owner = f" ({elem.tag} {elem.get('id')!r})"
             types.note(path, elem)
+            if depth == 2 and order is not None:
+                order.note(elem)
             continue
         depth -= 1
         if edges is not None:
