@@ -14,7 +14,7 @@ import os
 import pickle
 import xml.etree.ElementTree as ET
 from collections import defaultdict, deque
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -32,6 +32,8 @@ from crosslight.model.topology import (
     is_vehicle_lane,
 )
 
+# the modules the model is built with besides this one: their source is in the cache key
+_BUILT_FROM = ("topology.py", "nema.py")
 DETECTION_RANGE_M = 200.0  # count queues 200 m back along the approach (docs/benchmarks.md)
 UPSTREAM_SEARCH_M = 2000.0  # how far back to look for the upstream signalised intersection
 
@@ -84,7 +86,7 @@ def cached_network_model(
     for part in (str(path.resolve()), str(stat.st_size), str(stat.st_mtime_ns),
                  repr(detection_range_m)):  # fmt: skip
         digest.update(part.encode() + b"\0")
-    for module in (Path(__file__), Path(__file__).with_name("topology.py")):
+    for module in (Path(__file__), *(Path(__file__).with_name(m) for m in _BUILT_FROM)):
         digest.update(module.read_bytes())
     cached = cache_dir / f"{digest.hexdigest()[:24]}.pickle"
     try:
@@ -118,8 +120,11 @@ def build_network_model(
         )
     node_tls = _node_to_tls(tls_list)
     lefthand = _is_lefthand(Path(net_file))
+    nema = _nema_clearances(Path(net_file)) if _has_nema(tls_list) else {}
     partial = {
-        tls.getID(): _build_intersection(net, tls, node_tls, detection_range_m, lefthand)
+        tls.getID(): _build_intersection(
+            net, tls, node_tls, detection_range_m, lefthand, nema.get(tls.getID(), {})
+        )
         for tls in tls_list
     }
     partial = {k: v for k, v in partial.items() if v.links}
@@ -175,7 +180,12 @@ def _heading_deg(shape: list[tuple[float, float]]) -> float:
 
 
 def _build_intersection(
-    net: Any, tls: Any, node_tls: dict[str, str], detection_range_m: float, lefthand: bool
+    net: Any,
+    tls: Any,
+    node_tls: dict[str, str],
+    detection_range_m: float,
+    lefthand: bool,
+    nema: Mapping[str, Mapping[int, tuple[float, float]]],
 ) -> Intersection:
     tls_id: str = tls.getID()
     by_index: dict[int, tuple[Any, Any]] = {}
@@ -239,7 +249,9 @@ def _build_intersection(
 
     foes, yields = _conflict_matrix(net, by_index, n_links)
     outgoing = tuple(sorted({lk.to_lane for lk in links if lk.turn is not None and lk.to_lane}))
-    program_id, phases = _program(tls)
+    program_id, phases = _program(
+        tls, frozenset(lk.index for lk in links if lk.is_pedestrian), nema
+    )
     return Intersection(
         id=tls_id,
         junctions=tuple(nodes),
@@ -514,16 +526,73 @@ def _node_of_link(in_lane: Any, out_lane: Any) -> Any:
     return edge.getToNode()
 
 
-def _program(tls: Any) -> tuple[str, tuple[ProgramPhase, ...]]:
+def _program(
+    tls: Any,
+    pedestrian: frozenset[int],
+    nema: Mapping[str, Mapping[int, tuple[float, float]]],
+) -> tuple[str, tuple[ProgramPhase, ...]]:
+    """The network's own program as the cycle of states it shows: a NEMA program's ring
+    phases joined into that cycle (:mod:`crosslight.model.nema`)."""
     programs = tls.getPrograms()
     if not programs:
         return "0", ()
     program_id = sorted(programs)[0]
+    program = programs[program_id]
+    if program.getType() == "NEMA":
+        cycle = _nema_program(program, pedestrian, nema.get(program_id, {}))
+        if cycle is not None:
+            return program_id, cycle
     phases = tuple(
-        ProgramPhase(state=p.state, duration_s=float(p.duration))
-        for p in programs[program_id].getPhases()
+        ProgramPhase(state=p.state, duration_s=float(p.duration)) for p in program.getPhases()
     )
     return program_id, phases
+
+
+def _nema_program(
+    program: Any, pedestrian: frozenset[int], clearances: Mapping[int, tuple[float, float]]
+) -> tuple[ProgramPhase, ...] | None:
+    from crosslight.model.nema import DEFAULT_RED_S, DEFAULT_YELLOW_S, RingPhase, nema_cycle
+
+    phases = []
+    for p in program.getPhases():
+        try:
+            name = int(p.name)
+        except (TypeError, ValueError):
+            return None
+        longest = float(p.maxDur) if float(p.maxDur) > 0 else float(p.duration)
+        yellow, red = clearances.get(name, (DEFAULT_YELLOW_S, DEFAULT_RED_S))
+        phases.append(RingPhase(name, p.state, min(float(p.duration), longest), yellow, red))
+    return nema_cycle(phases, program.getParams(), pedestrian)
+
+
+def _has_nema(tls_list: Iterable[Any]) -> bool:
+    return any(p.getType() == "NEMA" for tls in tls_list for p in tls.getPrograms().values())
+
+
+def _nema_clearances(net_file: Path) -> dict[str, dict[str, dict[int, tuple[float, float]]]]:
+    """Per traffic light and program, each NEMA phase's ``yellow`` and ``red`` (sumolib does
+    not keep them), read from the network file's ``<tlLogic type="NEMA">`` elements."""
+    from crosslight.model.nema import DEFAULT_RED_S, DEFAULT_YELLOW_S
+
+    found: dict[str, dict[str, dict[int, tuple[float, float]]]] = {}
+    for _event, elem in ET.iterparse(net_file):
+        if elem.tag == "tlLogic":
+            if elem.get("type") == "NEMA":
+                times = found.setdefault(elem.get("id", ""), {}).setdefault(
+                    elem.get("programID", "0"), {}
+                )
+                for phase in elem.iter("phase"):
+                    try:
+                        times[int(phase.get("name", ""))] = (
+                            float(phase.get("yellow", DEFAULT_YELLOW_S)),
+                            float(phase.get("red", DEFAULT_RED_S)),
+                        )
+                    except ValueError:
+                        continue
+            elem.clear()
+        elif elem.tag in ("edge", "junction"):
+            elem.clear()
+    return found
 
 
 def _shape(net: Any, nodes: Iterable[str], approaches: tuple[Approach, ...]) -> Shape:

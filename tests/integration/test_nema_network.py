@@ -1,0 +1,66 @@
+"""A network whose lights run SUMO's NEMA dual-ring logic (``--tls.default-type NEMA``).
+
+Its ``<tlLogic type="NEMA">`` lists ring phases, not the states shown. Read as a cycle,
+they made ``sumo-actuated`` a program that went from one ring phase straight to the next
+(green to red without yellow: every signal latched at t = 6 s, 18 collisions in 600 s).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from crosslight.model.build import build_network_model
+
+pytestmark = pytest.mark.integration
+
+
+@pytest.fixture(scope="module")
+def nema_net(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    net = tmp_path_factory.mktemp("nema") / "nema.net.xml"
+    netgenerate = Path(sys.executable).with_name("netgenerate")
+    subprocess.run(
+        [str(netgenerate), "--grid", "--grid.number", "2", "--grid.attach-length", "100",
+         "-j", "traffic_light", "--no-turnarounds", "true", "-L", "2", "--turn-lanes", "1",
+         "--sidewalks.guess", "true", "--crossings.guess", "true",
+         "--tls.default-type", "NEMA", "-o", str(net)],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    return net
+
+
+def test_the_program_is_the_cycle_the_rings_show(nema_net: Path) -> None:
+    import sumolib
+
+    model = build_network_model(nema_net)
+    for tls in sumolib.net.readNet(str(nema_net), withPrograms=True).getTrafficLights():
+        (program,) = tls.getPrograms().values()
+        assert program.getType() == "NEMA"
+        cycle = model[tls.getID()].program
+        greens = [p.state for p in cycle if p.is_green]
+        for ring_phase in program.getPhases():  # each ring phase's greens show in a state
+            mine = {i for i, c in enumerate(ring_phase.state) if c in "Gg"}
+            assert any(mine <= {i for i, c in enumerate(g) if c in "Gg"} for g in greens)
+        # no vehicle green goes to red without yellow around the cycle
+        inter = model[tls.getID()]
+        vehicle = [k.index for k in inter.links if not k.is_pedestrian]
+        for before, after in zip(cycle, (*cycle[1:], cycle[0]), strict=True):
+            for i in vehicle:
+                assert not (before.state[i] in "Gg" and after.state[i] in "rs"), (before, after)
+
+
+@pytest.mark.parametrize("controller", ["sumo-actuated", "sumo-static", "max-pressure"])
+def test_every_controller_runs_without_a_latch(
+    nema_net: Path, tmp_path: Path, controller: str
+) -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "crosslight.cli", "run", "--scenario", str(nema_net),
+         "--controller", controller, "--duration", "300", "--out", str(tmp_path)],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    (line,) = [x for x in done.stdout.splitlines() if x.startswith("result:")]
+    assert "monitor latches 0" in line and "shield violations 0" in line, line
