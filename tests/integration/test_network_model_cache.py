@@ -47,3 +47,32 @@ def test_a_missing_network_is_the_builder_s_clear_error(tmp_path: Path) -> None:
     with pytest.raises(NetworkError, match="not found"):
         cached_network_model(tmp_path / "none.net.xml", tmp_path / "models")
     assert not (tmp_path / "models").exists()
+
+
+def test_a_network_files_demand_is_made_from_the_cached_model(
+    grid_net: Path, tmp_path: Path
+) -> None:
+    """A network file's scenario sizes its random demand from the model the run reads too:
+    once cached, a run's start neither parses the network again nor imports sumolib
+    (0.26 s of a 120 s run on a 36-signal network, docs/benchmarks.md)."""
+    import subprocess
+    import sys
+
+    net = tmp_path / "mine.net.xml"
+    shutil.copyfile(grid_net, net)
+    script = (
+        "import sys\n"
+        "from crosslight.scenarios.base import DemandSpec\n"
+        "from crosslight.scenarios.registry import get_source\n"
+        f"get_source({str(net)!r}).materialise(DemandSpec(duration_s=300))\n"
+        "print('sumolib' in sys.modules)\n"
+    )
+    env = {**os.environ, "CROSSLIGHT_CACHE": str(tmp_path / "cache")}
+    imported = [
+        subprocess.run(
+            [sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True
+        ).stdout.split()[-1]
+        for _ in range(2)
+    ]
+    assert imported == ["True", "False"]  # built once, then read from the cache
+    assert len(list((tmp_path / "cache" / "network-models").glob("*.pickle"))) == 1

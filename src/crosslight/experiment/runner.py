@@ -68,6 +68,7 @@ from crosslight.model.right_of_way import SignalRightOfWay
 from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import NetworkModel
 from crosslight.scenarios.base import (
+    MODEL_CACHE,
     DemandSpec,
     PedRate,
     Scenario,
@@ -103,7 +104,6 @@ TRAIN_JSON = store.TRAIN_JSON
 # One simulated day at most: the demand profiles cover one day, and a run's per-step series
 # is held in memory (a longer --duration would grow it without bound).
 MAX_DURATION_S = 86_400
-MODEL_CACHE = "network-models"  # under the scenario cache: pickled intersection models
 
 
 @dataclass(frozen=True)

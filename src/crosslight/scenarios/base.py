@@ -112,6 +112,9 @@ class ScenarioSource(Protocol):
         ...
 
 
+MODEL_CACHE = "network-models"  # under the cache root: pickled intersection models
+
+
 def cache_root() -> Path:
     """Where generated scenarios live: ``$CROSSLIGHT_CACHE`` or ``~/.cache/crosslight``."""
     env = os.environ.get("CROSSLIGHT_CACHE")

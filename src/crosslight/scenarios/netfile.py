@@ -11,7 +11,14 @@ from pathlib import Path
 
 from crosslight.errors import NetworkError
 from crosslight.model.topology import NetworkModel
-from crosslight.scenarios.base import DemandSpec, Scenario, cache_root, files_key, params_key
+from crosslight.scenarios.base import (
+    MODEL_CACHE,
+    DemandSpec,
+    Scenario,
+    cache_root,
+    files_key,
+    params_key,
+)
 from crosslight.scenarios.demand import PEMS_I280, DemandWindow, slice_rates, write_demand
 from crosslight.scenarios.grid import REFERENCE, VEHICLE_EXPONENT
 
@@ -175,10 +182,12 @@ class NetFileSource:
         )
 
     def materialise(self, demand: DemandSpec) -> Scenario:
-        from crosslight.model.build import build_network_model
+        from crosslight.model.build import cached_network_model
 
         net = self.network()
-        model = build_network_model(net)  # validates: a readable net with traffic lights
+        # validates (a readable net with traffic lights), from the model cache the run reads
+        # too: no second parse of the network, nor sumolib's import, at every run's start
+        model = cached_network_model(net, cache_root() / MODEL_CACHE)
         peak = VEH_PER_HOUR_PER_SIGNAL * demand_size(model, net).worth * demand.scale
         rates = slice_rates(PEMS_I280, DemandWindow(7 * 3600, demand.duration_s), peak)
         distance = trip_min_distance_m(net)
