@@ -7,6 +7,7 @@ they made ``sumo-actuated`` a program that went from one ring phase straight to 
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -14,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from crosslight.model.build import build_network_model
+from crosslight.model.nema import CROSSING_CLEARANCE_S
 
 pytestmark = pytest.mark.integration
 
@@ -50,6 +52,15 @@ def test_the_program_is_the_cycle_the_rings_show(nema_net: Path) -> None:
         for before, after in zip(cycle, (*cycle[1:], cycle[0]), strict=True):
             for i in vehicle:
                 assert not (before.state[i] in "Gg" and after.state[i] in "rs"), (before, after)
+
+
+def test_a_phase_without_max_duration_runs_for_its_duration(nema_net: Path, tmp_path: Path) -> None:
+    bare = tmp_path / "bare.net.xml"
+    bare.write_text(re.sub(r' maxDur="[^"]*"', "", nema_net.read_text()))
+    cycle = build_network_model(bare)[build_network_model(bare).ids[0]].program
+    greens = {p.duration_s for p in cycle if p.is_green}
+    # netgenerate's NEMA durations (50 s with maxDur), and the WALKs' clearances
+    assert greens == {90.0, CROSSING_CLEARANCE_S}
 
 
 @pytest.mark.parametrize("controller", ["sumo-actuated", "sumo-static", "max-pressure"])

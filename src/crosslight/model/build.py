@@ -559,7 +559,9 @@ def _nema_program(
             name = int(p.name)
         except (TypeError, ValueError):
             return None
-        longest = float(p.maxDur) if float(p.maxDur) > 0 else float(p.duration)
+        longest = float(p.duration)  # a phase without maxDur runs for its duration at most
+        if p.maxDur is not None and float(p.maxDur) > 0:
+            longest = float(p.maxDur)
         yellow, red = clearances.get(name, (DEFAULT_YELLOW_S, DEFAULT_RED_S))
         phases.append(RingPhase(name, p.state, min(float(p.duration), longest), yellow, red))
     return nema_cycle(phases, program.getParams(), pedestrian)
