@@ -133,3 +133,39 @@ def test_vehicle_types_from_an_additional_file(tmp_path: Path) -> None:
     assert result.summary["veh_loaded"] == 6
     vehicles = result.trips[result.trips["kind"] == "vehicle"]
     assert len(vehicles) == 6 and set(vehicles["id"].str.rsplit(".", n=1).str[0]) == {"b"}
+
+
+def test_trips_between_zones_from_a_districts_file(tmp_path: Path) -> None:
+    """od2trips' kind of demand: trips from zone to zone (``fromTaz``), the zones in a file
+    of their own, which SUMO reads as an additional file (as a route file, it stops)."""
+    zones = tmp_path / "districts.taz.xml"
+    zones.write_text(
+        '<tazs><taz id="west" edges="A1B1"/><taz id="east" edges="B1C1"/></tazs>',
+        encoding="utf-8",
+    )
+    trips = tmp_path / "od.rou.xml"
+    trips.write_text(
+        '<routes><flow id="od" begin="0" end="120" number="6" fromTaz="west" toTaz="east"/>'
+        "</routes>",
+        encoding="utf-8",
+    )
+    result = crosslight.run("grid", "fixed-4", ped_rate="none", duration_s=240,
+                            routes=[zones, trips], out=tmp_path / "out")  # fmt: skip
+    assert result.summary["veh_loaded"] == 6
+    vehicles = result.trips[result.trips["kind"] == "vehicle"]
+    assert len(vehicles) == 6 and set(vehicles["id"].str.rsplit(".", n=1).str[0]) == {"od"}
+
+
+def test_trips_from_junction_to_junction(tmp_path: Path) -> None:
+    """Trips that start and end at junctions (``fromJunction``) run: SUMO is started with
+    ``--junction-taz``, without which it refuses them ("Source junction ... not known")."""
+    trips = tmp_path / "junctions.rou.xml"
+    trips.write_text(
+        '<routes><flow id="j" begin="0" end="120" number="6" fromJunction="A1" '
+        'toJunction="C1"/></routes>',
+        encoding="utf-8",
+    )
+    result = crosslight.run("grid", "fixed-4", ped_rate="none", duration_s=300,
+                            routes=[trips], out=tmp_path / "out")  # fmt: skip
+    assert result.summary["veh_loaded"] == 6
+    assert len(result.trips[result.trips["kind"] == "vehicle"]) == 6

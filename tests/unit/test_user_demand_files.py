@@ -128,6 +128,16 @@ def _written(path: Path, text: str) -> Path:
         ('<routes><flow id="f" begin="0" end="9" number="1" from="a" to="q"/></routes>', "'q'"),
         ('<routes><vType id="car"/></routes>', "hold no vehicle, trip or flow"),
         ('<routes><person id="p" depart="0"><walk edges="a"/></person></routes>', "only persons"),
+        (
+            '<routes><flow id="f" begin="0" end="9" number="1" fromTaz="w" toTaz="e"/></routes>',
+            r"zone 'w' \(flow 'f'\) is defined in none of r.rou.xml",
+        ),
+        (
+            '<additional><taz id="w" edges="a"/>'
+            '<flow id="f" begin="0" end="9" number="1" fromTaz="w" toTaz="w"/></additional>',
+            "defines zones .* and holds vehicles or persons too",
+        ),
+        ('<tazs><taz id="w" edges="a zz"/></tazs>', r"edge 'zz' \(taz 'w'\) is not in"),
     ],
 )
 def test_route_files_are_refused_before_work(tmp_path: Path, text: str, message: str) -> None:

@@ -446,6 +446,7 @@ class Day:
             # only the measured day's window stays open at the end: training days go on
             gui_quit_on_end=self.settings.gui_quit_on_end or self.out_dir is None,
             time_to_teleport_s=self.settings.time_to_teleport_s,
+            junction_taz=self.scenario.junction_taz,
         )
 
     def run(self) -> _Timeseries:

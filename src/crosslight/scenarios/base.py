@@ -61,6 +61,7 @@ class Scenario:
     net_file: Path
     route_files: tuple[Path, ...]
     additional_files: tuple[Path, ...] = ()
+    junction_taz: bool = False  # trips start or end at junctions (SUMO's --junction-taz)
     begin_s: int = 0
     duration_s: int = 5400
     demand: DemandSpec = field(default_factory=DemandSpec)

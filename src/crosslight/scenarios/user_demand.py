@@ -141,15 +141,18 @@ class UserDemandSource:
         key = params_key({"net": str(net), "demand": self.content_key()})
         folder = cache_root() / "user-demand" / key
         out = folder / f"{demand.ped_rate.value}-s{demand.seed}-d{demand.duration_s}"
-        routes, begin, has_persons = _materialise(net, out, self.demand, demand)
+        routes, begin, has_persons, zones = _materialise(net, out, self.demand, demand)
         peds = "persons from the route files" if has_persons else (
             f"pedestrians at {demand.ped_rate.value} ({demand.ped_rate.ratio:g} per vehicle)"
         )  # fmt: skip
         window = f"; from the first departure, {begin:,} s" if begin else ""
+        zone_files = tuple(p for p in routes if p in zones.files)  # SUMO reads <taz> there
         return Scenario(
             name=self.name,
             net_file=net,
-            route_files=routes,
+            route_files=tuple(p for p in routes if p not in zone_files),
+            additional_files=zone_files,
+            junction_taz=zones.junction_trips,
             begin_s=begin,
             duration_s=demand.duration_s,
             demand=demand,
@@ -163,6 +166,7 @@ class _Materialised(NamedTuple):
     route_files: tuple[Path, ...]
     begin_s: int  # the day's first second (window_begin)
     has_persons: bool  # the user's route files hold persons (then no pedestrians are made)
+    zones: _ZoneUse  # the files defining zones, and whether trips start at junctions
 
 
 def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> _Materialised:
@@ -171,13 +175,14 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> _M
     vehicles = out / "vehicles.rou.xml"
     pedestrians = out / "pedestrians.rou.xml"
 
-    def result(vehicle_times: list[float], person_times: list[float]) -> _Materialised:
+    def result(scan: _Scan) -> _Materialised:
         own = user.routes if user.routes else (vehicles,)
         files = (*own, *((pedestrians,) if pedestrians.exists() else ()))
-        return _Materialised(files, _begin_of(vehicle_times, spec.duration_s), bool(person_times))
+        begin = _begin_of(scan.vehicles, spec.duration_s)
+        return _Materialised(files, begin, bool(scan.persons), scan.zones)
 
     if cache_complete(out):
-        return result(*_scan_route_files(user.routes if user.routes else (vehicles,)))
+        return result(_scan_route_files(user.routes if user.routes else (vehicles,)))
     out.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=".gen-", dir=out.parent))
     give_default_folder_mode(work)
@@ -188,7 +193,8 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> _M
         else:
             vehicle_files = user.routes
         # the sampled vehicles of counts hold no person: persons only come from route files
-        vehicle_times, person_times = _scan_route_files(vehicle_files)
+        scan = _scan_route_files(vehicle_files)
+        vehicle_times, person_times = scan.vehicles, scan.persons
         if not vehicle_times:
             raise ConfigError(_no_vehicles(user, bool(person_times)))
         if spec.ped_rate.ratio > 0 and not person_times:
@@ -208,14 +214,15 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> _M
     finally:
         if work.exists():
             shutil.rmtree(work, ignore_errors=True)
-    return result(vehicle_times, person_times)
+    return result(scan)
 
 
-# what an <additional> file given as --routes may hold: demand, as SUMO's route files do
-# (SUMO loads such a file as route file, with a warning about its root element)
+# what an <additional> (or <tazs>) file given as --routes may hold: demand, as SUMO's route
+# files do (SUMO loads such a file as route file, with a warning about its root element), and
+# traffic assignment zones (a file defining some is given to SUMO as an additional file)
 _DEMAND_TAGS: Final = frozenset(
     {"vType", "vTypeDistribution", "route", "routeDistribution", "vehicle", "trip", "flow",
-     "person", "personFlow", "container", "containerFlow", "interval"}
+     "person", "personFlow", "container", "containerFlow", "interval", "taz"}
 )  # fmt: skip
 
 # the attributes of route-file elements that name edges (space-separated where several)
@@ -229,9 +236,9 @@ def check_route_files(net: Path, user: UserDemand | None) -> None:
     run would otherwise learn from SUMO's start (or from an empty day), one run at a time."""
     if user is None or not user.routes:
         return
-    vehicle_times, person_times = _scan_route_files(user.routes, net)
-    if not vehicle_times:
-        raise ConfigError(_no_vehicles(user, bool(person_times)))
+    scan = _scan_route_files(user.routes, net)
+    if not scan.vehicles:
+        raise ConfigError(_no_vehicles(user, bool(scan.persons)))
 
 
 def _edge_ids(net: Path) -> set[str]:
@@ -257,28 +264,34 @@ def _no_vehicles(user: UserDemand, has_persons: bool) -> str:
     )
 
 
-def _scan_route_files(
-    paths: Iterable[Path], net: Path | None = None
-) -> tuple[list[float], list[float]]:
+class _Scan(NamedTuple):
+    vehicles: list[float]  # departure times, flows expanded
+    persons: list[float]
+    zones: _ZoneUse  # traffic assignment zones and junction trips
+
+
+def _scan_route_files(paths: Iterable[Path], net: Path | None = None) -> _Scan:
     """The departure times of the vehicles and of the persons in ``paths``, flows expanded,
     in one reading of each file, which also refuses a file that is not readable XML or not
-    a SUMO ``<routes>`` file and, with ``net``, one naming an edge ``net`` does not have or
-    one out of departure order (:class:`_DepartOrder`)."""
+    a SUMO ``<routes>`` file and, with ``net``, one naming an edge ``net`` does not have,
+    one out of departure order (:class:`_DepartOrder`), or a vehicle type or zone no file
+    defines."""
     edges = _edge_ids(net) if net is not None else None
     vehicles: list[float] = []
     persons: list[float] = []
-    types = _TypeUse()
+    use = _DemandUse()
     files = list(paths)
     for path in files:
         try:
             _scan_route_file(
-                path, edges, net.name if net is not None else "", vehicles, persons, types
+                path, edges, net.name if net is not None else "", vehicles, persons, use
             )
         except ET.ParseError as exc:
             raise ConfigError(f"route file {path}: not readable XML ({exc})") from None
-    if net is not None:  # the check before any run: a type no file defines
-        types.check(files)
-    return vehicles, persons
+    if net is not None:  # the check before any run: a type or zone no file defines
+        use.types.check(files)
+        use.zones.check(files)
+    return _Scan(vehicles, persons, use.zones)
 
 
 # the vehicle types SUMO defines itself (a vehicle, person or container may name them)
@@ -350,13 +363,73 @@ class _DepartOrder:
             self.latest = (depart, what)
 
 
+_TAZ_REFERENCES: Final = ("fromTaz", "toTaz")
+_JUNCTION_REFERENCES: Final = ("fromJunction", "toJunction", "viaJunctions")
+
+
+@dataclass
+class _ZoneUse:
+    """Traffic assignment zones (``<taz>``, e.g. od2trips' districts) the files define and
+    the trips that name them, and whether a trip starts or ends at a junction
+    (``fromJunction``, which SUMO runs only with ``--junction-taz``)."""
+
+    defined: set[str] = field(default_factory=set)
+    files: list[Path] = field(default_factory=list)  # the files defining zones, in order
+    used: dict[str, tuple[Path, str]] = field(default_factory=dict)  # zone -> (file, owner)
+    junction_trips: bool = False
+    with_demand: set[Path] = field(default_factory=set)  # files holding vehicles or persons
+
+    def note(self, path: Path, elem: ET.Element) -> None:
+        if elem.tag == "taz":
+            self.defined.add(elem.get("id", ""))
+            if path not in self.files:
+                self.files.append(path)
+            return
+        if elem.tag in VEHICLE_TAGS or elem.tag in PERSON_TAGS:
+            self.with_demand.add(path)
+        for attribute in _TAZ_REFERENCES:
+            if zone := elem.get(attribute):
+                self.used.setdefault(zone, (path, f"{elem.tag} {elem.get('id')!r}"))
+        if any(elem.get(attribute) for attribute in _JUNCTION_REFERENCES):
+            self.junction_trips = True
+
+    def check(self, files: Sequence[Path]) -> None:
+        for path in self.files:
+            if path in self.with_demand:  # SUMO reads zones from an additional file
+                raise ConfigError(
+                    f"route file {path.name} defines zones (<taz>) and holds vehicles or "
+                    "persons too: give the zones in a file of their own "
+                    "(--routes districts.taz.xml,trips.rou.xml)"
+                )
+        for zone, (path, owner) in self.used.items():
+            if zone not in self.defined:
+                names = ", ".join(p.name for p in files)
+                raise ConfigError(
+                    f"route file {path.name}: zone {zone!r} ({owner}) is defined in none of "
+                    f"{names}: give the file with its <taz> elements too "
+                    "(--routes districts.taz.xml,trips.rou.xml)"
+                )
+
+
+@dataclass
+class _DemandUse:
+    """What the route files define and name: vehicle types and zones."""
+
+    types: _TypeUse = field(default_factory=_TypeUse)
+    zones: _ZoneUse = field(default_factory=_ZoneUse)
+
+    def note(self, path: Path, elem: ET.Element) -> None:
+        self.types.note(path, elem)
+        self.zones.note(path, elem)
+
+
 def _scan_route_file(
     path: Path,
     edges: set[str] | None,  # the network's, to check the file's edges against (None: no check)
     net_name: str,
     vehicles: list[float],
     persons: list[float],
-    types: _TypeUse,
+    use: _DemandUse,
 ) -> None:
     owner = ""  # the vehicle, person or route an element belongs to, for the message
     root: str | None = None
@@ -367,11 +440,11 @@ def _scan_route_file(
             depth += 1
             if root is None:
                 root = elem.tag
-                if root not in ("routes", "additional"):
+                if root not in ("routes", "additional", "tazs"):
                     raise ConfigError(
                         f"route file {path}: expected a SUMO <routes> file, found <{elem.tag}>"
                     )
-            elif root == "additional" and depth == 2 and elem.tag not in _DEMAND_TAGS:
+            elif root != "routes" and depth == 2 and elem.tag not in _DEMAND_TAGS:
                 raise ConfigError(
                     f"route file {path}: <{elem.tag}> is not demand; --routes files are loaded "
                     "as SUMO route files (vehicle types, routes, vehicles and persons): give "
@@ -379,7 +452,7 @@ def _scan_route_file(
                 )
             if elem.get("id"):
                 owner = f" ({elem.tag} {elem.get('id')!r})"
-            types.note(path, elem)
+            use.note(path, elem)
             if depth == 2 and order is not None:
                 order.note(elem)
             continue
@@ -404,13 +477,13 @@ def window_begin(route_files: Iterable[Path], duration_s: int) -> int:
     """The simulated day's first second: 0, unless no vehicle of ``route_files`` departs
     in ``[0, duration_s)`` and one departs later; then the first vehicle's departure, in
     whole seconds (route files written in seconds of the day: 7:00 is 25,200 s)."""
-    return _begin_of(_scan_route_files(route_files)[0], duration_s)
+    return _begin_of(_scan_route_files(route_files).vehicles, duration_s)
 
 
 def vehicle_rates(route_files: Iterable[Path], duration_s: int, begin_s: int = 0) -> list[float]:
     """Vehicle departures per hour in each 15-minute slice of ``[begin_s, begin_s +
     duration_s)``."""
-    return _rates_of(_scan_route_files(route_files)[0], duration_s, begin_s)
+    return _rates_of(_scan_route_files(route_files).vehicles, duration_s, begin_s)
 
 
 def _begin_of(vehicle_times: list[float], duration_s: int) -> int:

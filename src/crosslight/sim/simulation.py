@@ -57,6 +57,7 @@ class SimConfig:
     gui_delay_ms: float = 0.0  # sumo-gui --delay: pause between steps, so one can watch
     gui_quit_on_end: bool = False  # sumo-gui --quit-on-end: by default the window stays open
     time_to_teleport_s: int = 300
+    junction_taz: bool = False  # --junction-taz: trips may start and end at junctions
     extra_args: tuple[str, ...] = field(default_factory=tuple)
 
     def command(self, out_as: Path | None = None) -> list[str]:
@@ -78,6 +79,8 @@ class SimConfig:
         ]  # fmt: skip
         if self.route_files:
             cmd += ["--route-files", ",".join(str(p) for p in self.route_files)]
+        if self.junction_taz:
+            cmd += ["--junction-taz", "true"]
         if self.additional_files:
             told = [self._told(p, out_as) for p in self.additional_files]
             cmd += ["--additional-files", ",".join(str(p) for p in told)]
