@@ -149,6 +149,11 @@ PERSON = '<person id="p" depart="0"><walk from="A0B0" to="B0A0"/></person>'
 VTYPE_ONLY = '<routes><vType id="car"/></routes>'
 ELSEWHERE = '<routes><vehicle id="v1" depart="0"><route edges="A1B1 Nowhere1"/></vehicle></routes>'
 PLAIN_COMPARE = ["compare", "--scenario"]
+# a stop on A1B1's sidewalk (lane 0): SUMO's error when the flow's vehicle is inserted
+BAD_STOP = (
+    '<routes><flow id="b" begin="0" end="60" number="1" from="A1B1" to="B1C1">'
+    '<stop lane="A1B1_0" endPos="40" duration="5"/></flow></routes>'
+)
 # SUMO would drop v2 (it departs before v1, above it in the file) without a word
 UNSORTED = (
     '<routes><vehicle id="v1" depart="20"><route edges="A1B1"/></vehicle>'
@@ -319,6 +324,17 @@ CASES: dict[str, tuple[Args, str]] = {
     "run-routes-out-of-departure-order": (
         lambda p: [*RUN, "--routes", p.file("late.rou.xml", UNSORTED), *_out(p)],
         "sort it by departure time",
+    ),
+    "run-routes-stop-on-a-sidewalk": (  # SUMO stops during the run, not at its start
+        lambda p: [
+            *RUN,
+            "--ped-rate",
+            "none",
+            "--routes",
+            p.file("bus.rou.xml", BAD_STOP),
+            *_out(p),
+        ],
+        "SUMO stopped the simulation at t = 1 s",
     ),
     "run-routes-without-vehicles": (
         lambda p: [*RUN, "--routes", p.file("t.rou.xml", VTYPE_ONLY), *_out(p)],

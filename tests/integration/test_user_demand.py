@@ -169,3 +169,28 @@ def test_trips_from_junction_to_junction(tmp_path: Path) -> None:
                             routes=[trips], out=tmp_path / "out")  # fmt: skip
     assert result.summary["veh_loaded"] == 6
     assert len(result.trips[result.trips["kind"] == "vehicle"]) == 6
+
+
+def test_buses_stop_at_stops_from_an_additional_file(tmp_path: Path) -> None:
+    """Bus stops and parking areas are read by SUMO from additional files only: given among
+    the route files, their file is handed to SUMO as one."""
+    stops = tmp_path / "stops.add.xml"
+    stops.write_text(
+        '<additional><busStop id="s1" lane="A1B1_1" startPos="20" endPos="60"/>'
+        '<parkingArea id="p1" lane="B1C1_1" startPos="10" endPos="60" roadsideCapacity="5"/>'
+        "</additional>",
+        encoding="utf-8",
+    )
+    buses = tmp_path / "buses.rou.xml"
+    buses.write_text(
+        '<routes><vType id="bus" vClass="bus" length="12"/>'
+        '<flow id="b" type="bus" begin="0" end="120" number="5" from="A1B1" to="B1C1">'
+        '<stop busStop="s1" duration="15"/><stop parkingArea="p1" duration="20"/></flow>'
+        "</routes>",
+        encoding="utf-8",
+    )
+    result = crosslight.run("grid", "fixed-4", ped_rate="none", duration_s=400,
+                            routes=[stops, buses], out=tmp_path / "out")  # fmt: skip
+    assert result.summary["veh_loaded"] == 5
+    tripinfo = (result.folder / "tripinfo.xml").read_text()
+    assert tripinfo.count('stopTime="35.00"') == 5  # 15 s at the stop, 20 s parked

@@ -146,7 +146,7 @@ class UserDemandSource:
             f"pedestrians at {demand.ped_rate.value} ({demand.ped_rate.ratio:g} per vehicle)"
         )  # fmt: skip
         window = f"; from the first departure, {begin:,} s" if begin else ""
-        zone_files = tuple(p for p in routes if p in zones.files)  # SUMO reads <taz> there
+        zone_files = tuple(p for p in routes if p in zones.files)  # SUMO reads places there
         return Scenario(
             name=self.name,
             net_file=net,
@@ -217,12 +217,18 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> _M
     return result(scan)
 
 
+# what SUMO reads only from an additional file: zones and the places vehicles stop at
+_PLACE_TAGS: Final = frozenset(
+    {"taz", "busStop", "trainStop", "containerStop", "parkingArea", "chargingStation"}
+)
+
+
 # what an <additional> (or <tazs>) file given as --routes may hold: demand, as SUMO's route
 # files do (SUMO loads such a file as route file, with a warning about its root element), and
-# traffic assignment zones (a file defining some is given to SUMO as an additional file)
+# the places of _PLACE_TAGS (a file defining some is given to SUMO as an additional file)
 _DEMAND_TAGS: Final = frozenset(
     {"vType", "vTypeDistribution", "route", "routeDistribution", "vehicle", "trip", "flow",
-     "person", "personFlow", "container", "containerFlow", "interval", "taz"}
+     "person", "personFlow", "container", "containerFlow", "interval", *_PLACE_TAGS}
 )  # fmt: skip
 
 # the attributes of route-file elements that name edges (space-separated where several)
@@ -370,18 +376,20 @@ _JUNCTION_REFERENCES: Final = ("fromJunction", "toJunction", "viaJunctions")
 @dataclass
 class _ZoneUse:
     """Traffic assignment zones (``<taz>``, e.g. od2trips' districts) the files define and
-    the trips that name them, and whether a trip starts or ends at a junction
-    (``fromJunction``, which SUMO runs only with ``--junction-taz``)."""
+    the trips that name them, the files that define places SUMO reads only from additional
+    files (zones, bus stops, parking areas, charging stations), and whether a trip starts or
+    ends at a junction (``fromJunction``, which SUMO runs only with ``--junction-taz``)."""
 
     defined: set[str] = field(default_factory=set)
-    files: list[Path] = field(default_factory=list)  # the files defining zones, in order
+    files: list[Path] = field(default_factory=list)  # the files defining places, in order
     used: dict[str, tuple[Path, str]] = field(default_factory=dict)  # zone -> (file, owner)
     junction_trips: bool = False
     with_demand: set[Path] = field(default_factory=set)  # files holding vehicles or persons
 
     def note(self, path: Path, elem: ET.Element) -> None:
-        if elem.tag == "taz":
-            self.defined.add(elem.get("id", ""))
+        if elem.tag in _PLACE_TAGS:
+            if elem.tag == "taz":
+                self.defined.add(elem.get("id", ""))
             if path not in self.files:
                 self.files.append(path)
             return
@@ -397,9 +405,10 @@ class _ZoneUse:
         for path in self.files:
             if path in self.with_demand:  # SUMO reads zones from an additional file
                 raise ConfigError(
-                    f"route file {path.name} defines zones (<taz>) and holds vehicles or "
-                    "persons too: give the zones in a file of their own "
-                    "(--routes districts.taz.xml,trips.rou.xml)"
+                    f"route file {path.name} defines places SUMO reads from an additional "
+                    "file (zones, stops, parking areas) and holds vehicles or persons too: "
+                    "give the places in a file of their own "
+                    "(--routes stops.add.xml,trips.rou.xml)"
                 )
         for zone, (path, owner) in self.used.items():
             if zone not in self.defined:

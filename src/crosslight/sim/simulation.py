@@ -280,7 +280,10 @@ class Simulation:
 
     # -- time --------------------------------------------------------------------------------
     def step(self) -> None:
-        self.conn.simulationStep()
+        try:
+            self.conn.simulationStep()
+        except Exception as exc:  # SUMO stops on what it cannot simulate (a bad stop, ...)
+            raise _stopped(exc, self.time) from None
 
     @property
     def time(self) -> float:
@@ -392,7 +395,10 @@ class LibsumoSimulation(Simulation):
         return self
 
     def step(self) -> None:
-        self.conn.simulationStep()
+        try:
+            self.conn.simulationStep()
+        except Exception as exc:  # SUMO stops on what it cannot simulate (a bad stop, ...)
+            raise _stopped(exc, self._now + self.config.step_length_s) from None
         self._now = float(self._get_time())
 
     def is_done(self) -> bool:
@@ -465,6 +471,18 @@ class LibsumoSimulation(Simulation):
         """Person ids on every watched edge (libsumo's getter already returns tuples)."""
         edges = self._watched_edges
         return dict(zip(edges, map(self._edge_persons, edges), strict=True))
+
+
+def _stopped(exc: Exception, time: float) -> CrosslightError:
+    """SUMO's error in a step as one line: what SUMO said, when, and where to look. SUMO
+    reads vehicles, stops and routes as they come due, so a demand file's error can stop a
+    run that started well."""
+    message = str(exc).strip().splitlines()
+    said = message[0] if message else type(exc).__name__
+    return CrosslightError(
+        f"SUMO stopped the simulation at t = {time:g} s: {said} (check the route and "
+        "additional files for what SUMO names)"
+    )
 
 
 class TraciSimulation(Simulation):
