@@ -120,7 +120,11 @@ def _written(path: Path, text: str) -> Path:
         ("<routes><vehicle", "not readable XML"),
         ("<net/>", r"expected a SUMO <routes> file, found <net>"),
         ("<additional/>", "hold no vehicle, trip or flow"),  # read as SUMO reads it
-        ('<additional><busStop id="s" lane="a_0"/></additional>', "<busStop> is not demand"),
+        (
+            '<additional><inductionLoop id="d" lane="a_0" pos="1" period="60" file="NUL"/>'
+            "</additional>",
+            "<inductionLoop> is not demand",
+        ),
         (
             '<routes><vehicle id="v" depart="0"><route edges="a zz"/></vehicle></routes>',
             r"edge 'zz' \(vehicle 'v'\) is not in the network n.net.xml",
@@ -135,7 +139,7 @@ def _written(path: Path, text: str) -> Path:
         (
             '<additional><taz id="w" edges="a"/>'
             '<flow id="f" begin="0" end="9" number="1" fromTaz="w" toTaz="w"/></additional>',
-            "defines zones .* and holds vehicles or persons too",
+            "defines places SUMO reads from an additional file .* and holds vehicles",
         ),
         ('<tazs><taz id="w" edges="a zz"/></tazs>', r"edge 'zz' \(taz 'w'\) is not in"),
     ],
