@@ -194,3 +194,34 @@ def test_buses_stop_at_stops_from_an_additional_file(tmp_path: Path) -> None:
     assert result.summary["veh_loaded"] == 5
     tripinfo = (result.folder / "tripinfo.xml").read_text()
     assert tripinfo.count('stopTime="35.00"') == 5  # 15 s at the stop, 20 s parked
+
+
+def test_a_person_riding_a_bus_waits_only_on_foot(tmp_path: Path) -> None:
+    """A person who walks to a stop, rides a bus line and walks on: the pedestrian waiting
+    the report gives is that of the walks (crosswalks, junctions), not the wait for the bus
+    that SUMO's personinfo total includes."""
+    import xml.etree.ElementTree as ET
+
+    stops = tmp_path / "stops.add.xml"
+    stops.write_text(
+        '<additional><busStop id="s1" lane="A1B1_1" startPos="20" endPos="60"/>'
+        '<busStop id="s2" lane="B1C1_1" startPos="20" endPos="60"/></additional>',
+        encoding="utf-8",
+    )
+    line = tmp_path / "line.rou.xml"
+    line.write_text(
+        '<routes><vType id="bus" vClass="bus" length="12"/>'
+        '<flow id="line7" type="bus" line="7" begin="0" end="600" period="60" from="A1B1" '
+        'to="B1C1"><stop busStop="s1" duration="15"/><stop busStop="s2" duration="10"/></flow>'
+        '<flow id="cars" begin="0" end="600" number="60" from="A1B1" to="B1C1"/>'
+        '<person id="rider" depart="10"><walk from="A1B1" busStop="s1"/>'
+        '<ride busStop="s2" lines="7"/><walk to="C1C2"/></person></routes>',
+        encoding="utf-8",
+    )
+    result = crosslight.run("grid", "fixed-4", duration_s=600, routes=[stops, line],
+                            out=tmp_path / "out")  # fmt: skip
+    (info,) = ET.parse(result.folder / "tripinfo.xml").getroot().iter("personinfo")
+    on_foot = sum(float(w.get("waitingTime", "0")) for w in info.iter("walk"))
+    (ride,) = info.iter("ride")
+    assert float(ride.get("waitingTime", "0")) > 0  # the bus came later than the rider
+    assert result.summary["ped_wait_mean_s"] == on_foot < float(info.get("waitingTime", "0"))

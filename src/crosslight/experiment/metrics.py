@@ -25,7 +25,9 @@ Vehicle delay (RESCO's definition, see docs/benchmarks.md)
 
 Pedestrian waiting and travel time (Fig. 5)
     SUMO 1.28 writes ``waitingTime`` on ``personinfo`` (the sum over its stages, also for
-    unfinished persons, whose ``timeLoss`` it leaves at 0): that is a person's waiting time.
+    unfinished persons, whose ``timeLoss`` it leaves at 0): that is a person's waiting time,
+    except for a person who also rides (a bus line of the user's routes): then the sum over
+    the walks alone (:func:`person_on_foot`), not the wait for the ride.
     Travel time is ``personinfo`` ``duration``, or end − depart for a person still walking
     (SUMO writes ``duration="-1"`` then; its ``pedestrianStatistics`` average includes those -1
     values, so we do not use it). Persons always depart on time, so all are in tripinfo.
@@ -247,7 +249,7 @@ def read_tripinfo(path: Path, end_s: float) -> tuple[VehicleTotals, PersonTotals
             duration = _attr(elem, "duration")
             ped["count"] += 1
             ped["arrived"] += duration >= 0
-            ped["wait"] += _attr(elem, "waitingTime")
+            ped["wait"] += person_on_foot(elem, "waitingTime")
             ped["travel"] += duration if duration >= 0 else end_s - _attr(elem, "depart")
     vehicles = VehicleTotals(
         inserted=int(veh["inserted"]),
@@ -355,6 +357,31 @@ def _never_inserted_delay(stats: SumoStatistics, vehicles: VehicleTotals) -> flo
     if stats.depart_delay_waiting_s is not None and stats.depart_delay_waiting_s >= 0:
         return stats.depart_delay_waiting_s * stats.veh_waiting
     return 0.0
+
+
+def person_on_foot(personinfo: ET.Element, name: str) -> float:
+    """A person's ``waitingTime`` or ``timeLoss`` on foot, where the signals act: the
+    ``personinfo`` total (the sum over its walks), or, for a person who also rides (a bus, a
+    taxi) or stops, the sum over the walks alone, not the wait for the ride (a walk not
+    begun by the end has none)."""
+    stages = list(personinfo)
+    walks = [stage for stage in stages if stage.tag == "walk"]
+    if len(walks) == len(stages):
+        value = personinfo.get(name)
+        try:
+            return float(value) if value is not None else math.nan
+        except ValueError:
+            return math.nan
+    total = 0.0
+    for walk in walks:
+        value = walk.get(name)
+        if value is None:
+            continue  # a walk not begun by the end
+        try:
+            total += float(value)
+        except ValueError:
+            continue
+    return total
 
 
 def _iter_elements(path: Path, tags: set[str]) -> Iterator[ET.Element]:
