@@ -10,7 +10,7 @@ import math
 import signal
 import sys
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.console import Console
@@ -27,6 +27,9 @@ from crosslight.cli_options import (
     with_controller_options,
 )
 from crosslight.errors import ConfigError, CrosslightError, Stopped
+
+if TYPE_CHECKING:
+    from crosslight.model.build import NetworkFeatures
 
 app = typer.Typer(
     name="crosslight",
@@ -76,7 +79,7 @@ def scenario_show(
     action set each one gets, with the reason where it differs from the one asked for."""
     from crosslight.control.actions import build_action_set
     from crosslight.control.options import parse_actions
-    from crosslight.model.build import build_network_model
+    from crosslight.model.build import build_network_model, network_features
     from crosslight.scenarios.netfile import NetFileSource
     from crosslight.scenarios.registry import get_source
 
@@ -89,6 +92,8 @@ def scenario_show(
         console.print(source.demand_summary(model), soft_wrap=True, markup=False, highlight=False)
     if any(model[t].lefthand for t in model.ids):
         console.print("traffic drives on the left: the right turn crosses the oncoming traffic")
+    for line in _feature_lines(network_features(source.network())):
+        console.print(line, soft_wrap=True, markup=False, highlight=False)
     console.print(f"network: {source.network()}", soft_wrap=True, markup=False)
     table = Table("id", "shape", "approaches (from: lanes, turns, upstream)", "crosswalks",
                   "neighbours")  # fmt: skip
@@ -113,6 +118,26 @@ def scenario_show(
             f"  {tls_id}: {action_set.name}, {len(action_set)} actions ({names}){why}",
             soft_wrap=True, markup=False, highlight=False,
         )  # fmt: skip
+
+
+def _feature_lines(features: NetworkFeatures) -> list[str]:
+    """``scenario show``'s lines on what the network has that crosslight reads its own way."""
+    lines = []
+    if features.rail_lights:
+        lines.append(
+            f"rail signals and level crossings: {features.rail_lights}, left to SUMO (it "
+            "drives them from the trains)"
+        )
+    if features.nema_programs:
+        lines.append(
+            f"NEMA programs: {features.nema_programs}, read as the cycle their two rings show"
+        )
+    if not features.internal_links:
+        lines.append(
+            "built without internal links: the signal monitor finds each link's "
+            "right-of-way row by its incoming lane"
+        )
+    return lines
 
 
 def _register_commands(argv: list[str]) -> None:

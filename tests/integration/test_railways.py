@@ -82,6 +82,19 @@ def test_sumolib_lists_the_rail_signals_and_the_model_leaves_them_out(rail_net: 
     assert all(approach.upstream != "R" for approach in inter.approaches)
 
 
+def test_scenario_show_says_the_railway_is_left_to_sumo(rail_net: Path) -> None:
+    from crosslight.model.build import NetworkFeatures, network_features
+
+    assert network_features(rail_net) == NetworkFeatures(3, 0, True)
+    shown = subprocess.run(
+        [sys.executable, "-m", "crosslight.cli", "scenario", "show", str(rail_net)],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert shown.returncode == 0, shown.stderr
+    assert "rail signals and level crossings: 3, left to SUMO" in shown.stdout
+    assert "signalised intersections: 1" in shown.stdout
+
+
 def test_a_network_whose_only_lights_are_on_the_railway_is_refused(tmp_path: Path) -> None:
     net = _rail_net(tmp_path, signal="priority")
     with pytest.raises(NetworkError, match=r"no traffic lights .*rail signals or level crossings"):

@@ -189,6 +189,39 @@ def test_a_bigger_networks_demand_grows_with_its_entries_as_the_grids_does(
     assert demand_size(model, net) == DemandSize(size * size, entries, worth)
 
 
+@pytest.mark.parametrize("extra", [(), ("--turn-lanes", "1"), ("--no-turnarounds", "true")])
+def test_the_entries_are_found_behind_the_nodes_that_start_turn_lanes(
+    tmp_path: Path, extra: tuple[str, ...]
+) -> None:
+    """netgenerate's ``--turn-lanes`` splits every road into the junction at the turn lanes'
+    start: there a dead end's road in and its road out lead to different nodes, and the
+    entries were 0 (the demand then went uncapped, as before the entries counted)."""
+    from crosslight.scenarios.netfile import fringe_entries
+
+    net = tmp_path / "g3.net.xml"
+    subprocess.run(
+        [str(Path(sys.executable).with_name("netgenerate")), "--grid", "--grid.number", "3",
+         "--grid.attach-length", "100", "-j", "traffic_light", *extra, "-o", str(net)],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    assert fringe_entries(net) == 12
+
+
+def test_scenario_show_names_what_the_network_has(tmp_path: Path) -> None:
+    """NEMA programs and a network without internal links get a line each."""
+    nets = {
+        "NEMA programs: 4, read as the cycle their two rings show": (
+            "--tls.default-type", "NEMA", "-L", "2", "--turn-lanes", "1"),
+        "built without internal links": ("--no-internal-links", "true"),
+    }  # fmt: skip
+    for k, (line, extra) in enumerate(nets.items()):
+        net = _netgenerate(tmp_path / f"n{k}.net.xml", *extra)
+        shown = _crosslight("scenario", "show", str(net))
+        assert shown.returncode == 0, shown.stderr
+        assert any(x.startswith(line) for x in shown.stdout.splitlines()), shown.stdout
+        assert "rail signals" not in shown.stdout
+
+
 def test_scenario_show_says_how_the_random_demand_is_sized(walkable: Path) -> None:
     shown = _crosslight("scenario", "show", str(walkable))
     assert shown.returncode == 0, shown.stderr

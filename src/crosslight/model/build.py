@@ -15,7 +15,7 @@ import pickle
 import xml.etree.ElementTree as ET
 from collections import defaultdict, deque
 from collections.abc import Iterable, Mapping
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -146,6 +146,34 @@ def build_network_model(
 
 def _replace_neighbours(inter: Intersection, neighbours: tuple[str, ...]) -> Intersection:
     return replace(inter, neighbours=neighbours)
+
+
+@dataclass(frozen=True)
+class NetworkFeatures:
+    """What a network has that changes how crosslight reads it (``scenario show``)."""
+
+    rail_lights: int  # rail signals and level crossings: SUMO drives them, crosslight not
+    nema_programs: int  # traffic lights whose program is NEMA dual-ring logic
+    internal_links: bool  # False: built with netconvert --no-internal-links
+
+
+def network_features(net_file: Path) -> NetworkFeatures:
+    """The :class:`NetworkFeatures` of ``net_file``, in one reading of it."""
+    rail = nema = signals = with_internal = 0
+    for _event, elem in ET.iterparse(net_file):
+        tag = elem.tag
+        if tag == "junction":
+            kind = elem.get("type", "")
+            if kind in ("rail_signal", "rail_crossing"):
+                rail += 1
+            elif kind.startswith("traffic_light"):
+                signals += 1
+                with_internal += bool((elem.get("intLanes") or "").strip())
+        elif tag == "tlLogic" and elem.get("type") == "NEMA":
+            nema += 1
+        if tag in ("edge", "junction", "tlLogic", "connection"):
+            elem.clear()
+    return NetworkFeatures(rail, nema, signals == 0 or with_internal > 0)
 
 
 def _is_lefthand(net_file: Path) -> bool:

@@ -47,24 +47,36 @@ def trip_min_distance_m(net: Path) -> float:
 
 
 def fringe_entries(net: Path) -> int:
-    """Roads by which vehicles enter the network from outside: edges leaving a dead end (a
-    node whose roads all lead to one neighbour, e.g. the far end of a road cut by the map's
-    edge), whatever its junction type (netgenerate's ``-j traffic_light`` signalises those
-    too). Read from the network's plain edges (no internal, crossing or walking area)."""
+    """Roads by which vehicles enter the network from outside: edges leaving a node that no
+    vehicle passes through (a dead end, e.g. the far end of a road cut by the map's edge:
+    at most a turnaround leads on from it), whatever its junction type (netgenerate's ``-j
+    traffic_light`` signalises those too). Read from the network's plain edges and their
+    connections (no internal, crossing or walking area). A node that only splits a road
+    (netgenerate's ``--turn-lanes`` starts the turn lanes at one) is passed through, so
+    it does not hide the dead end behind it."""
     import xml.etree.ElementTree as ET
 
-    neighbours: dict[str, set[str]] = {}
-    edges: list[str] = []  # the from-node of each plain edge
+    edge_to: dict[str, str] = {}  # a plain edge -> the node it leads into
+    starts: list[str] = []  # the from-node of each plain edge
+    passed: set[str] = set()  # nodes some connection leads through, turnarounds aside
+    through: list[tuple[str, str]] = []  # (from edge, dir) of each plain connection
     for _, element in ET.iterparse(net, events=("end",)):
-        if element.tag == "edge" and element.get("function") is None:
+        tag = element.tag
+        if tag == "edge" and element.get("function") is None:
             start, end = element.get("from"), element.get("to")
             if start is not None and end is not None and start != end:
-                neighbours.setdefault(start, set()).add(end)
-                neighbours.setdefault(end, set()).add(start)
-                edges.append(start)
-        if element.tag in ("edge", "junction", "connection"):
+                edge_to[element.get("id", "")] = end
+                starts.append(start)
+        elif tag == "connection":
+            frm, to = element.get("from", ""), element.get("to", "")
+            if not frm.startswith(":") and not to.startswith(":"):
+                through.append((frm, element.get("dir", "")))
+        if tag in ("edge", "junction", "connection"):
             element.clear()
-    return sum(1 for start in edges if len(neighbours[start]) == 1)
+    for frm, direction in through:
+        if direction != "t" and frm in edge_to:
+            passed.add(edge_to[frm])
+    return sum(1 for start in starts if start not in passed)
 
 
 @dataclass(frozen=True)
