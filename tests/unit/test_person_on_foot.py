@@ -16,10 +16,15 @@ RIDER = """<personinfo id="rider" depart="10.00" duration="337.00" waitingTime="
 </personinfo>"""  # SUMO 1.28's tripinfo for a person who walks, rides line 7, walks
 
 
+def _on_foot(personinfo: ET.Element, name: str) -> float:
+    """As the metrics call it: with the personinfo's own total."""
+    return person_on_foot(personinfo, name, float(personinfo.get(name, "nan")))
+
+
 def test_a_rider_waits_on_foot_only_at_the_walks() -> None:
     rider = ET.fromstring(RIDER)
-    assert person_on_foot(rider, "waitingTime") == 16.0  # not 56: 40 s were for the bus
-    assert math.isclose(person_on_foot(rider, "timeLoss"), 3.64 + 39.98)
+    assert _on_foot(rider, "waitingTime") == 16.0  # not 56: 40 s were for the bus
+    assert math.isclose(_on_foot(rider, "timeLoss"), 3.64 + 39.98)
 
 
 def test_a_walker_keeps_the_personinfo_total() -> None:
@@ -27,8 +32,8 @@ def test_a_walker_keeps_the_personinfo_total() -> None:
         '<personinfo id="p" waitingTime="12.50" timeLoss="20.00">'
         '<walk waitingTime="12.00" timeLoss="19.90"/></personinfo>'
     )
-    assert person_on_foot(walker, "waitingTime") == 12.5  # SUMO's own total, unchanged
-    assert person_on_foot(walker, "timeLoss") == 20.0
+    assert _on_foot(walker, "waitingTime") == 12.5  # SUMO's own total, unchanged
+    assert _on_foot(walker, "timeLoss") == 20.0
 
 
 def test_a_walk_not_begun_by_the_end_counts_nothing() -> None:
@@ -36,4 +41,4 @@ def test_a_walk_not_begun_by_the_end_counts_nothing() -> None:
         '<personinfo id="r" waitingTime="70.00"><walk waitingTime="5.00"/>'
         '<ride waitingTime="65.00"/><walk/></personinfo>'
     )
-    assert person_on_foot(rider, "waitingTime") == 5.0
+    assert _on_foot(rider, "waitingTime") == 5.0

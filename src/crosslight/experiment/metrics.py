@@ -249,7 +249,7 @@ def read_tripinfo(path: Path, end_s: float) -> tuple[VehicleTotals, PersonTotals
             duration = _attr(elem, "duration")
             ped["count"] += 1
             ped["arrived"] += duration >= 0
-            ped["wait"] += person_on_foot(elem, "waitingTime")
+            ped["wait"] += person_on_foot(elem, "waitingTime", _attr(elem, "waitingTime"))
             ped["travel"] += duration if duration >= 0 else end_s - _attr(elem, "depart")
     vehicles = VehicleTotals(
         inserted=int(veh["inserted"]),
@@ -359,29 +359,15 @@ def _never_inserted_delay(stats: SumoStatistics, vehicles: VehicleTotals) -> flo
     return 0.0
 
 
-def person_on_foot(personinfo: ET.Element, name: str) -> float:
-    """A person's ``waitingTime`` or ``timeLoss`` on foot, where the signals act: the
-    ``personinfo`` total (the sum over its walks), or, for a person who also rides (a bus, a
-    taxi) or stops, the sum over the walks alone, not the wait for the ride (a walk not
-    begun by the end has none)."""
-    stages = list(personinfo)
-    walks = [stage for stage in stages if stage.tag == "walk"]
-    if len(walks) == len(stages):
-        value = personinfo.get(name)
-        try:
-            return float(value) if value is not None else math.nan
-        except ValueError:
-            return math.nan
-    total = 0.0
-    for walk in walks:
-        value = walk.get(name)
-        if value is None:
-            continue  # a walk not begun by the end
-        try:
-            total += float(value)
-        except ValueError:
-            continue
-    return total
+def person_on_foot(personinfo: ET.Element, name: str, total: float) -> float:
+    """A person's ``waitingTime`` or ``timeLoss`` on foot, where the signals act: ``total``
+    (the caller's reading of the ``personinfo`` value, the sum over its stages) for a person
+    who only walks; for one who also rides (a bus, a taxi) or stops, the sum over the walks
+    alone, not the wait for the ride (a walk not begun by the end has none)."""
+    walks = personinfo.findall("walk")
+    if len(walks) == len(personinfo):
+        return total
+    return sum(_attr(walk, name) for walk in walks)
 
 
 def _iter_elements(path: Path, tags: set[str]) -> Iterator[ET.Element]:

@@ -68,8 +68,8 @@ def read_trips(tripinfo: Path, end_s: float | None = None) -> pd.DataFrame:
                 "duration_s": duration if finished else (
                     end_s - depart if end_s is not None else math.nan
                 ),
-                "waiting_s": person_on_foot(elem, "waitingTime"),
-                "time_loss_s": person_on_foot(elem, "timeLoss"),
+                "waiting_s": person_on_foot(elem, "waitingTime", _num(elem, "waitingTime")),
+                "time_loss_s": person_on_foot(elem, "timeLoss", _num(elem, "timeLoss")),
                 "depart_delay_s": math.nan,
                 "route_length_m": sum(lengths) if lengths and min(lengths) >= 0 else math.nan,
                 "finished": finished, "co2_mg": math.nan, "fuel_mg": math.nan,
