@@ -336,6 +336,19 @@ CASES: dict[str, tuple[Args, str]] = {
         ],
         "SUMO stopped the simulation at t = 1 s",
     ),
+    "run-routes-stop-on-a-sidewalk-traci": (  # the socket is closed by then: no time asked
+        lambda p: [
+            *RUN,
+            "--ped-rate",
+            "none",
+            "--backend",
+            "traci",
+            "--routes",
+            p.file("bus.rou.xml", BAD_STOP),
+            *_out(p),
+        ],
+        "SUMO stopped the simulation",
+    ),
     "run-routes-without-vehicles": (
         lambda p: [*RUN, "--routes", p.file("t.rou.xml", VTYPE_ONLY), *_out(p)],
         "hold no vehicle",

@@ -218,10 +218,7 @@ class Simulation:
                 self._conn = api
         except Exception as exc:  # SUMO reports bad inputs as a generic exception
             self._drop_out_alias()
-            message = str(exc).strip().splitlines()
-            raise CrosslightError(
-                f"SUMO could not start: {message[0] if message else type(exc).__name__}"
-            ) from None
+            raise CrosslightError(f"SUMO could not start: {_sumo_said(exc)}") from None
         self._api = api
         self._person_speed = self._getter("person", "getSpeed")
         self._person_next = self._getter("person", "getNextEdge")
@@ -283,7 +280,7 @@ class Simulation:
         try:
             self.conn.simulationStep()
         except Exception as exc:  # SUMO stops on what it cannot simulate (a bad stop, ...)
-            raise _stopped(exc, self.time) from None
+            raise _stopped(exc, None) from None  # traci's connection is closed by then
 
     @property
     def time(self) -> float:
@@ -473,14 +470,19 @@ class LibsumoSimulation(Simulation):
         return dict(zip(edges, map(self._edge_persons, edges), strict=True))
 
 
-def _stopped(exc: Exception, time: float) -> CrosslightError:
-    """SUMO's error in a step as one line: what SUMO said, when, and where to look. SUMO
-    reads vehicles, stops and routes as they come due, so a demand file's error can stop a
-    run that started well."""
+def _sumo_said(exc: Exception) -> str:
+    """The first line of what SUMO reported (its exceptions carry SUMO's own message)."""
     message = str(exc).strip().splitlines()
-    said = message[0] if message else type(exc).__name__
+    return message[0] if message else type(exc).__name__
+
+
+def _stopped(exc: Exception, time: float | None) -> CrosslightError:
+    """SUMO's error in a step as one line: what SUMO said, when (``None``: not known), and
+    where to look. SUMO reads vehicles, stops and routes as they come due, so a demand
+    file's error can stop a run that started well."""
+    when = f" at t = {time:g} s" if time is not None else ""
     return CrosslightError(
-        f"SUMO stopped the simulation at t = {time:g} s: {said} (check the route and "
+        f"SUMO stopped the simulation{when}: {_sumo_said(exc)} (check the route and "
         "additional files for what SUMO names)"
     )
 
