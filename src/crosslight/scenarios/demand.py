@@ -21,6 +21,8 @@ from crosslight.scenarios.base import COMPLETE_MARKER, cache_complete, mark_comp
 from crosslight.scenarios.routes import count_departures
 from crosslight.sim.sumo_home import run_tool
 
+TRIP_MIN_DISTANCE_M = 300.0  # randomTrips' --min-distance for vehicles: trips that cross signals
+
 # Caltrans PeMS typical weekday (Tue-Thu, Mar-May and Sep-Nov 2017), mean of the four I-280
 # mainline stations 400292, 400414, 400429 and 400560 next to the seed paper's Sunnyvale box,
 # percent of daily flow per hour 0..23. Source: Caltrans PeMS via the Metropolitan Transportation
@@ -106,7 +108,7 @@ def vehicle_trips(
     seed: int,
     *,
     fringe_factor: float = 10.0,
-    min_distance_m: float = 300.0,
+    min_distance_m: float = TRIP_MIN_DISTANCE_M,
     prefix: str = "veh",
 ) -> Path:
     """Random vehicle trips at the given 15-min rates, routed and validated."""
@@ -183,7 +185,7 @@ def write_demand(
     seed: int,
     ped_ratio: float,
     *,
-    min_distance_m: float = 300.0,
+    min_distance_m: float = TRIP_MIN_DISTANCE_M,
 ) -> tuple[Path, ...]:
     """Vehicle (and, if ``ped_ratio`` > 0, pedestrian) routes in ``folder``, built once;
     ``min_distance_m``: the shortest straight-line distance between a vehicle trip's ends.

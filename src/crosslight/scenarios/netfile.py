@@ -19,13 +19,16 @@ from crosslight.scenarios.base import (
     files_key,
     params_key,
 )
-from crosslight.scenarios.demand import PEMS_I280, DemandWindow, slice_rates, write_demand
+from crosslight.scenarios.demand import (
+    PEMS_I280,
+    TRIP_MIN_DISTANCE_M,
+    DemandWindow,
+    slice_rates,
+    write_demand,
+)
 from crosslight.scenarios.grid import REFERENCE, VEHICLE_EXPONENT
 
 VEH_PER_HOUR_PER_SIGNAL = 250.0  # rule of thumb: real queues without gridlock on city grids
-
-
-TRIP_MIN_DISTANCE_M = 300.0  # randomTrips' --min-distance for vehicles: trips that cross signals
 
 
 def trip_min_distance_m(net: Path) -> float:
