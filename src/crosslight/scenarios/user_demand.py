@@ -141,18 +141,18 @@ class UserDemandSource:
         key = params_key({"net": str(net), "demand": self.content_key()})
         folder = cache_root() / "user-demand" / key
         out = folder / f"{demand.ped_rate.value}-s{demand.seed}-d{demand.duration_s}"
-        routes, begin, has_persons, zones = _materialise(net, out, self.demand, demand)
+        routes, begin, has_persons, places = _materialise(net, out, self.demand, demand)
         peds = "persons from the route files" if has_persons else (
             f"pedestrians at {demand.ped_rate.value} ({demand.ped_rate.ratio:g} per vehicle)"
         )  # fmt: skip
         window = f"; from the first departure, {begin:,} s" if begin else ""
-        zone_files = tuple(p for p in routes if p in zones.files)  # SUMO reads places there
+        place_files = tuple(p for p in routes if p in places.files)  # additional files to SUMO
         return Scenario(
             name=self.name,
             net_file=net,
-            route_files=tuple(p for p in routes if p not in zone_files),
-            additional_files=zone_files,
-            junction_taz=zones.junction_trips,
+            route_files=tuple(p for p in routes if p not in place_files),
+            additional_files=place_files,
+            junction_taz=places.junction_trips,
             begin_s=begin,
             duration_s=demand.duration_s,
             demand=demand,
@@ -166,7 +166,7 @@ class _Materialised(NamedTuple):
     route_files: tuple[Path, ...]
     begin_s: int  # the day's first second (window_begin)
     has_persons: bool  # the user's route files hold persons (then no pedestrians are made)
-    zones: _ZoneUse  # the files defining zones, and whether trips start at junctions
+    places: _PlaceUse  # the files defining zones and stops, and whether trips start at junctions
 
 
 def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> _Materialised:
@@ -179,7 +179,7 @@ def _materialise(net: Path, out: Path, user: UserDemand, spec: DemandSpec) -> _M
         own = user.routes if user.routes else (vehicles,)
         files = (*own, *((pedestrians,) if pedestrians.exists() else ()))
         begin = _begin_of(scan.vehicles, spec.duration_s)
-        return _Materialised(files, begin, bool(scan.persons), scan.zones)
+        return _Materialised(files, begin, bool(scan.persons), scan.places)
 
     if cache_complete(out):
         return result(_scan_route_files(user.routes if user.routes else (vehicles,)))
@@ -273,7 +273,7 @@ def _no_vehicles(user: UserDemand, has_persons: bool) -> str:
 class _Scan(NamedTuple):
     vehicles: list[float]  # departure times, flows expanded
     persons: list[float]
-    zones: _ZoneUse  # traffic assignment zones and junction trips
+    places: _PlaceUse  # zones, stops and junction trips
 
 
 def _scan_route_files(paths: Iterable[Path], net: Path | None = None) -> _Scan:
@@ -296,8 +296,8 @@ def _scan_route_files(paths: Iterable[Path], net: Path | None = None) -> _Scan:
             raise ConfigError(f"route file {path}: not readable XML ({exc})") from None
     if net is not None:  # the check before any run: a type or zone no file defines
         use.types.check(files)
-        use.zones.check(files)
-    return _Scan(vehicles, persons, use.zones)
+        use.places.check(files)
+    return _Scan(vehicles, persons, use.places)
 
 
 # the vehicle types SUMO defines itself (a vehicle, person or container may name them)
@@ -374,7 +374,7 @@ _JUNCTION_REFERENCES: Final = ("fromJunction", "toJunction", "viaJunctions")
 
 
 @dataclass
-class _ZoneUse:
+class _PlaceUse:
     """Traffic assignment zones (``<taz>``, e.g. od2trips' districts) the files define and
     the trips that name them, the files that define places SUMO reads only from additional
     files (zones, bus stops, parking areas, charging stations), and whether a trip starts or
@@ -422,14 +422,14 @@ class _ZoneUse:
 
 @dataclass
 class _DemandUse:
-    """What the route files define and name: vehicle types and zones."""
+    """What the route files define and name: vehicle types, zones and stops."""
 
     types: _TypeUse = field(default_factory=_TypeUse)
-    zones: _ZoneUse = field(default_factory=_ZoneUse)
+    places: _PlaceUse = field(default_factory=_PlaceUse)
 
     def note(self, path: Path, elem: ET.Element) -> None:
         self.types.note(path, elem)
-        self.zones.note(path, elem)
+        self.places.note(path, elem)
 
 
 def _scan_route_file(
@@ -456,8 +456,9 @@ def _scan_route_file(
             elif root != "routes" and depth == 2 and elem.tag not in _DEMAND_TAGS:
                 raise ConfigError(
                     f"route file {path}: <{elem.tag}> is not demand; --routes files are loaded "
-                    "as SUMO route files (vehicle types, routes, vehicles and persons): give "
-                    "an additional file with only those, or leave it out"
+                    "as SUMO route files (vehicle types, routes, vehicles and persons) or, "
+                    "defining zones and stops, as additional files: give a file with only "
+                    "those, or leave it out"
                 )
             if elem.get("id"):
                 owner = f" ({elem.tag} {elem.get('id')!r})"
