@@ -9,26 +9,20 @@ drove it (SUMO's own programs too), so every controller ran the same flashing da
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from _small_nets import clean_run, netgenerate_grid
 
 pytestmark = pytest.mark.integration
 
 
 @pytest.fixture(scope="module")
 def bike_net(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    net = tmp_path_factory.mktemp("bike") / "bike.net.xml"
-    netgenerate = Path(sys.executable).with_name("netgenerate")
-    subprocess.run(
-        [str(netgenerate), "--grid", "--grid.number", "2", "--grid.attach-length", "100",
-         "-j", "traffic_light", "--no-turnarounds", "true", "--sidewalks.guess", "true",
-         "--crossings.guess", "true", "--bikelanes.guess", "true", "-o", str(net)],
-        check=True, capture_output=True,
+    return netgenerate_grid(
+        tmp_path_factory.mktemp("bike") / "bike.net.xml", 2, "--no-turnarounds", "true",
+        "--sidewalks.guess", "true", "--crossings.guess", "true", "--bikelanes.guess", "true",
     )  # fmt: skip
-    return net
 
 
 def test_the_network_has_the_one_sided_foes(bike_net: Path) -> None:
@@ -50,12 +44,4 @@ def test_the_network_has_the_one_sided_foes(bike_net: Path) -> None:
 def test_no_signal_latches_on_a_network_with_bicycle_lanes(
     bike_net: Path, tmp_path: Path, controller: str
 ) -> None:
-    done = subprocess.run(
-        [sys.executable, "-m", "crosslight.cli", "run", "--scenario", str(bike_net),
-         "--controller", controller, "--duration", "300", "--out", str(tmp_path)],
-        capture_output=True, text=True, check=False,
-    )  # fmt: skip
-    assert done.returncode == 0, done.stderr
-    (line,) = [x for x in done.stdout.splitlines() if x.startswith("result:")]
-    assert "monitor latches 0" in line and "shield violations 0" in line, line
-    assert "latched" not in done.stderr
+    clean_run(bike_net, controller, tmp_path, "--duration", "300")

@@ -8,11 +8,10 @@ they made ``sumo-actuated`` a program that went from one ring phase straight to 
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from _small_nets import clean_run, netgenerate_grid
 
 from crosslight.model.build import build_network_model
 from crosslight.model.nema import CROSSING_CLEARANCE_S
@@ -22,16 +21,11 @@ pytestmark = pytest.mark.integration
 
 @pytest.fixture(scope="module")
 def nema_net(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    net = tmp_path_factory.mktemp("nema") / "nema.net.xml"
-    netgenerate = Path(sys.executable).with_name("netgenerate")
-    subprocess.run(
-        [str(netgenerate), "--grid", "--grid.number", "2", "--grid.attach-length", "100",
-         "-j", "traffic_light", "--no-turnarounds", "true", "-L", "2", "--turn-lanes", "1",
-         "--sidewalks.guess", "true", "--crossings.guess", "true",
-         "--tls.default-type", "NEMA", "-o", str(net)],
-        check=True, capture_output=True,
+    return netgenerate_grid(
+        tmp_path_factory.mktemp("nema") / "nema.net.xml", 2, "--no-turnarounds", "true",
+        "-L", "2", "--turn-lanes", "1", "--sidewalks.guess", "true",
+        "--crossings.guess", "true", "--tls.default-type", "NEMA",
     )  # fmt: skip
-    return net
 
 
 def test_the_program_is_the_cycle_the_rings_show(nema_net: Path) -> None:
@@ -67,11 +61,4 @@ def test_a_phase_without_max_duration_runs_for_its_duration(nema_net: Path, tmp_
 def test_every_controller_runs_without_a_latch(
     nema_net: Path, tmp_path: Path, controller: str
 ) -> None:
-    done = subprocess.run(
-        [sys.executable, "-m", "crosslight.cli", "run", "--scenario", str(nema_net),
-         "--controller", controller, "--duration", "300", "--out", str(tmp_path)],
-        capture_output=True, text=True, check=False,
-    )  # fmt: skip
-    assert done.returncode == 0, done.stderr
-    (line,) = [x for x in done.stdout.splitlines() if x.startswith("result:")]
-    assert "monitor latches 0" in line and "shield violations 0" in line, line
+    clean_run(nema_net, controller, tmp_path, "--duration", "300")

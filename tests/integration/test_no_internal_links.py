@@ -9,11 +9,10 @@ found that way are those of the same network built with internal links.
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from _small_nets import clean_run, netgenerate_grid
 
 from crosslight.control.signal_monitor import MonitorConfig, MonitorKind, SignalHeadMonitor
 from crosslight.model.right_of_way import read_right_of_way
@@ -21,21 +20,12 @@ from crosslight.model.right_of_way import read_right_of_way
 pytestmark = pytest.mark.integration
 
 
-def _grid(out: Path, *extra: str) -> Path:
-    netgenerate = Path(sys.executable).with_name("netgenerate")
-    subprocess.run(
-        [str(netgenerate), "--grid", "--grid.number", "3", "--grid.attach-length", "100",
-         "-j", "traffic_light", "--no-turnarounds", "true", *extra, "-o", str(out)],
-        check=True, capture_output=True,
-    )  # fmt: skip
-    return out
-
-
 @pytest.fixture(scope="module")
 def nets(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     folder = tmp_path_factory.mktemp("noint")
-    without = _grid(folder / "without.net.xml", "--no-internal-links", "true")
-    return without, _grid(folder / "with.net.xml")
+    grid = ("--no-turnarounds", "true")
+    without = netgenerate_grid(folder / "without.net.xml", 3, *grid, "--no-internal-links", "true")
+    return without, netgenerate_grid(folder / "with.net.xml", 3, *grid)
 
 
 def test_the_rows_are_those_of_the_network_with_internal_links(nets: tuple[Path, Path]) -> None:
@@ -58,11 +48,4 @@ def test_the_monitor_still_catches_a_conflict_there(nets: tuple[Path, Path]) -> 
 def test_no_signal_latches_without_internal_links(
     nets: tuple[Path, Path], tmp_path: Path, controller: str
 ) -> None:
-    done = subprocess.run(
-        [sys.executable, "-m", "crosslight.cli", "run", "--scenario", str(nets[0]),
-         "--controller", controller, "--duration", "300", "--out", str(tmp_path)],
-        capture_output=True, text=True, check=False,
-    )  # fmt: skip
-    assert done.returncode == 0, done.stderr
-    (line,) = [x for x in done.stdout.splitlines() if x.startswith("result:")]
-    assert "monitor latches 0" in line and "shield violations 0" in line, line
+    clean_run(nets[0], controller, tmp_path, "--duration", "300")

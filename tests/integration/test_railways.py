@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from _small_nets import clean_run
 
 from crosslight.errors import NetworkError
 from crosslight.model.build import build_network_model
@@ -101,26 +102,13 @@ def test_a_network_whose_only_lights_are_on_the_railway_is_refused(tmp_path: Pat
         build_network_model(net)
 
 
-def _run(net: Path, routes: Path, controller: str, out: Path) -> str:
-    done = subprocess.run(
-        [sys.executable, "-m", "crosslight.cli", "run", "--scenario", str(net),
-         "--routes", str(routes), "--controller", controller, "--duration", "600",
-         "--out", str(out)],
-        capture_output=True, text=True, check=False,
-    )  # fmt: skip
-    assert done.returncode == 0, done.stderr
-    (line,) = [x for x in done.stdout.splitlines() if x.startswith("result:")]
-    return line
-
-
 @pytest.mark.parametrize("controller", ["sumo-static", "max-pressure"])
 def test_trains_cross_and_nothing_latches(rail_net: Path, tmp_path: Path, controller: str) -> None:
     routes = tmp_path / "trains.rou.xml"
     routes.write_text(TRAINS)
-    line = _run(rail_net, routes, controller, tmp_path / "out")
     # before: the monitor latched the level crossing at t=0 (its all-green read as
     # conflicting greens), and max-pressure stopped at R ("no green phase")
-    assert "monitor latches 0" in line and "shield violations 0" in line
+    clean_run(rail_net, controller, tmp_path / "out", "--routes", str(routes), "--duration", "600")
     (tripinfo,) = (tmp_path / "out" / "runs").glob("*/tripinfo.xml")
     arrived = tripinfo.read_text().count('<tripinfo id="train.')
     assert arrived >= 3  # trains at 0, 150, 300 s and later cross R within the day

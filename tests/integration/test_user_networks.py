@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from _small_nets import netgenerate_grid
 
 from crosslight.experiment.checks import ped_rate_for
 from crosslight.scenarios.base import PedRate
@@ -16,13 +17,7 @@ pytestmark = pytest.mark.integration
 
 
 def _netgenerate(out: Path, *extra: str) -> Path:
-    netgenerate = Path(sys.executable).with_name("netgenerate")
-    subprocess.run(
-        [str(netgenerate), "--grid", "--grid.number", "2", "--grid.attach-length", "100",
-         "-j", "traffic_light", "--no-turnarounds", "true", *extra, "-o", str(out)],
-        check=True, capture_output=True,
-    )  # fmt: skip
-    return out
+    return netgenerate_grid(out, 2, "--no-turnarounds", "true", *extra)
 
 
 def _crosslight(*args: str) -> subprocess.CompletedProcess[str]:
@@ -177,12 +172,7 @@ def test_a_bigger_networks_demand_grows_with_its_entries_as_the_grids_does(
         fringe_entries,
     )
 
-    net = tmp_path / f"g{size}.net.xml"
-    subprocess.run(
-        [str(Path(sys.executable).with_name("netgenerate")), "--grid", "--grid.number",
-         str(size), "--grid.attach-length", "100", "-j", "traffic_light", "-o", str(net)],
-        check=True, capture_output=True,
-    )  # fmt: skip
+    net = netgenerate_grid(tmp_path / f"g{size}.net.xml", size)
     model = build_network_model(net)
     assert demand_signals(model) == size * size  # the dead ends' lights are not counted
     assert fringe_entries(net) == entries
@@ -198,13 +188,7 @@ def test_the_entries_are_found_behind_the_nodes_that_start_turn_lanes(
     entries were 0 (the demand then went uncapped, as before the entries counted)."""
     from crosslight.scenarios.netfile import fringe_entries
 
-    net = tmp_path / "g3.net.xml"
-    subprocess.run(
-        [str(Path(sys.executable).with_name("netgenerate")), "--grid", "--grid.number", "3",
-         "--grid.attach-length", "100", "-j", "traffic_light", *extra, "-o", str(net)],
-        check=True, capture_output=True,
-    )  # fmt: skip
-    assert fringe_entries(net) == 12
+    assert fringe_entries(netgenerate_grid(tmp_path / "g3.net.xml", 3, *extra)) == 12
 
 
 def test_scenario_show_names_what_the_network_has(tmp_path: Path) -> None:
