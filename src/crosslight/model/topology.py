@@ -12,6 +12,10 @@ from enum import StrEnum
 from functools import cached_property
 from typing import Final
 
+# SUMO's ``dir`` of a turnaround: ``t``, and ``T`` in a left-hand network (where the
+# turnaround goes round to the right)
+TURNAROUNDS: Final = frozenset({"t", "T"})
+
 # What a "vehicle lane" is, for every layer (the model's approaches and queues, the OSM
 # build's timings and demand): a lane cars or buses may use. Sidewalks, bike lanes, rails
 # and tram tracks are not.
@@ -34,7 +38,8 @@ class Turn(StrEnum):
 
     @classmethod
     def from_sumo(cls, direction: str) -> Turn:
-        """SUMO's ``dir`` attribute: s, r, l, t (turnaround), R/L (partly), invalid."""
+        """SUMO's ``dir`` attribute: s, r, l, t (turnaround), T (turnaround in left-hand
+        traffic, :data:`TURNAROUNDS`), R/L (partly), invalid."""
         return {
             "s": cls.STRAIGHT,
             "r": cls.RIGHT,
@@ -42,6 +47,7 @@ class Turn(StrEnum):
             "l": cls.LEFT,
             "L": cls.LEFT,
             "t": cls.UTURN,
+            "T": cls.UTURN,
         }.get(direction, cls.STRAIGHT)
 
 

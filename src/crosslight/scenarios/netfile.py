@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from crosslight.errors import NetworkError
-from crosslight.model.topology import NetworkModel
+from crosslight.model.topology import TURNAROUNDS, NetworkModel
 from crosslight.scenarios.base import (
     MODEL_CACHE,
     DemandSpec,
@@ -77,7 +77,7 @@ def fringe_entries(net: Path) -> int:
         if tag in ("edge", "junction", "connection"):
             element.clear()
     for frm, direction in through:
-        if direction != "t" and frm in edge_to:
+        if direction not in TURNAROUNDS and frm in edge_to:
             passed.add(edge_to[frm])
     return sum(1 for start in starts if start not in passed)
 
