@@ -9,6 +9,9 @@ import typer
 from rich.console import Console
 
 console = Console()
+_LEFTHAND_HELP = (
+    "Traffic drives on the left (UK, Japan, Australia, India, ...): OSM files do not say so."
+)
 
 
 def register(scenario_app: typer.Typer) -> None:
@@ -42,6 +45,7 @@ def scenario_build(
     force: Annotated[
         bool, typer.Option("--force", help="Replace a scenario stored under this name.")
     ] = False,
+    lefthand: Annotated[bool, typer.Option("--lefthand", help=_LEFTHAND_HELP)] = False,
 ) -> None:
     """Build a reusable scenario from an OpenStreetMap file (see docs/scenarios.md)."""
     from crosslight.scenarios.build_report import render_build_report
@@ -57,6 +61,7 @@ def scenario_build(
         seed=seed,
         keep_types=[k for k in keep.split(",") if k],
         force=force,
+        lefthand=lefthand,
     )
     for line in render_build_report(report):
         console.print(line, markup=False, highlight=False)
@@ -70,6 +75,7 @@ def scenario_fetch(
     force: Annotated[
         bool, typer.Option("--force", help="Replace a scenario stored under this name.")
     ] = False,
+    lefthand: Annotated[bool, typer.Option("--lefthand", help=_LEFTHAND_HELP)] = False,
 ) -> None:
     """Download an OpenStreetMap area (Overpass API, needs internet), then build it."""
     from crosslight.errors import ScenarioError
@@ -88,4 +94,4 @@ def scenario_fetch(
     path = fetch_osm(parse_bbox(bbox), name, out)
     console.print(f"downloaded {path}")
     if build:
-        scenario_build(osm=path, name=name, force=force)
+        scenario_build(osm=path, name=name, force=force, lefthand=lefthand)

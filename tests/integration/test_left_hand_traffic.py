@@ -40,9 +40,7 @@ def test_a_left_hand_turnaround_is_a_u_turn(grids: tuple[Path, Path]) -> None:
     assert "t" in _directions(right)
     for net in grids:
         model = build_network_model(net)
-        uturns = [
-            link for i in model.ids for link in model[i].links if link.turn is Turn.UTURN
-        ]
+        uturns = [link for i in model.ids for link in model[i].links if link.turn is Turn.UTURN]
         # every turnaround: the 12 dead ends' own and one per approach of the 9 junctions
         assert len(uturns) == 12 + 9 * 4, net.name
 

@@ -149,7 +149,7 @@ def build_action_set(intersection: Intersection, n_actions: int | None) -> Actio
         )
     nema, why = _nema_action_set(intersection, n_actions)
     if nema is not None:
-        nema = _drop_shared_lane_lefts(intersection, nema)
+        nema = _drop_unusable_lefts(intersection, nema)
     if nema is None:
         return program_action_set(intersection, note=f"nema-{n_actions} not applicable: {why}")
     problems = check_action_set(intersection, nema)
@@ -196,7 +196,9 @@ def _nema_action_set(inter: Intersection, n: int) -> tuple[ActionSet | None, str
                         chars[i] = "g"
         _add_walks(inter, chars)
         actions.append(Action(name, "".join(chars)))
-    if len({a.green for a in actions}) != len(actions):
+    # an action with nothing to serve (no turn to protect on its axis) is dropped later
+    serving = [a.green for a in actions if _vehicle_green(inter, a.green)]
+    if len(set(serving)) != len(serving):
         return None, "some NEMA actions coincide (missing movements)"
     allowed = tuple(tuple(b == a or b in NEMA_SUCCESSORS[n][a] for b in range(n)) for a in range(n))
     return ActionSet(f"nema-{n}", tuple(actions), allowed), ""
@@ -244,13 +246,17 @@ def shared_left_lanes(intersection: Intersection) -> dict[int, list[str]]:
     return shared
 
 
-def _drop_shared_lane_lefts(inter: Intersection, nema: ActionSet) -> ActionSet | None:
-    """The NEMA set without its protected-left phases over shared lanes.
+def _drop_unusable_lefts(inter: Intersection, nema: ActionSet) -> ActionSet | None:
+    """The NEMA set without its protected-left phases over shared lanes, and without those
+    that green no vehicle at all (an axis with no left turn: banned, or every turn of a
+    left-hand network's approach is a kerb-side one). Before, such a phase showed all red.
 
     A removed action's place in the cycle is bridged: a transition a -> r -> b (through any
     chain of removed actions) becomes a -> b, unless that is a yellow trap.
     """
-    removed = [k for k, a in enumerate(nema.actions) if partial_lanes(inter, a.green)]
+    shared_lane = [k for k, a in enumerate(nema.actions) if partial_lanes(inter, a.green)]
+    empty = [k for k, a in enumerate(nema.actions) if not _vehicle_green(inter, a.green)]
+    removed = sorted({*shared_lane, *empty})
     if not removed:
         return nema
     keep = [k for k in range(len(nema)) if k not in removed]
@@ -279,14 +285,20 @@ def _drop_shared_lane_lefts(inter: Intersection, nema: ActionSet) -> ActionSet |
         )
         for a in range(len(keep))
     )
-    shared = shared_left_lanes(inter)
-    sides = sorted({inter.approaches[ap].compass for ap in shared})
-    dropped = ", ".join(nema.actions[k].name for k in removed)
     turns = "right turns (left-hand traffic)" if inter.lefthand else "left turns"
-    note = (
-        f"{turns} share a lane with the through on {''.join(sides)}: "
-        f"{dropped} dropped, {turns.split(maxsplit=1)[0]}s permissive in the through phase"
-    )
+    notes = []
+    if shared_lane:
+        shared = shared_left_lanes(inter)
+        sides = sorted({inter.approaches[ap].compass for ap in shared})
+        dropped = ", ".join(nema.actions[k].name for k in shared_lane)
+        notes.append(
+            f"{turns} share a lane with the through on {''.join(sides)}: "
+            f"{dropped} dropped, {turns.split(maxsplit=1)[0]}s permissive in the through phase"
+        )
+    if empty:
+        dropped = ", ".join(nema.actions[k].name for k in empty)
+        notes.append(f"{dropped} dropped: no {turns.split(maxsplit=1)[0]} turn to protect")
+    note = "; ".join(notes)
     return ActionSet(nema.name, tuple(nema.actions[k] for k in keep), allowed, note)
 
 

@@ -56,6 +56,7 @@ class BuildReport:
     walk: WalkNetwork = field(default_factory=WalkNetwork)
     warnings: tuple[str, ...] = ()  # netconvert's warnings (first of each kind)
     warning_count: int = 0  # all of netconvert's warnings, repeats included
+    lefthand: bool = False  # built for traffic driving on the left (``--lefthand``)
 
     @property
     def signals(self) -> int:
@@ -86,6 +87,7 @@ class BuildReport:
             walk=WalkNetwork(**data.get("walk", {})),
             warnings=tuple(data.get("warnings", ())),
             warning_count=int(data.get("warning_count", 0)),
+            lefthand=bool(data.get("lefthand", False)),
         )
 
 
@@ -122,6 +124,7 @@ def render_build_report(report: BuildReport, *, max_warnings: int = 8) -> list[s
         f"{report.dropped.edges_outside_largest_part} edges, "
         f"{report.dropped.signals_outside_largest_part} traffic lights",
         f"  walk network    {_walk_line(report.walk)}",
+        f"  traffic drives  on the {'left' if report.lefthand else 'right'}",
     ]
     if report.warning_count:
         lines.append(f"  netconvert      {report.warning_count} warnings; first of each kind:")

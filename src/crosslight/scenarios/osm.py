@@ -163,8 +163,13 @@ def build_osm_scenario(
     keep_types: Iterable[str] = (),
     store: Path | None = None,
     force: bool = False,
+    lefthand: bool = False,
 ) -> BuildReport:
     """Build ``osm`` into the stored scenario ``name`` and report what was built.
+
+    ``lefthand``: traffic drives on the left (netconvert's ``--lefthand``). An OSM export
+    does not say so (OpenStreetMap tags the driving side on the country, not on its roads),
+    and netconvert builds for the right unless told.
 
     The scenario goes to ``store/name`` (default: the user's ``scenarios_dir()``, where the
     names of built-in scenarios are refused: a build there would be hidden by the built-in).
@@ -203,13 +208,16 @@ def build_osm_scenario(
         remove = sorted(
             t for kind in dropped_kinds for t in _TYPEMAP_IDS.get(kind, (f"highway.{kind}",))
         )
+        side = ["--lefthand", "true"] if lefthand else []
         probe = work / "probe.net.xml"
-        _run_netconvert(plain, probe, remove, timings=None, largest_part=False, shown=osm)
+        _run_netconvert(plain, probe, remove, timings=None, largest_part=False, shown=osm,
+                        extra=side)  # fmt: skip
         probe_facts = _net_facts(probe)
         timings = _timings(probe_facts)
         net = work / NET_NAME
-        log = _run_netconvert(plain, net, remove, timings=timings, largest_part=True, shown=osm)
-        walk, walk_log = _join_walk_parts(plain, net, remove, timings, shown=osm)
+        log = _run_netconvert(plain, net, remove, timings=timings, largest_part=True, shown=osm,
+                              extra=side)  # fmt: skip
+        walk, walk_log = _join_walk_parts(plain, net, remove, timings, shown=osm, side=side)
         log += walk_log
         facts = _net_facts(net)
         if not facts.tls_ids:
@@ -250,6 +258,7 @@ def build_osm_scenario(
             walk=walk,
             warnings=tuple(warnings),
             warning_count=warning_count,
+            lefthand=lefthand,
         )
         manifest = {
             "format": FORMAT_VERSION,
@@ -424,7 +433,13 @@ def _run_netconvert(
 
 
 def _join_walk_parts(
-    plain: Path, net: Path, remove: list[str], timings: SignalTimings, *, shown: Path
+    plain: Path,
+    net: Path,
+    remove: list[str],
+    timings: SignalTimings,
+    *,
+    shown: Path,
+    side: Sequence[str] = (),
 ) -> tuple[WalkNetwork, str]:
     """Add to ``net`` the crosswalks that join cut-off parts of its walk network.
 
@@ -439,7 +454,7 @@ def _join_walk_parts(
         return WalkNetwork(), ""
     junctions = junctions_joining_parts(root, before)
     unlimited = net.with_name("walk-probe.net.xml")
-    extra = ["--crossings.guess.speed-threshold", str(_NO_SPEED_THRESHOLD_MPS)]
+    extra = ["--crossings.guess.speed-threshold", str(_NO_SPEED_THRESHOLD_MPS), *side]
     _run_netconvert(plain, unlimited, remove, timings=timings, largest_part=True, shown=shown,
                     extra=extra)  # fmt: skip
     known = set(crossings_at(root, junctions))
