@@ -3,6 +3,7 @@ and an edge-counts CSV (routeSampler), pedestrians at the paper's ratio of their
 
 from __future__ import annotations
 
+import gzip
 from pathlib import Path
 
 import pytest
@@ -57,6 +58,29 @@ def test_own_route_file(scenario: str, tmp_path: Path) -> None:
     assert "mine.rou.xml" in result.meta["scenario_description"]
     assert "PeMS" not in result.meta["scenario_description"]  # the map's own demand is gone
     assert result.meta["settings"]["user_demand"]["routes"] == [str(routes.resolve())]
+
+
+def test_a_gzip_compressed_route_file_runs_as_the_plain_one(tmp_path: Path) -> None:
+    """SUMO reads route files gzip-compressed; crosslight's checks and counts read them too
+    (before: refused as "not readable XML")."""
+    pairs = _movements(crosslight.load_network("grid"), 3)
+    plain = _route_file(tmp_path / "mine.rou.xml", pairs, per_flow=8)
+    packed = tmp_path / "mine.rou.xml.gz"
+    packed.write_bytes(gzip.compress(plain.read_bytes()))
+    summaries = [
+        crosslight.run(
+            "grid",
+            "fixed-4",
+            ped_rate="high",
+            duration_s=180,
+            routes=[routes],
+            out=tmp_path / f"out-{routes.suffix}",
+        ).summary
+        for routes in (plain, packed)
+    ]
+    assert summaries[1]["veh_loaded"] == summaries[0]["veh_loaded"] == 3 * 8
+    for column in ("ped_loaded", "veh_wait_mean_s", "ped_wait_mean_s"):
+        assert summaries[1][column] == summaries[0][column]
 
 
 def test_route_file_in_seconds_of_the_day_starts_the_day_at_its_first_departure(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gzip
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -9,7 +10,7 @@ import pytest
 
 from crosslight.errors import ConfigError
 from crosslight.scenarios.demand import SLICE_S
-from crosslight.scenarios.routes import sumo_seconds
+from crosslight.scenarios.routes import count_departures, sumo_seconds
 from crosslight.scenarios.user_demand import (
     UserDemand,
     check_route_files,
@@ -300,3 +301,36 @@ def test_a_vehicle_type_no_file_defines_is_refused_before_work(tmp_path: Path) -
         '<trip id="u" type="mix" depart="1" from="a" to="b"/></routes>',
     )
     check_route_files(net, UserDemand(routes=(types, sumo_own)))  # SUMO's own, a distribution
+
+
+def test_gzip_compressed_route_files_are_read_as_sumo_reads_them(tmp_path: Path) -> None:
+    """SUMO reads a gzip-compressed route file whatever its name (``.rou.xml.gz``, as demand
+    often comes); before, crosslight refused one as "not readable XML"."""
+    body = (
+        '<routes><vehicle id="v" depart="1000"><route edges="a b"/></vehicle>'
+        '<flow id="f" begin="1000" end="1900" number="9" from="a" to="b"/></routes>'
+    )
+    plain = _written(tmp_path / "r.rou.xml", body)
+    packed = tmp_path / "r.rou.xml.gz"
+    packed.write_bytes(gzip.compress(body.encode()))
+    unnamed = tmp_path / "r2.rou.xml"  # compressed under a plain name: SUMO reads it too
+    unnamed.write_bytes(packed.read_bytes())
+    net = _written(tmp_path / "n.net.xml", NET)
+    for routes in (packed, unnamed):
+        check_route_files(net, UserDemand(routes=(routes,)))
+        assert window_begin([routes], 900) == window_begin([plain], 900) == 1000
+        assert vehicle_rates([routes], 900, 1000) == vehicle_rates([plain], 900, 1000)
+        assert count_departures((routes,), 1000, 1900) == count_departures((plain,), 1000, 1900)
+    assert count_departures((packed,), 1000, 1900) == (10, 0)
+    # what a gzip file hides is checked like the rest: here an edge the network lacks
+    wrong = tmp_path / "w.rou.xml.gz"
+    wrong.write_bytes(gzip.compress(body.replace('"a b"', '"a zz"').encode()))
+    with pytest.raises(ConfigError, match="edge 'zz'"):
+        check_route_files(net, UserDemand(routes=(wrong,)))
+
+
+def test_a_broken_gzip_route_file_is_refused(tmp_path: Path) -> None:
+    broken = tmp_path / "r.rou.xml.gz"
+    broken.write_bytes(gzip.compress(b"<routes></routes>")[:12])
+    with pytest.raises(ConfigError, match=r"cannot read it .*complete gzip-compressed file"):
+        check_route_files(_written(tmp_path / "n.net.xml", NET), UserDemand(routes=(broken,)))

@@ -6,12 +6,33 @@ by them: vehicles never inserted still count).
 
 from __future__ import annotations
 
+import gzip
+import io
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Final
 
 VEHICLE_TAGS: Final = ("vehicle", "trip", "flow")
 PERSON_TAGS: Final = ("person", "personFlow")
+
+
+_GZIP_MAGIC: Final = b"\x1f\x8b"
+
+
+@contextmanager
+def open_route_file(path: Path) -> Iterator[io.BufferedIOBase]:
+    """A route file's XML as bytes, gzip-compressed or not (SUMO reads both, whatever the
+    file's name: RESCO's and TAPAS Cologne's demand comes as ``.rou.xml.gz``/``.rou.gz``)."""
+    with path.open("rb") as raw:
+        compressed = raw.read(2) == _GZIP_MAGIC
+        raw.seek(0)
+        if not compressed:
+            yield raw
+            return
+        with gzip.open(raw) as unpacked:
+            yield unpacked
 
 
 def count_departures(
@@ -23,15 +44,16 @@ def count_departures(
     holds 1,638 vehicles before its 07:00)."""
     vehicles = persons = 0
     for path in route_files:
-        for _event, elem in ET.iterparse(path):
-            tag = elem.tag
-            if tag in VEHICLE_TAGS:
-                vehicles += _departures_of(elem, begin_s, end_s)
-            elif tag in PERSON_TAGS:
-                persons += _departures_of(elem, begin_s, end_s)
-            elif tag not in ("route", "walk", "personTrip"):
-                continue
-            elem.clear()
+        with open_route_file(path) as xml:
+            for _event, elem in ET.iterparse(xml):
+                tag = elem.tag
+                if tag in VEHICLE_TAGS:
+                    vehicles += _departures_of(elem, begin_s, end_s)
+                elif tag in PERSON_TAGS:
+                    persons += _departures_of(elem, begin_s, end_s)
+                elif tag not in ("route", "walk", "personTrip"):
+                    continue
+                elem.clear()
     return vehicles, persons
 
 

@@ -46,7 +46,13 @@ from crosslight.scenarios.base import (
     params_key,
 )
 from crosslight.scenarios.demand import SLICE_S, pedestrian_trips
-from crosslight.scenarios.routes import PERSON_TAGS, VEHICLE_TAGS, departure_times, sumo_seconds
+from crosslight.scenarios.routes import (
+    PERSON_TAGS,
+    VEHICLE_TAGS,
+    departure_times,
+    open_route_file,
+    sumo_seconds,
+)
 from crosslight.sim.sumo_home import run_tool
 
 COUNT_COLUMNS = ("begin", "end", "edge", "count")
@@ -294,6 +300,11 @@ def _scan_route_files(paths: Iterable[Path], net: Path | None = None) -> _Scan:
             )
         except ET.ParseError as exc:
             raise ConfigError(f"route file {path}: not readable XML ({exc})") from None
+        except (OSError, EOFError) as exc:  # gzip.BadGzipFile is an OSError
+            raise ConfigError(
+                f"route file {path}: cannot read it ({exc}); give the plain XML or a complete "
+                "gzip-compressed file"
+            ) from None
     if net is not None:  # the check before any run: a type or zone no file defines
         use.types.check(files)
         use.places.check(files)
@@ -444,43 +455,44 @@ def _scan_route_file(
     root: str | None = None
     depth = 0
     order = _DepartOrder(path) if edges is not None else None  # the check before any run
-    for event, elem in ET.iterparse(path, events=("start", "end")):
-        if event == "start":
-            depth += 1
-            if root is None:
-                root = elem.tag
-                if root not in ("routes", "additional", "tazs"):
-                    raise ConfigError(
-                        f"route file {path}: expected a SUMO <routes> file, found <{elem.tag}>"
-                    )
-            elif root != "routes" and depth == 2 and elem.tag not in _DEMAND_TAGS:
-                raise ConfigError(
-                    f"route file {path}: <{elem.tag}> is not demand; --routes files are loaded "
-                    "as SUMO route files (vehicle types, routes, vehicles and persons) or, "
-                    "defining zones and stops, as additional files: give a file with only "
-                    "those, or leave it out"
-                )
-            if elem.get("id"):
-                owner = f" ({elem.tag} {elem.get('id')!r})"
-            use.note(path, elem)
-            if depth == 2 and order is not None:
-                order.note(elem)
-            continue
-        depth -= 1
-        if edges is not None:
-            for attribute in _EDGE_ATTRIBUTES:
-                for edge in (elem.get(attribute) or "").split():
-                    if edge not in edges:
+    with open_route_file(path) as xml:
+        for event, elem in ET.iterparse(xml, events=("start", "end")):
+            if event == "start":
+                depth += 1
+                if root is None:
+                    root = elem.tag
+                    if root not in ("routes", "additional", "tazs"):
                         raise ConfigError(
-                            f"route file {path.name}: edge {edge!r}{owner} is not in the "
-                            f"network {net_name}: give routes made for the scenario's network"
+                            f"route file {path}: expected a SUMO <routes> file, found <{elem.tag}>"
                         )
-        tag = elem.tag
-        times = vehicles if tag in VEHICLE_TAGS else persons if tag in PERSON_TAGS else None
-        if times is not None:
-            departs = departure_times(elem)
-            times.extend([0.0] if departs is None else departs)  # "triggered": at 0
-        elem.clear()
+                elif root != "routes" and depth == 2 and elem.tag not in _DEMAND_TAGS:
+                    raise ConfigError(
+                        f"route file {path}: <{elem.tag}> is not demand; --routes files are loaded "
+                        "as SUMO route files (vehicle types, routes, vehicles and persons) or, "
+                        "defining zones and stops, as additional files: give a file with only "
+                        "those, or leave it out"
+                    )
+                if elem.get("id"):
+                    owner = f" ({elem.tag} {elem.get('id')!r})"
+                use.note(path, elem)
+                if depth == 2 and order is not None:
+                    order.note(elem)
+                continue
+            depth -= 1
+            if edges is not None:
+                for attribute in _EDGE_ATTRIBUTES:
+                    for edge in (elem.get(attribute) or "").split():
+                        if edge not in edges:
+                            raise ConfigError(
+                                f"route file {path.name}: edge {edge!r}{owner} is not in the "
+                                f"network {net_name}: give routes made for the scenario's network"
+                            )
+            tag = elem.tag
+            times = vehicles if tag in VEHICLE_TAGS else persons if tag in PERSON_TAGS else None
+            if times is not None:
+                departs = departure_times(elem)
+                times.extend([0.0] if departs is None else departs)  # "triggered": at 0
+            elem.clear()
 
 
 def window_begin(route_files: Iterable[Path], duration_s: int) -> int:
