@@ -560,11 +560,13 @@ def _program(
     nema: Mapping[str, Mapping[int, tuple[float, float]]],
 ) -> tuple[str, tuple[ProgramPhase, ...]]:
     """The network's own program as the cycle of states it shows: a NEMA program's ring
-    phases joined into that cycle (:mod:`crosslight.model.nema`)."""
+    phases joined into that cycle (:mod:`crosslight.model.nema`). Of several programs, the
+    one SUMO runs: the last in the file (each program SUMO loads becomes the light's
+    default; sumolib keeps them in file order)."""
     programs = tls.getPrograms()
     if not programs:
         return "0", ()
-    program_id = sorted(programs)[0]
+    program_id = list(programs)[-1]
     program = programs[program_id]
     if program.getType() == "NEMA":
         cycle = _nema_program(program, pedestrian, nema.get(program_id, {}))
