@@ -105,8 +105,9 @@ def load_scenario(
     SUMO files (``net_file``, ``route_files``) and what the report says about it
     (``description``, ``attribution``).
     """
-    source = scenario_source(name, routes=routes, counts=counts)
-    rate = ped_rate_for(name, ped_rate)
+    user = UserDemand.from_options(_paths(routes), counts)
+    source = with_user_demand(get_source(name), user)
+    rate = ped_rate_for(name, ped_rate, user)
     return source.materialise(DemandSpec(rate, seed, duration_s, demand_scale))
 
 
@@ -199,10 +200,11 @@ def run(
     if actions is not None:
         opts = replace(opts, actions=parse_actions(actions))
     _refuse_learner_options(controller, opts)
+    user = UserDemand.from_options(_paths(routes), counts)
     settings = RunSettings(
         scenario=scenario,
         controller=controller,
-        ped_rate=ped_rate_for(scenario, ped_rate),
+        ped_rate=ped_rate_for(scenario, ped_rate, user),
         seed=seed,
         duration_s=duration_s,
         train_days=train_days,
@@ -211,7 +213,7 @@ def run(
         ped_max_wait_s=ped_max_wait_s,
         load_policy=Path(load_policy) if load_policy is not None else None,
         save_policy=Path(save_policy) if save_policy is not None else None,
-        user_demand=UserDemand.from_options(_paths(routes), counts),
+        user_demand=user,
     )
     get_source(scenario)  # an unknown scenario fails before anything is written
     out_dir = Path(out)

@@ -270,10 +270,11 @@ def run_command(
     fault_plan, watchdog = failsafe_options(
         fault, faults, fault_seed, fallback_plan, agent_budget_ms, recover_after
     )
+    user_demand = UserDemand.from_options(routes, counts)
     settings = RunSettings(
         scenario=scenario,
         controller=controller,
-        ped_rate=ped_rate_for(scenario, ped_rate),
+        ped_rate=ped_rate_for(scenario, ped_rate, user_demand),
         seed=seed,
         duration_s=duration,
         train_days=train_days,
@@ -287,7 +288,7 @@ def run_command(
         ped_max_wait_s=parse_ped_max_wait(ped_max_wait),
         load_policy=load_policy,
         save_policy=save_policy,
-        user_demand=UserDemand.from_options(routes, counts),
+        user_demand=user_demand,
         faults=fault_plan,
         watchdog=watchdog,
         detector_diagnostics=detector_diagnostics,

@@ -94,7 +94,8 @@ def compare_command(
         str | None,
         typer.Option(
             help="Comma-separated pedestrian rates (high, medium, low, none). "
-            "Default: high,medium,low."
+            "Default: high,medium,low (none on vehicle-only maps; files: the persons of "
+            "--routes files that hold some)."
         ),
     ] = None,
     seeds: Annotated[
@@ -403,7 +404,8 @@ def _print_waiting_table(rows: Sequence[RunMetrics]) -> None:
     table = Table(title="mean waiting time per trip, s: vehicles / pedestrians (mean over seeds)")
     table.add_column("controller", no_wrap=True)
     for rate in rates:
-        table.add_column(f"{rate} ped. rate", justify="right", no_wrap=True)
+        label = "pedestrians from files" if rate == "files" else f"{rate} ped. rate"
+        table.add_column(label, justify="right", no_wrap=True)
     latched = False
     for controller in ordered_controllers({r.controller for r in rows}):
         cells = [controller]

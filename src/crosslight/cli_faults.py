@@ -115,7 +115,7 @@ def faults_command(
     plan = FaultMatrixPlan(
         scenario=scenario,
         controllers=names,
-        ped_rates=(ped_rate_for(scenario, ped_rate),),
+        ped_rates=(ped_rate_for(scenario, ped_rate, user_demand),),
         seeds=tuple(range(1, seeds + 1)),
         duration_s=duration,
         train_days=train_days,

@@ -27,7 +27,8 @@ PARAMETER = "controller_options"
 PedRateOption = Annotated[
     str | None,
     typer.Option(
-        help="Pedestrian rate: high, medium, low, none. Default: high (none on vehicle-only maps)."
+        help="Pedestrian rate: high, medium, low, none. Default: high (none on vehicle-only "
+        "maps; files: the persons of --routes files that hold some)."
     ),
 ]
 # ``--routes`` and ``--counts`` of ``run``, ``compare`` and ``faults``: the user's own demand

@@ -83,6 +83,30 @@ def test_a_gzip_compressed_route_file_runs_as_the_plain_one(tmp_path: Path) -> N
         assert summaries[1][column] == summaries[0][column]
 
 
+def test_a_study_of_route_files_with_persons_runs_them_once(tmp_path: Path) -> None:
+    """The files' persons are the pedestrians: one rate, ``files``, not the same people at
+    high, medium and low (before: three identical studies under three names)."""
+    pairs = _movements(crosslight.load_network("grid"), 2)
+    routes = _route_file(tmp_path / "cars.rou.xml", pairs, per_flow=6)
+    walkers = tmp_path / "walkers.rou.xml"
+    walkers.write_text(
+        '<routes><personFlow id="w" begin="0" end="120" number="12">'
+        '<walk from="A1B1" to="B1C1"/></personFlow></routes>',
+        encoding="utf-8",
+    )
+    study = crosslight.compare("grid", ["fixed-4", "max-pressure"], seeds=1, duration_s=180,
+                               routes=[routes, walkers], out=tmp_path / "out")  # fmt: skip
+    summary = study.summary
+    assert list(summary["ped_rate"].unique()) == ["files"] and len(summary) == 2
+    assert (summary["ped_loaded"] == 12).all() and (summary["veh_loaded"] == 12).all()
+    report = (tmp_path / "out" / "report.md").read_text(encoding="utf-8")
+    assert "grid, pedestrians from the route files" in report
+    assert "high pedestrian rate" not in report
+    with pytest.raises(ConfigError, match="hold persons, and they are the pedestrians"):
+        crosslight.compare("grid", ["fixed-4"], ped_rates=["high"], seeds=1, duration_s=180,
+                           routes=[routes, walkers], out=tmp_path / "again")  # fmt: skip
+
+
 def test_route_file_in_seconds_of_the_day_starts_the_day_at_its_first_departure(
     tmp_path: Path,
 ) -> None:

@@ -39,6 +39,7 @@ from crosslight.model.snapshot import IntersectionSnapshot
 from crosslight.model.topology import Intersection, NetworkModel
 from crosslight.scenarios.base import DemandSpec, PedRate, ScenarioSource
 from crosslight.scenarios.registry import get_source
+from crosslight.scenarios.user_demand import UserDemandSource
 from crosslight.sim.simulation import Backend, Simulation
 
 
@@ -261,7 +262,9 @@ class CrosslightParallelEnv(ParallelEnv[str, npt.NDArray[np.float32], int]):  # 
         self.render_mode = render_mode
         self.source = get_source(scenario) if isinstance(scenario, str) else scenario
         self.network = build_network_model(self.source.network())
-        rate = ped_rate_for(self.source.name, ped_rate)  # high; none on vehicle-only maps
+        # high; none on vehicle-only maps, files where the user's route files hold persons
+        user = self.source.demand if isinstance(self.source, UserDemandSource) else None
+        rate = ped_rate_for(self.source.name, ped_rate, user)
         options = ControllerOptions(actions=parse_actions(actions))
         self.settings = RunSettings(
             scenario=self.source.name,

@@ -5,7 +5,9 @@ in :func:`crosslight.experiment.plan.make_plan`."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Final
 
 from crosslight.errors import ConfigError, CrosslightError
 from crosslight.experiment import store
@@ -13,21 +15,69 @@ from crosslight.experiment.runner import RunSettings, job_damage, run_dir
 from crosslight.scenarios.base import PedRate
 from crosslight.scenarios.user_demand import UserDemand, check_route_files
 
+# compare's pedestrian rates unless told: the paper's three (section V)
+DEFAULT_PED_RATES: Final[tuple[PedRate, ...]] = (PedRate.HIGH, PedRate.MEDIUM, PedRate.LOW)
 
-def ped_rate_for(scenario: str, given: str | PedRate | None) -> PedRate:
+
+def ped_rate_for(
+    scenario: str, given: str | PedRate | None, user: UserDemand | None = None
+) -> PedRate:
     """The pedestrian rate of a run: ``given``, or by default ``high`` (``none`` on a
-    vehicle-only map); a rate other than ``none`` on a vehicle-only map is refused."""
+    vehicle-only map, ``files`` when the user's route files hold persons); a rate other than
+    ``none`` on a vehicle-only map is refused, and so is a generated rate beside persons of
+    the route files (:func:`ped_rates_for`)."""
+    rates = None if given is None else [given]
+    return ped_rates_for(scenario, rates, user, default=(PedRate.HIGH,), flag="--ped-rate")[0]
+
+
+def ped_rates_for(
+    scenario: str,
+    given: Sequence[str | PedRate] | None,
+    user: UserDemand | None = None,
+    *,
+    default: tuple[PedRate, ...] = DEFAULT_PED_RATES,
+    flag: str = "--ped-rates",
+) -> tuple[PedRate, ...]:
+    """The pedestrian rates of a study (or of a run, one rate), checked before any work.
+
+    The persons of the user's route files are the pedestrians (none are generated), so
+    they make one rate, ``files``: a pedestrian rate of the paper would run the same people
+    again under another name. ``files`` without persons in the route files is refused."""
     from crosslight.scenarios.registry import no_pedestrians_why
 
     why = no_pedestrians_why(scenario)
-    if given is None:
-        return PedRate.NONE if why else PedRate.HIGH
-    rate = given if isinstance(given, PedRate) else PedRate.parse(given)
-    if why and rate is not PedRate.NONE:
+    rates = (
+        None
+        if given is None
+        else tuple(dict.fromkeys(r if isinstance(r, PedRate) else PedRate.parse(r) for r in given))
+    )
+    if rates == ():
+        raise ConfigError(f"{flag} is empty")
+    if why:
+        if rates is None:
+            return (PedRate.NONE,)
+        if rates != (PedRate.NONE,):
+            raise ConfigError(
+                f"{scenario} is vehicle-only ({why}): use {flag} none, or leave {flag} out"
+            )
+        return rates
+    persons = user is not None and user.holds_persons
+    if persons:
+        if rates is None or rates == (PedRate.FILES,):
+            return (PedRate.FILES,)
         raise ConfigError(
-            f"{scenario} is vehicle-only ({why}): use --ped-rate none, or leave --ped-rate out"
+            f"the --routes files hold persons, and they are the pedestrians (none are "
+            f"generated): leave {flag} out (or give {flag} files); a pedestrian rate applies "
+            "to generated pedestrians only"
         )
-    return rate
+    if rates is None:
+        return default
+    if PedRate.FILES in rates:
+        raise ConfigError(
+            f"{flag} files takes the pedestrians from --routes files that hold persons "
+            "(<person>, <personFlow>), and there are none: give high, medium, low or none"
+        )
+    return rates
 
 
 def check_cache_writable() -> None:

@@ -42,13 +42,16 @@ from crosslight.control.timing import (
 )
 from crosslight.errors import ConfigError
 from crosslight.experiment import store
-from crosslight.experiment.checks import check_random_demand, check_user_demand
+from crosslight.experiment.checks import (
+    check_random_demand,
+    check_user_demand,
+    ped_rates_for,
+)
 from crosslight.experiment.runner import MAX_DURATION_S, RunSettings, training_dir
 from crosslight.scenarios.base import PedRate
 from crosslight.scenarios.user_demand import UserDemand
 
 DEFAULT_CONTROLLERS: Final[tuple[str, ...]] = default_controllers()  # registry entries' trait
-DEFAULT_PED_RATES: Final[tuple[PedRate, ...]] = (PedRate.HIGH, PedRate.MEDIUM, PedRate.LOW)
 
 
 @dataclass(frozen=True)
@@ -255,7 +258,7 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
     preset = PRESETS.get(request.preset)
     if preset is None:
         raise ConfigError(f"unknown preset {request.preset!r}: use one of {', '.join(PRESETS)}")
-    from crosslight.scenarios.registry import get_source, no_pedestrians_why
+    from crosslight.scenarios.registry import get_source
 
     get_source(request.scenario)  # an unknown scenario fails here, before any output
     known = controller_names()
@@ -273,18 +276,8 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
             raise ConfigError("--controllers is empty")
         for name in controllers:
             resolve_factory(name)  # built-in, module:Name or entry point; else one error line
-    why = no_pedestrians_why(request.scenario)
-    if request.ped_rates is None:
-        ped_rates = (PedRate.NONE,) if why else DEFAULT_PED_RATES
-    else:
-        ped_rates = tuple(dict.fromkeys(PedRate.parse(r) for r in request.ped_rates))
-        if not ped_rates:
-            raise ConfigError("--ped-rates is empty")
-        if why and ped_rates != (PedRate.NONE,):
-            raise ConfigError(
-                f"{request.scenario} is vehicle-only ({why}): use --ped-rates none, or "
-                "leave --ped-rates out"
-            )
+    user_demand = UserDemand.from_options(request.routes, request.counts)
+    ped_rates = ped_rates_for(request.scenario, request.ped_rates, user_demand)
     seeds = preset.seeds if request.seeds is None else request.seeds
     if seeds < 1:
         raise ConfigError(f"--seeds must be 1 or more, not {seeds}")
@@ -325,7 +318,7 @@ def make_plan(request: PlanRequest) -> ResolvedPlan:
         out=request.out,
         evals=tuple(dict.fromkeys(evals)),
         train_runs=preset.train_runs if request.train_runs is None else request.train_runs,
-        user_demand=UserDemand.from_options(request.routes, request.counts),
+        user_demand=user_demand,
     )
     check_user_demand(plan.scenario, plan.user_demand)  # before any run: not once per run
     return ResolvedPlan(plan, unavailable)

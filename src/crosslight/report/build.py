@@ -222,7 +222,8 @@ def _setup_section(summary: pd.DataFrame, runs: dict[str, StoredRun]) -> list[Bl
             (
                 f"Scenarios: {', '.join(sorted(summary['scenario'].unique()))}",
                 f"Controllers: {', '.join(ordered_controllers(summary['controller']))}",
-                f"Pedestrian rates: {', '.join(ordered_ped_rates(summary['ped_rate']))}",
+                "Pedestrian rates: "
+                + ", ".join(map(_rate_name, ordered_ped_rates(summary["ped_rate"]))),
                 f"Seeds: {', '.join(sorted(map(str, summary['seed'].unique()), key=_natural))}",
                 f"Measured window: {_window_text(infos)}",
                 f"Training days before the measured day: {before}",
@@ -455,11 +456,19 @@ def _anyone_walks(runs: pd.DataFrame) -> bool:
     return bool((runs["ped_loaded"] > 0).any())
 
 
+def _rate_name(rate: str) -> str:
+    """A rate as the set-up lists it: ``files`` says whose pedestrians they are."""
+    return "files (the persons of the route files)" if rate == PedRate.FILES else rate
+
+
 def _rate_title(scenario: object, rate: object) -> str:
-    """``grid, high pedestrian rate``; ``resco:cologne8, no pedestrians`` for rate none."""
-    return (
-        f"{scenario}, no pedestrians" if rate == "none" else f"{scenario}, {rate} pedestrian rate"
-    )
+    """``grid, high pedestrian rate``; ``resco:cologne8, no pedestrians`` for rate none;
+    ``grid, pedestrians from the route files`` for rate files."""
+    if rate == PedRate.NONE:
+        return f"{scenario}, no pedestrians"
+    if rate == PedRate.FILES:
+        return f"{scenario}, pedestrians from the route files"
+    return f"{scenario}, {rate} pedestrian rate"
 
 
 def _values(runs: pd.DataFrame, metric: str, controller: str) -> list[float]:
@@ -914,7 +923,8 @@ def _figures_section(
 ) -> list[Block]:
     blocks: list[Block] = [Heading(2, "Figures")]
     agg = aggregate(summary)
-    ratios = {r.value: r.ratio for r in PedRate}
+    # the generated rates, by pedestrians per vehicle (the route files' persons have none)
+    ratios = {r.value: r.ratio for r in PedRate if r is not PedRate.FILES}
     for scenario, mine in agg.groupby("scenario", observed=True):
         if mine["ped_rate"].nunique() < 2:
             continue

@@ -30,7 +30,7 @@ from matplotlib.ticker import FuncFormatter, MaxNLocator, MultipleLocator
 from crosslight.control.registry import figure_rank, figure_style
 from crosslight.experiment import store
 
-PED_RATE_ORDER: Final[tuple[str, ...]] = ("high", "medium", "low", "none")
+PED_RATE_ORDER: Final[tuple[str, ...]] = ("high", "medium", "low", "none", "files")
 DPI: Final = 150
 ROLLING_WINDOW_S: Final = 60.0
 

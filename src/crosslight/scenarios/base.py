@@ -19,17 +19,20 @@ from crosslight.errors import ConfigError
 
 
 class PedRate(StrEnum):
-    """The seed paper's three pedestrian rates, as a ratio of pedestrian to vehicle arrivals."""
+    """The seed paper's three pedestrian rates, as a ratio of pedestrian to vehicle arrivals;
+    ``files``: the persons of the user's route files, none generated."""
 
     HIGH = "high"
     MEDIUM = "medium"
     LOW = "low"
     NONE = "none"
+    FILES = "files"
 
     @property
     def ratio(self) -> float:
-        """Pedestrians per vehicle: high 1:1, medium 3:5, low 1:10 (section V)."""
-        return {"high": 1.0, "medium": 0.6, "low": 0.1, "none": 0.0}[self.value]
+        """Generated pedestrians per vehicle: high 1:1, medium 3:5, low 1:10 (section V);
+        none for ``none`` and ``files``."""
+        return {"high": 1.0, "medium": 0.6, "low": 0.1}.get(self.value, 0.0)
 
     @classmethod
     def parse(cls, text: str) -> PedRate:

@@ -30,6 +30,7 @@ import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Final, NamedTuple
 
@@ -102,6 +103,12 @@ class UserDemand:
     def key(self) -> str:
         """A short hash of the files' contents: part of the run id and the cache key."""
         return self._key
+
+    @cached_property
+    def holds_persons(self) -> bool:
+        """The route files hold persons (``<person>``, ``<personFlow>``): they are then the
+        pedestrians, and none are generated (:attr:`PedRate.FILES`)."""
+        return bool(self.routes) and bool(_scan_route_files(self.routes).persons)
 
     def describe(self) -> dict[str, Any]:
         return {
