@@ -107,6 +107,18 @@ def _net_without_crossings(p: Paths) -> str:
     return str(net)
 
 
+def _net_unregulated(p: Paths) -> str:
+    """A 2x2 grid of traffic_light_unregulated junctions: no right of way in the network."""
+    net = p.tmp / "unregulated.net.xml"
+    netgenerate = Path(sys.executable).with_name("netgenerate")
+    subprocess.run(
+        [str(netgenerate), "--grid", "--grid.number", "2", "--grid.attach-length", "100",
+         "-j", "traffic_light_unregulated", "-o", str(net)],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    return str(net)
+
+
 def _net_for_buses_only(p: Paths) -> str:
     """A 2x2 signalised grid whose roads only buses may use: no car trip can be made."""
     net = p.tmp / "buses.net.xml"
@@ -300,6 +312,14 @@ CASES: dict[str, tuple[Args, str]] = {
     "run-network-with-only-rail-signals": (
         lambda p: ["run", "--scenario", _net_with_only_rail_lights(p), *_out(p)],
         "rail signals or level crossings",
+    ),
+    "run-network-unregulated-signals": (  # nothing says which movements conflict
+        lambda p: ["run", "--scenario", _net_unregulated(p), *_out(p)],
+        "are traffic_light_unregulated",
+    ),
+    "compare-network-unregulated-signals": (
+        lambda p: [*PLAIN_COMPARE, _net_unregulated(p), "--controllers", "sumo-static", *_out(p)],
+        "junction type traffic_light",
     ),
     "run-routes-missing": (
         lambda p: [*RUN, "--routes", str(p.tmp / "gone.rou.xml"), *_out(p)],

@@ -119,6 +119,7 @@ def build_network_model(
             f"network {Path(net_file).name} has no traffic lights{what}: {_NO_TLS_HINT}"
         )
     node_tls = _node_to_tls(tls_list)
+    _refuse_unregulated(net, node_tls, Path(net_file).name)
     lefthand = _is_lefthand(Path(net_file))
     nema = _nema_clearances(Path(net_file)) if _has_nema(tls_list) else {}
     partial = {
@@ -142,6 +143,27 @@ def build_network_model(
         for tls_id, inter in sorted(partial.items())
     }
     return NetworkModel(net_file=str(net_file), intersections=intersections)
+
+
+def _refuse_unregulated(net: Any, node_tls: Mapping[str, str], name: str) -> None:
+    """A signalised junction of type ``traffic_light_unregulated`` has no right of way in
+    the network (no ``<request>``): SUMO's vehicles and people there heed only the signal,
+    and nothing tells which movements conflict. The action sets, the shield and the signal
+    monitor would take every movement for compatible: greens across each other's paths and
+    WALK beside turning traffic, with collisions and waits that mean nothing."""
+    unregulated = sorted(
+        node for node in node_tls if net.getNode(node).getType() == "traffic_light_unregulated"
+    )
+    if unregulated:
+        shown = ", ".join(repr(n) for n in unregulated[:3])
+        more = f" and {len(unregulated) - 3} more" if len(unregulated) > 3 else ""
+        which = f"junctions {shown}{more} are" if len(unregulated) > 1 else f"junction {shown} is"
+        raise NetworkError(
+            f"network {name}: {which} traffic_light_unregulated, so the network says nothing "
+            "about which movements conflict there and no signal plan can be checked; build "
+            "it with junction type traffic_light (netconvert or "
+            'netgenerate -j traffic_light, or type="traffic_light" in the node file)'
+        )
 
 
 def _replace_neighbours(inter: Intersection, neighbours: tuple[str, ...]) -> Intersection:
