@@ -78,6 +78,7 @@ def scenario_show(
     """Show a scenario's intersections (shapes, approaches, crosswalks, neighbours) and the
     action set each one gets, with the reason where it differs from the one asked for."""
     from crosslight.control.actions import build_action_set
+    from crosslight.control.native import unserved_crosswalks
     from crosslight.control.options import parse_actions
     from crosslight.model.build import build_network_model, network_features
     from crosslight.scenarios.netfile import NetFileSource
@@ -94,6 +95,16 @@ def scenario_show(
         console.print("traffic drives on the left: the right turn crosses the oncoming traffic")
     for line in _feature_lines(network_features(source.network())):
         console.print(line, soft_wrap=True, markup=False, highlight=False)
+    starved = [t for t in model.ids if unserved_crosswalks(model[t])]
+    if starved:
+        more = f" and {len(starved) - 5} more" if len(starved) > 5 else ""
+        console.print(
+            f"programs that never give WALK to a crosswalk: {len(starved)} "
+            f"({', '.join(starved[:5])}{more}); "
+            "sumo-static runs them so (their pedestrians wait for a gap), sumo-actuated and "
+            "sumo-delay add a WALK phase, the shield's controllers a pedestrian-only action",
+            soft_wrap=True, markup=False, highlight=False,
+        )  # fmt: skip
     console.print(f"network: {source.network()}", soft_wrap=True, markup=False)
     table = Table("id", "shape", "approaches (from: lanes, turns, upstream)", "crosswalks",
                   "neighbours")  # fmt: skip

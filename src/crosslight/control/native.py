@@ -12,7 +12,10 @@ is netconvert's layout for actuated lights (what ``netconvert --tls.default-type
 writes), which is used here: the green that shows WALK is an actuated phase with a minimum of
 at least the WALK time, followed by the fixed crossing-clearance phase with the same vehicle
 greens; yellow and all-red phases keep their fixed durations. So WALK comes with every cycle
-of its phase (pedestrian recall), never on request.
+of its phase (pedestrian recall), never on request. A crosswalk no phase of the program
+gives WALK (netconvert's program for some mid-block signals: green, yellow, all-red) gets a
+fixed WALK phase of its own after the program's all-red, and its clearance
+(:func:`program_with_walks`); ``sumo-static`` runs the program as written.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from typing import TYPE_CHECKING, Literal
 from crosslight.control.base import Observation, SumoProgram
 from crosslight.errors import ConfigError
 from crosslight.model.topology import Intersection, NetworkModel, ProgramPhase
+from crosslight.model.traffic_engineering import ped_clearance_s
 
 if TYPE_CHECKING:
     from crosslight.control.actions import ActionSet
@@ -113,6 +117,62 @@ def _phase_bounds(
     return low, max(low, s.max_dur_s)
 
 
+# the red clearance before an added WALK where the program has no all-red phase to follow
+ADDED_ALL_RED_S = 2.0
+
+
+def _vehicles_red(intersection: Intersection, state: str) -> bool:
+    return all(c in "rR" for i, c in enumerate(state) if not _is_ped(intersection, i))
+
+
+def unserved_crosswalks(intersection: Intersection) -> tuple[int, ...]:
+    """The crosswalks no phase of the network's own program gives WALK (netconvert writes
+    such programs for some mid-block signals: green, yellow, all-red, and again)."""
+    phases = intersection.program
+    return tuple(
+        c.index
+        for c in intersection.crosswalks
+        if c.links and not any(all(p.state[i] == "G" for i in c.links) for p in phases)
+    )
+
+
+def program_with_walks(
+    intersection: Intersection, settings: SumoAdaptiveSettings
+) -> tuple[tuple[ProgramPhase, int | None], ...]:
+    """The program's phases, each with its index in the program (None: added, and fixed, as
+    no detector would extend it), with a pedestrian phase added for the crosswalks none of
+    them gives WALK: after the first phase that holds every vehicle red (else after a
+    yellow, with an all-red of :data:`ADDED_ALL_RED_S`), WALK on those crosswalks for the
+    WALK time, then their clearance (the crossing's length at the MUTCD walking speed) with
+    everything red."""
+    phases = intersection.program
+    marked: list[tuple[ProgramPhase, int | None]] = [(p, k) for k, p in enumerate(phases)]
+    unserved = unserved_crosswalks(intersection)
+    if not unserved:
+        return tuple(marked)
+    at = next((k for k, p in enumerate(phases) if _vehicles_red(intersection, p.state)), None)
+    added: list[tuple[ProgramPhase, int | None]] = []
+    if at is None:
+        at = next(
+            (k for k, p in enumerate(phases) if "y" in p.state.lower() and not p.is_green),
+            len(phases) - 1,
+        )
+        red = "".join("r" for _ in phases[at].state)
+        added.append((ProgramPhase(red, ADDED_ALL_RED_S), None))
+    red = "".join("r" for _ in phases[at].state)
+    walk = list(red)
+    crosswalks = [intersection.crosswalks[c] for c in unserved]
+    for crosswalk in crosswalks:
+        for i in crosswalk.links:
+            walk[i] = "G"
+    clearance = max(ped_clearance_s(c.length_m) for c in crosswalks)
+    added += [
+        (ProgramPhase("".join(walk), settings.min_walk_s), None),
+        (ProgramPhase(red, round(clearance)), None),
+    ]
+    return (*marked[: at + 1], *added, *marked[at + 1 :])
+
+
 def _quoteattr(text: str) -> str:
     """An XML attribute value in double quotes (html.escape: no urllib/ssl import on start)."""
     return '"' + html.escape(text, quote=True) + '"'
@@ -140,8 +200,8 @@ def tl_logic_xml(
     ]
     for key, value in params.items():
         lines.append(f'        <param key={q(key)} value="{value:g}"/>')
-    for k, phase in enumerate(phases):
-        bounds = _phase_bounds(intersection, phases, k, s)
+    for phase, k in program_with_walks(intersection, s):
+        bounds = None if k is None else _phase_bounds(intersection, phases, k, s)
         if bounds is None:
             lines.append(f'        <phase duration="{phase.duration_s:g}" state={q(phase.state)}/>')
         else:

@@ -128,6 +128,9 @@ def render_build_report(report: BuildReport, *, max_warnings: int = 8) -> list[s
     ]
     if report.warning_count:
         lines.append(f"  netconvert      {report.warning_count} warnings; first of each kind:")
+    elif report.warnings:  # crosslight's own checks of the built network found something
+        lines.append("  warnings        from the checks of the built network:")
+    if report.warnings:
         lines.extend(f"    {w}" for w in report.warnings[:max_warnings])
         if len(report.warnings) > max_warnings:
             lines.append(f"    ... {len(report.warnings) - max_warnings} more kinds")
