@@ -13,7 +13,9 @@ from pathlib import Path
 import pytest
 from _small_nets import netgenerate_grid
 
+from crosslight.errors import ConfigError
 from crosslight.model.build import build_network_model
+from crosslight.scenarios.user_demand import UserDemand, check_route_files
 from crosslight.sim.simulation import SimConfig, Simulation
 
 pytestmark = pytest.mark.integration
@@ -50,3 +52,24 @@ def test_the_program_sumo_runs_is_the_models(tmp_path: Path) -> None:
         while sim.time < first.duration_s + 1:
             sim.step()
         assert sim.signal_state("B1") == first.state
+
+
+def test_a_program_file_given_as_routes_points_to_the_network(tmp_path: Path) -> None:
+    """A traffic engineer's own timing plans (a ``<tlLogic>`` file) are no demand: the
+    refusal says how to put them into the network, and the network so made runs them."""
+    net = netgenerate_grid(tmp_path / "one.net.xml", 2)
+    found = re.search(r'<tlLogic id="B1".*?</tlLogic>', net.read_text(), re.S)
+    assert found is not None
+    plan = found.group(0).replace('programID="0"', 'programID="am-peak"')
+    plans = tmp_path / "plans.add.xml"
+    plans.write_text(f"<additional>\n{plan}\n</additional>\n")
+    with pytest.raises(ConfigError, match=r"--tllogic-files plans\.add\.xml") as refused:
+        check_route_files(net, UserDemand(routes=(plans,)))
+    assert "is a signal program, not demand" in str(refused.value)
+    mine = tmp_path / "mine.net.xml"
+    netconvert = Path(sys.executable).with_name("netconvert")
+    subprocess.run(
+        [str(netconvert), "-s", str(net), "--tllogic-files", str(plans), "-o", str(mine)],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    assert build_network_model(mine)["B1"].program_id == "am-peak"

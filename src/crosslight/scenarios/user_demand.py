@@ -244,6 +244,9 @@ _DEMAND_TAGS: Final = frozenset(
      "person", "personFlow", "container", "containerFlow", "interval", *_PLACE_TAGS}
 )  # fmt: skip
 
+# signal programs and their switching (WAUT), which belong in the network, not in --routes
+_PROGRAM_TAGS: Final = frozenset({"tlLogic", "WAUT", "wautJunction"})
+
 # the attributes of route-file elements that name edges (space-separated where several)
 _EDGE_ATTRIBUTES: Final = ("edges", "from", "to", "via")
 
@@ -473,6 +476,14 @@ def _scan_route_file(
                             f"route file {path}: expected a SUMO <routes> file, found <{elem.tag}>"
                         )
                 elif root != "routes" and depth == 2 and elem.tag not in _DEMAND_TAGS:
+                    if elem.tag in _PROGRAM_TAGS:  # the user's own signal timing plans
+                        raise ConfigError(
+                            f"route file {path}: <{elem.tag}> is a signal program, not "
+                            "demand; programs go into the network: netconvert -s NET "
+                            f"--tllogic-files {path.name} -o NEW.net.xml, then --scenario "
+                            "NEW.net.xml (sumo-static runs the last program the file gives "
+                            "a light)"
+                        )
                     raise ConfigError(
                         f"route file {path}: <{elem.tag}> is not demand; --routes files are loaded "
                         "as SUMO route files (vehicle types, routes, vehicles and persons) or, "
