@@ -334,3 +334,31 @@ def test_a_broken_gzip_route_file_is_refused(tmp_path: Path) -> None:
     broken.write_bytes(gzip.compress(b"<routes></routes>")[:12])
     with pytest.raises(ConfigError, match=r"cannot read it .*complete gzip-compressed file"):
         check_route_files(_written(tmp_path / "n.net.xml", NET), UserDemand(routes=(broken,)))
+
+
+def test_counts_from_a_spreadsheet_read_as_written(tmp_path: Path) -> None:
+    """Excel's "CSV UTF-8" starts with a byte-order mark, and headers come capitalised:
+    before, the first read as a missing 'begin' column, the second as four."""
+    for name, data in (
+        ("bom.csv", b"\xef\xbb\xbfbegin,end,edge,count\r\n0,900,a,10\r\n"),
+        ("caps.csv", b"Begin,End,Edge,Count\n0,900,a,10\n"),
+    ):
+        path = tmp_path / name
+        path.write_bytes(data)
+        assert read_counts(path) == [(0.0, 900.0, "a", 10.0)]
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        (b"begin;end;edge;count\n0;900;a;10\n", "separates its columns with ';'"),
+        (b"begin,end,edge,count\n0,900,caf\xe9,10\n", "is not UTF-8 text"),  # was a traceback
+    ],
+)
+def test_counts_files_a_spreadsheet_may_write_are_one_error(
+    tmp_path: Path, data: bytes, message: str
+) -> None:
+    path = tmp_path / "c.csv"
+    path.write_bytes(data)
+    with pytest.raises(ConfigError, match=message):
+        read_counts(path)

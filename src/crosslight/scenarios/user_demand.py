@@ -542,20 +542,18 @@ def _rates_of(vehicle_times: list[float], duration_s: int, begin_s: int) -> list
 
 
 def read_counts(path: Path) -> list[tuple[float, float, str, float]]:
-    """Rows of a counts CSV (module docstring), validated."""
+    """Rows of a counts CSV (module docstring), validated. The header is read in any letter
+    case, and a spreadsheet's UTF-8 byte-order mark is skipped (Excel writes one)."""
     try:
-        with path.open(newline="", encoding="utf-8") as f:
+        with path.open(newline="", encoding="utf-8-sig") as f:
             reader = csv.DictReader(f)
-            header = [h.strip() for h in reader.fieldnames or ()]
-            missing = [c for c in COUNT_COLUMNS if c not in header]
+            names = {h.strip().lower(): h for h in reader.fieldnames or () if h is not None}
+            missing = [c for c in COUNT_COLUMNS if c not in names]
             if missing:
-                raise ConfigError(
-                    f"counts file {path}: missing column(s) {', '.join(missing)}; "
-                    f"the header must be {','.join(COUNT_COLUMNS)}"
-                )
+                raise ConfigError(_counts_header_problem(path, list(names), missing))
             rows = []
             for number, raw in enumerate(reader, start=2):
-                row = {k.strip(): (v or "").strip() for k, v in raw.items() if k}
+                row = {c: (raw.get(names[c]) or "").strip() for c in COUNT_COLUMNS}
                 try:
                     begin, end = float(row["begin"]), float(row["end"])
                     count = float(row["count"])
@@ -569,11 +567,27 @@ def read_counts(path: Path) -> list[tuple[float, float, str, float]]:
                         "and an edge id"
                     )
                 rows.append((begin, end, row["edge"], count))
-    except OSError as exc:
+    except (OSError, csv.Error) as exc:
         raise ConfigError(f"counts file {path}: {exc}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"counts file {path} is not UTF-8 text: save it as UTF-8 CSV") from None
     if not rows:
         raise ConfigError(f"counts file {path} has no rows")
     return rows
+
+
+def _counts_header_problem(path: Path, header: list[str], missing: list[str]) -> str:
+    """What is wrong with a counts file's header: another separator, or missing columns."""
+    other = next((sep for sep in ";\t|" if len(header) == 1 and sep in header[0]), None)
+    if other is not None:
+        return (
+            f"counts file {path} separates its columns with {other!r}: give a comma-separated "
+            f"CSV ({','.join(COUNT_COLUMNS)})"
+        )
+    return (
+        f"counts file {path}: missing column(s) {', '.join(missing)}; "
+        f"the header must be {','.join(COUNT_COLUMNS)}"
+    )
 
 
 def counts_to_edgedata(rows: Sequence[tuple[float, float, str, float]], out: Path) -> Path:
