@@ -86,3 +86,11 @@ def test_a_bad_controller_option_in_a_study_file_is_one_config_error(tmp_path: P
     path.write_text('scenario = "grid"\ncontrollers = ["maql"]\nexploration = "sometimes"\n')
     with pytest.raises(ConfigError, match=r"--exploration.*sometimes"):
         make_plan(apply_study(PlanRequest(scenario=""), read_study(path), explicit=set()))
+
+
+def test_a_study_file_saved_with_a_byte_order_mark_is_read(tmp_path: Path) -> None:
+    """Windows' Notepad may save UTF-8 with a byte-order mark; tomllib alone refuses it
+    ("Invalid statement at line 1, column 1")."""
+    path = tmp_path / "study.toml"
+    path.write_bytes(b'\xef\xbb\xbfscenario = "grid"\nseeds = 2\n')
+    assert read_study(path) == {"scenario": "grid", "seeds": 2}

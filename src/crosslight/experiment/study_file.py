@@ -58,7 +58,7 @@ def read_study(path: Path) -> dict[str, Any]:
     """The file's settings, checked, with paths made relative to the file's folder and
     comma-separated strings accepted where lists are."""
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(path.read_text(encoding="utf-8-sig"))  # a BOM (Notepad) skipped
     except FileNotFoundError:
         raise ConfigError(f"experiment file {path} not found: check the --config path") from None
     except OSError as exc:
