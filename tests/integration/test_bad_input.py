@@ -107,6 +107,11 @@ def _net_without_crossings(p: Paths) -> str:
     return str(net)
 
 
+def _two_files_one_car(p: Paths) -> str:
+    """Two route files with the same vehicle id, comma-separated as --routes takes them."""
+    return f"{p.file('a.rou.xml', ONE_CAR)},{p.file('b.rou.xml', ONE_CAR)}"
+
+
 def _net_unregulated(p: Paths) -> str:
     """A 2x2 grid of traffic_light_unregulated junctions: no right of way in the network."""
     net = p.tmp / "unregulated.net.xml"
@@ -159,6 +164,7 @@ def _net_with_only_rail_lights(p: Paths) -> str:
 
 PERSON = '<person id="p" depart="0"><walk from="A0B0" to="B0A0"/></person>'
 VTYPE_ONLY = '<routes><vType id="car"/></routes>'
+ONE_CAR = '<routes><vehicle id="v1" depart="0"><route edges="A1B1"/></vehicle></routes>'
 ELSEWHERE = '<routes><vehicle id="v1" depart="0"><route edges="A1B1 Nowhere1"/></vehicle></routes>'
 PLAIN_COMPARE = ["compare", "--scenario"]
 # a stop on A1B1's sidewalk (lane 0): SUMO's error when the flow's vehicle is inserted
@@ -471,6 +477,10 @@ CASES: dict[str, tuple[Args, str]] = {
     "compare-routes-without-vehicles": (
         lambda p: [*COMPARE, "--routes", p.file("t.rou.xml", VTYPE_ONLY), *_out(p)],
         "hold no vehicle",
+    ),
+    "compare-routes-same-id-in-two-files": (  # SUMO would refuse to start every run
+        lambda p: [*COMPARE, "--routes", _two_files_one_car(p), *_out(p)],
+        "vehicle 'v1' is defined in",
     ),
     "compare-routes-missing": (
         lambda p: [*COMPARE, "--routes", str(p.tmp / "gone.rou.xml"), *_out(p)],

@@ -97,8 +97,13 @@ def test_user_demand_needs_exactly_one_existing_source(tmp_path: Path) -> None:
     c.write_text("begin,end,edge,count\n")
     with pytest.raises(ConfigError, match="not both"):
         UserDemand.from_options([a], c)
-    first = UserDemand.from_options([f"{a},{a}"])
-    assert first is not None and first.routes == (a.resolve(), a.resolve())
+    b = tmp_path / "b.rou.xml"
+    b.write_text("<routes/>")
+    first = UserDemand.from_options([f"{a},{b}"])
+    assert first is not None and first.routes == (a.resolve(), b.resolve())
+    # one file twice: SUMO would refuse its ids the second time, in every run of a study
+    with pytest.raises(ConfigError, match=r"a\.rou\.xml is given twice"):
+        UserDemand.from_options([f"{a},{tmp_path}/../{tmp_path.name}/a.rou.xml"])
     a.write_text("<routes></routes>")
     second = UserDemand.from_options([a])
     assert second is not None and second.key != first.key  # contents decide the key
@@ -200,6 +205,38 @@ def test_the_order_counts_within_each_file(tmp_path: Path) -> None:
     late = _written(tmp_path / "b.rou.xml", f"<routes>{_vehicle('b', '0')}</routes>")
     net = _written(tmp_path / "n.net.xml", NET)
     check_route_files(net, UserDemand(routes=(early, late)))
+
+
+@pytest.mark.parametrize(
+    ("first", "second", "message"),
+    [
+        (_vehicle("v", "0"), _vehicle("v", "5"), r"vehicle 'v' is defined in .*a\.rou\.xml and in"),
+        (_vehicle("v", "0"), '<trip id="v" depart="5" from="a" to="b"/>', r"trip 'v'"),
+        ('<vType id="car"/>', '<vTypeDistribution id="car"/>', r"vTypeDistribution 'car'"),
+        ('<route id="r" edges="a b"/>', '<route id="r" edges="a"/>', r"route 'r'"),
+    ],
+)  # fmt: skip
+def test_an_id_defined_twice_across_route_files_is_refused(
+    tmp_path: Path, first: str, second: str, message: str
+) -> None:
+    """SUMO does not start with two of one id ("Another vehicle with the id 'v' exists"):
+    before, every run of a study failed alike."""
+    a = _written(tmp_path / "a.rou.xml", f"<routes>{first}</routes>")
+    b = _written(tmp_path / "b.rou.xml", f"<routes>{second}</routes>")
+    net = _written(tmp_path / "n.net.xml", NET)
+    with pytest.raises(ConfigError, match=message):
+        check_route_files(net, UserDemand(routes=(a, b)))
+
+
+def test_ids_of_different_kinds_may_be_equal(tmp_path: Path) -> None:
+    """As in SUMO: a route, a vehicle, a flow and a person may all be called 'x'."""
+    body = (
+        '<route id="x" edges="a b"/><vehicle id="x" depart="0" route="x"/>'
+        '<flow id="x" begin="0" end="5" number="1" route="x"/>'
+        '<person id="x" depart="0"><walk edges="a"/></person>'
+    )
+    routes = _written(tmp_path / "r.rou.xml", f"<routes>{body}</routes>")
+    check_route_files(_written(tmp_path / "n.net.xml", NET), UserDemand(routes=(routes,)))
 
 
 def test_route_files_on_their_network_pass(tmp_path: Path) -> None:

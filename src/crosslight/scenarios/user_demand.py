@@ -83,6 +83,9 @@ class UserDemand:
             if not Path(path).is_file():
                 raise ConfigError(f"demand file {path} not found")
             resolved.append(Path(path).resolve())
+        twice = next((p for k, p in enumerate(resolved) if p in resolved[:k]), None)
+        if twice is not None:
+            raise ConfigError(f"demand file {twice} is given twice: give each file once")
         object.__setattr__(self, "routes", tuple(resolved[: len(self.routes)]))
         if self.counts is not None:
             object.__setattr__(self, "counts", resolved[-1])
@@ -441,12 +444,48 @@ class _PlaceUse:
                 )
 
 
+# SUMO's id spaces among a route file's top-level elements, as SUMO 1.28 refuses a second
+# id ("Another vehicle type (or distribution) with the id ... exists"): a trip is a vehicle,
+# distributions share their kind's; flows, persons and the rest have their own
+_ID_SPACE: Final = {
+    "trip": "vehicle",
+    "vTypeDistribution": "vType",
+    "routeDistribution": "route",
+}
+
+
+@dataclass
+class _IdUse:
+    """The ids of the route files' top-level elements (vehicles, flows, routes, types,
+    persons, zones, ...): SUMO refuses to start on a second one of the same kind, so every
+    run of a study would fail alike."""
+
+    seen: dict[tuple[str, str], Path] = field(default_factory=dict)  # (space, id) -> file
+
+    def note(self, path: Path, elem: ET.Element) -> None:
+        ident = elem.get("id")
+        if ident is None:
+            return
+        key = (_ID_SPACE.get(elem.tag, elem.tag), ident)
+        first = self.seen.get(key)
+        if first is None:
+            self.seen[key] = path
+        else:
+            where = f"twice in {path}" if first == path else f"in {first} and in {path}"
+            raise ConfigError(
+                f"route files: {elem.tag} {ident!r} is defined {where}, and SUMO does not "
+                "start with two of the same id: give each file once, or give the "
+                "elements ids of their own"
+            )
+
+
 @dataclass
 class _DemandUse:
     """What the route files define and name: vehicle types, zones and stops."""
 
     types: _TypeUse = field(default_factory=_TypeUse)
     places: _PlaceUse = field(default_factory=_PlaceUse)
+    ids: _IdUse = field(default_factory=_IdUse)
 
     def note(self, path: Path, elem: ET.Element) -> None:
         self.types.note(path, elem)
@@ -493,8 +532,9 @@ def _scan_route_file(
                 if elem.get("id"):
                     owner = f" ({elem.tag} {elem.get('id')!r})"
                 use.note(path, elem)
-                if depth == 2 and order is not None:
+                if depth == 2 and order is not None:  # the check before any run
                     order.note(elem)
+                    use.ids.note(path, elem)
                 continue
             depth -= 1
             if edges is not None:
