@@ -10,17 +10,20 @@ whenever netconvert itself had warned of nothing."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 import crosslight
 from crosslight.control.native import (
+    ADDED_ALL_RED_S,
     SumoAdaptiveSettings,
     program_with_walks,
     unserved_crosswalks,
 )
 from crosslight.model.build import build_network_model
+from crosslight.model.topology import ProgramPhase
 from crosslight.scenarios.build_report import BuildReport, render_build_report
 from crosslight.scenarios.demand import PEMS_I280, DemandWindow
 from crosslight.scenarios.osm import build_osm_scenario
@@ -85,3 +88,15 @@ def test_pedestrians_get_walk_under_sumo_actuated(
         waits[controller] = summary["ped_wait_mean_s"]
     assert waits["sumo-actuated"] < waits["sumo-static"] / 2, waits
     assert waits["sumo-delay"] < waits["sumo-static"] / 2, waits
+
+
+def test_without_an_all_red_the_walk_follows_a_full_yellow_or_nothing(built: BuildReport) -> None:
+    inter = build_network_model(built.net_file)["2"]
+    settings = SumoAdaptiveSettings()
+    no_all_red = replace(inter, program=(ProgramPhase("GGr", 72), ProgramPhase("yyr", 6)))
+    states = [(p.state, p.duration_s) for p, _ in program_with_walks(no_all_red, settings)]
+    assert states[:3] == [("GGr", 72), ("yyr", 6), ("rrr", ADDED_ALL_RED_S)]
+    assert states[3] == ("rrG", settings.min_walk_s) and states[4][0] == "rrr"
+    # a yellow that leaves a vehicle green is no place to stop every vehicle: no WALK added
+    partial = replace(inter, program=(ProgramPhase("GGr", 72), ProgramPhase("Gyr", 6)))
+    assert [k for _, k in program_with_walks(partial, settings)] == [0, 1]

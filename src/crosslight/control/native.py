@@ -125,6 +125,12 @@ def _vehicles_red(intersection: Intersection, state: str) -> bool:
     return all(c in "rR" for i, c in enumerate(state) if not _is_ped(intersection, i))
 
 
+def _vehicles_clearing(intersection: Intersection, phase: ProgramPhase) -> bool:
+    """A yellow in which no vehicle link is green: all of them yellow or red."""
+    vehicle = [c for i, c in enumerate(phase.state) if not _is_ped(intersection, i)]
+    return "y" in "".join(vehicle).lower() and all(c in "yYrR" for c in vehicle)
+
+
 def unserved_crosswalks(intersection: Intersection) -> tuple[int, ...]:
     """The crosswalks no phase of the network's own program gives WALK (netconvert writes
     such programs for some mid-block signals: green, yellow, all-red, and again)."""
@@ -142,9 +148,9 @@ def program_with_walks(
     """The program's phases, each with its index in the program (None: added, and fixed, as
     no detector would extend it), with a pedestrian phase added for the crosswalks none of
     them gives WALK: after the first phase that holds every vehicle red (else after a
-    yellow, with an all-red of :data:`ADDED_ALL_RED_S`), WALK on those crosswalks for the
-    WALK time, then their clearance (the crossing's length at the MUTCD walking speed) with
-    everything red."""
+    yellow that ends every vehicle green, with an all-red of :data:`ADDED_ALL_RED_S`; else
+    nowhere), WALK on those crosswalks for the WALK time, then their clearance (the
+    crossing's length at the MUTCD walking speed) with everything red."""
     phases = intersection.program
     marked: list[tuple[ProgramPhase, int | None]] = [(p, k) for k, p in enumerate(phases)]
     unserved = unserved_crosswalks(intersection)
@@ -152,11 +158,10 @@ def program_with_walks(
         return tuple(marked)
     at = next((k for k, p in enumerate(phases) if _vehicles_red(intersection, p.state)), None)
     added: list[tuple[ProgramPhase, int | None]] = []
-    if at is None:
-        at = next(
-            (k for k, p in enumerate(phases) if "y" in p.state.lower() and not p.is_green),
-            len(phases) - 1,
-        )
+    if at is None:  # after a yellow that ends every vehicle green, an all-red of our own
+        at = next((k for k, p in enumerate(phases) if _vehicles_clearing(intersection, p)), None)
+        if at is None:  # nowhere to stop every vehicle safely: the program as it is
+            return tuple(marked)
         red = "".join("r" for _ in phases[at].state)
         added.append((ProgramPhase(red, ADDED_ALL_RED_S), None))
     red = "".join("r" for _ in phases[at].state)
