@@ -157,14 +157,15 @@ def program_with_walks(
     if not unserved:
         return tuple(marked)
     at = next((k for k, p in enumerate(phases) if _vehicles_red(intersection, p.state)), None)
-    added: list[tuple[ProgramPhase, int | None]] = []
-    if at is None:  # after a yellow that ends every vehicle green, an all-red of our own
+    own_all_red = at is None  # then after a yellow that ends every vehicle green
+    if at is None:
         at = next((k for k, p in enumerate(phases) if _vehicles_clearing(intersection, p)), None)
-        if at is None:  # nowhere to stop every vehicle safely: the program as it is
-            return tuple(marked)
-        red = "".join("r" for _ in phases[at].state)
-        added.append((ProgramPhase(red, ADDED_ALL_RED_S), None))
-    red = "".join("r" for _ in phases[at].state)
+    if at is None:  # nowhere to stop every vehicle safely: the program as it is
+        return tuple(marked)
+    red = "r" * len(phases[at].state)
+    added: list[tuple[ProgramPhase, int | None]] = (
+        [(ProgramPhase(red, ADDED_ALL_RED_S), None)] if own_all_red else []
+    )
     walk = list(red)
     crosswalks = [intersection.crosswalks[c] for c in unserved]
     for crosswalk in crosswalks:

@@ -16,6 +16,7 @@ import csv
 import math
 import re
 from collections import defaultdict
+from collections.abc import Sequence
 from pathlib import Path
 
 from crosslight.errors import ConfigError
@@ -51,6 +52,12 @@ def load_profile(spec: str, *, column: str | None = None) -> HourlyProfile:
     return _profile_from_csv(path, column)
 
 
+def other_separator(header: Sequence[str]) -> str | None:
+    """The separator a CSV's header shows instead of commas (``;`` from a spreadsheet in a
+    comma-decimal locale, a tab, ``|``): the header then reads as one column holding it."""
+    return next((sep for sep in ";\t|" if len(header) == 1 and sep in header[0]), None)
+
+
 def _profile_from_csv(path: Path, column: str | None) -> HourlyProfile:
     try:
         with path.open(newline="", encoding="utf-8-sig") as handle:
@@ -62,7 +69,7 @@ def _profile_from_csv(path: Path, column: str | None) -> HourlyProfile:
     header = [name for name in rows[0] if name is not None]
     hour_col = next((h for h in header if h.strip().lower() == _HOUR_COLUMN), None)
     if hour_col is None:
-        other = next((sep for sep in ";\t|" if len(header) == 1 and sep in header[0]), None)
+        other = other_separator(header)
         if other is not None:
             raise ConfigError(
                 f"profile {path} separates its columns with {other!r}: give a comma-separated "

@@ -47,6 +47,7 @@ from crosslight.scenarios.base import (
     params_key,
 )
 from crosslight.scenarios.demand import SLICE_S, pedestrian_trips
+from crosslight.scenarios.profile import other_separator
 from crosslight.scenarios.routes import (
     PERSON_TAGS,
     VEHICLE_TAGS,
@@ -481,7 +482,9 @@ class _IdUse:
 
 @dataclass
 class _DemandUse:
-    """What the route files define and name: vehicle types, zones and stops."""
+    """What the route files define and name: vehicle types, zones and stops (every element,
+    :meth:`note`), and the ids of the top-level elements (``ids``, noted by the check before
+    any run)."""
 
     types: _TypeUse = field(default_factory=_TypeUse)
     places: _PlaceUse = field(default_factory=_PlaceUse)
@@ -618,7 +621,7 @@ def read_counts(path: Path) -> list[tuple[float, float, str, float]]:
 
 def _counts_header_problem(path: Path, header: list[str], missing: list[str]) -> str:
     """What is wrong with a counts file's header: another separator, or missing columns."""
-    other = next((sep for sep in ";\t|" if len(header) == 1 and sep in header[0]), None)
+    other = other_separator(header)
     if other is not None:
         return (
             f"counts file {path} separates its columns with {other!r}: give a comma-separated "
