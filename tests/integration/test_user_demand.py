@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 import crosslight
+from crosslight.api import RunResult
 from crosslight.errors import ConfigError
 from crosslight.model.topology import NetworkModel
 
@@ -39,6 +40,18 @@ def _route_file(path: Path, pairs: list[tuple[str, str]], per_flow: int, begin: 
     )
     path.write_text(f"<routes>\n{flows}\n</routes>\n", encoding="utf-8")
     return path
+
+
+def _vehicles_only(tmp_path: Path, routes: list[Path], duration_s: int) -> RunResult:
+    """fixed-4 on the grid with ``routes`` alone (no pedestrians)."""
+    return crosslight.run("grid", "fixed-4", ped_rate="none", duration_s=duration_s,
+                          routes=routes, out=tmp_path / "out")  # fmt: skip
+
+
+def _vehicle_flows(result: RunResult) -> tuple[int, set[str]]:
+    """How many vehicles the run's trips hold, and the flows they came from."""
+    vehicles = result.trips[result.trips["kind"] == "vehicle"]
+    return len(vehicles), set(vehicles["id"].str.rsplit(".", n=1).str[0])
 
 
 @pytest.mark.parametrize("scenario", ["grid", "sunnyvale"])
@@ -176,11 +189,9 @@ def test_vehicle_types_from_an_additional_file(tmp_path: Path) -> None:
         'to="B1C1" departLane="best"/></routes>',
         encoding="utf-8",
     )
-    result = crosslight.run("grid", "fixed-4", ped_rate="none", duration_s=180,
-                            routes=[types, buses], out=tmp_path / "out")  # fmt: skip
+    result = _vehicles_only(tmp_path, [types, buses], 180)
     assert result.summary["veh_loaded"] == 6
-    vehicles = result.trips[result.trips["kind"] == "vehicle"]
-    assert len(vehicles) == 6 and set(vehicles["id"].str.rsplit(".", n=1).str[0]) == {"b"}
+    assert _vehicle_flows(result) == (6, {"b"})
 
 
 def test_trips_between_zones_from_a_districts_file(tmp_path: Path) -> None:
@@ -197,11 +208,9 @@ def test_trips_between_zones_from_a_districts_file(tmp_path: Path) -> None:
         "</routes>",
         encoding="utf-8",
     )
-    result = crosslight.run("grid", "fixed-4", ped_rate="none", duration_s=240,
-                            routes=[zones, trips], out=tmp_path / "out")  # fmt: skip
+    result = _vehicles_only(tmp_path, [zones, trips], 240)
     assert result.summary["veh_loaded"] == 6
-    vehicles = result.trips[result.trips["kind"] == "vehicle"]
-    assert len(vehicles) == 6 and set(vehicles["id"].str.rsplit(".", n=1).str[0]) == {"od"}
+    assert _vehicle_flows(result) == (6, {"od"})
 
 
 def test_trips_from_junction_to_junction(tmp_path: Path) -> None:
@@ -213,10 +222,9 @@ def test_trips_from_junction_to_junction(tmp_path: Path) -> None:
         'toJunction="C1"/></routes>',
         encoding="utf-8",
     )
-    result = crosslight.run("grid", "fixed-4", ped_rate="none", duration_s=300,
-                            routes=[trips], out=tmp_path / "out")  # fmt: skip
+    result = _vehicles_only(tmp_path, [trips], 300)
     assert result.summary["veh_loaded"] == 6
-    assert len(result.trips[result.trips["kind"] == "vehicle"]) == 6
+    assert _vehicle_flows(result) == (6, {"j"})
 
 
 def test_buses_stop_at_stops_from_an_additional_file(tmp_path: Path) -> None:
@@ -237,8 +245,7 @@ def test_buses_stop_at_stops_from_an_additional_file(tmp_path: Path) -> None:
         "</routes>",
         encoding="utf-8",
     )
-    result = crosslight.run("grid", "fixed-4", ped_rate="none", duration_s=400,
-                            routes=[stops, buses], out=tmp_path / "out")  # fmt: skip
+    result = _vehicles_only(tmp_path, [stops, buses], 400)
     assert result.summary["veh_loaded"] == 5
     tripinfo = (result.folder / "tripinfo.xml").read_text()
     assert tripinfo.count('stopTime="35.00"') == 5  # 15 s at the stop, 20 s parked
