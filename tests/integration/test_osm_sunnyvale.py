@@ -195,7 +195,9 @@ def test_full_day_under_fixed_time_at_the_default_level_has_no_gridlock(
     # teleports hundreds and leaves vehicles waiting to enter.
     assert stats.teleports <= 5
     assert persons.get("jammed") == "0"
-    assert stats.veh_waiting == 0  # every vehicle due got into the network
+    # every vehicle due got into the network but for a few due in the last seconds, still
+    # waiting for a gap at their entry (a gridlock leaves hundreds waiting)
+    assert stats.veh_waiting <= 5
     assert stats.veh_running < 0.05 * stats.veh_inserted  # the last 15 min drained
     assert stats.veh_inserted > 2000
     frame = pd.read_parquet(run_dir / "timeseries.parquet")

@@ -14,12 +14,14 @@ from crosslight.control.base import Observation, Stage
 from crosslight.control.fixed import (
     FixedTime,
     FixedTimeSettings,
+    change_lost_time_s,
     default_sequence,
     split_greens,
     webster_cycle_s,
     webster_plan,
 )
 from crosslight.control.shield import Shield
+from crosslight.control.timing import change_interval, signal_timing
 from crosslight.model.topology import NetworkModel
 
 
@@ -98,3 +100,37 @@ def test_fixed_time_repeats_its_cycle_exactly_through_the_shield() -> None:
               and trace[t - 1][1] is not Stage.GREEN and trace[t][0] == 1]  # fmt: skip
     lengths = {b - a for a, b in itertools.pairwise(starts)}
     assert len(lengths) == 1
+
+
+def test_lost_time_is_the_change_intervals_the_shield_shows() -> None:
+    inter = plus_intersection()
+    aset = build_action_set(inter, 4)
+    cfg = FixedTimeSettings().shield
+    timing = signal_timing(inter, cfg)
+    sequence = default_sequence(aset)
+    expected = 0.0
+    for a, b in itertools.pairwise((*sequence, sequence[0])):
+        change = change_interval(inter, aset.actions[a].green, aset.actions[b].green, timing, cfg)
+        assert change.yellow_s > 0  # every change of NEMA-4 ends some green
+        expected += cfg.steps(change.yellow_s) + cfg.steps(change.all_red_s)
+    assert change_lost_time_s(inter, aset, sequence, cfg) == pytest.approx(expected)
+    assert webster_plan(inter, aset, FixedTimeSettings()).lost_time_s == pytest.approx(expected)
+    # a change that ends no green shows no yellow and costs nothing; one phase, no change
+    assert change_lost_time_s(inter, aset, (1, 1), cfg) == 0.0
+    assert change_lost_time_s(inter, aset, (1,), cfg) == 0.0
+
+
+def test_a_phase_without_vehicle_flow_counts_as_lost_time() -> None:
+    """Only the east-west through carries vehicles: the other three phases' greens are time
+    no vehicle can use, so Webster's cycle counts them with the changes."""
+    inter = plus_intersection()
+    aset = build_action_set(inter, 4)
+    heavy_ew = {f"{leg}2C_0": 900.0 for leg in "EW"}
+    plan = webster_plan(inter, aset, FixedTimeSettings(lane_flow_vph=0.0, lane_flows_vph=heavy_ew))
+    assert plan.flow_ratios == pytest.approx([0.0, 0.0, 0.0, 0.5])
+    idle = sum(plan.greens_s[:3])  # the three phases without flow, at their minimums
+    expected = webster_cycle_s(plan.lost_time_s + idle, 0.5)
+    assert plan.webster_cycle_s == pytest.approx(min(120.0, max(60.0, expected)))
+    assert plan.webster_cycle_s > webster_cycle_s(plan.lost_time_s, 0.5)
+    rest = round(plan.webster_cycle_s - plan.lost_time_s - idle)  # the through gets the rest
+    assert plan.greens_s[3] == pytest.approx(min(FixedTimeSettings().shield.max_green_s, rest))

@@ -203,6 +203,15 @@ class NamesSlowAgents(Protocol):
 
 
 @runtime_checkable
+class TimedByCounts(Protocol):
+    """A controller whose plan is timed for the demand (``fixed-4``'s Webster plan): before
+    the day, the runner simulates the day's demand under the network's own programs and gives
+    it each stop-line lane's flow (veh/h, in the lane's intersection's busiest hour)."""
+
+    def use_design_flows(self, flows_vph: Mapping[str, float]) -> None: ...
+
+
+@runtime_checkable
 class ReportsStats(Protocol):
     """A controller with statistics of its day for ``run.json`` (``controller_stats``)."""
 

@@ -10,18 +10,24 @@ Research Technical Paper 39, 1958)::
 
     C0 = (1.5 L + 5) / (1 - Y),    Y = sum_i y_i,    y_i = max over lanes of phase i of q / s
 
-clamped to ``[min_cycle_s, max_cycle_s]`` (60-120 s), with the effective green ``C0 - L``
-split in proportion to each phase's critical flow ratio ``y_i``. ``L`` is the lost time per
-cycle: per phase change the intersection's yellow plus all-red (the shield's ITE intervals,
-rounded up to whole steps). Design flows ``q`` are per stop-line lane, in veh/h: a uniform
-``lane_flow_vph`` (default 200 veh/h/lane, the order of the grid scenario's morning peak)
-or per-lane values ``lane_flows_vph`` (e.g. counted from a scenario's routes); saturation
-flow ``s`` 1800 veh/h/lane. Each green is at least ``min_green_s`` and, when it serves a
-crosswalk, at least WALK + pedestrian clearance (MUTCD §4E.06: the shield would hold the
-green that long anyway), and at most the shield's maximum green. A phase held at its minimum
-gives up its proportional share, which the others split (so minimums do not lengthen the
-cycle while the others can absorb them); the cycle grows only when every phase is at its
-minimum.
+clamped to ``[min_cycle_s, max_cycle_s]`` (60-120 s), with the vehicles' effective green split
+in proportion to each phase's critical flow ratio ``y_i``. ``L`` is the time per cycle no
+vehicle phase can use: the change intervals of the cycle, each the yellow plus all-red the
+shield shows for that change (:func:`~crosslight.control.timing.change_interval`, rounded up to
+whole steps; a change that stops no movement, e.g. a protected left going on as a permissive
+one beside the through, costs its yellow arrow only, and one that stops nothing costs nothing),
+plus the green of every phase that carries no vehicle flow (a pedestrian-only phase: Webster's
+lost time, as an all-pedestrian phase is in the Highway Capacity Manual). Design flows ``q``
+are per stop-line lane, in veh/h: **counted from the day's own demand** when the controller
+runs through ``crosslight run`` or ``compare`` (:meth:`FixedTime.use_design_flows`: the runner
+first simulates the day under the network's own programs and counts the vehicles crossing each
+stop line in each intersection's busiest hour), else a uniform ``lane_flow_vph`` (default 200
+veh/h/lane) or per-lane values ``lane_flows_vph``; saturation flow ``s`` 1800 veh/h/lane. Each
+green is at least ``min_green_s`` and, when it serves a crosswalk, at least WALK + pedestrian
+clearance (MUTCD §4E.06: the shield would hold the green that long anyway), and at most the
+shield's maximum green. A phase held at its minimum gives up its proportional share, which the
+others split (so minimums do not lengthen the cycle while the others can absorb them); the
+cycle grows only when every phase is at its minimum.
 
 A green is ended when it has lasted its split and the shield allows it (``may_switch``):
 without pedestrians on the crosswalks the cycle repeats exactly; a person still crossing
@@ -32,11 +38,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 from crosslight.control.base import Observation, Stage
-from crosslight.control.timing import ShieldConfig, signal_timing
+from crosslight.control.timing import ShieldConfig, change_interval, signal_timing
 from crosslight.errors import ConfigError
 from crosslight.model.topology import Intersection, NetworkModel
 
@@ -151,10 +157,7 @@ def webster_plan(
     sequence = default_sequence(action_set)
     timing = signal_timing(inter, cfg)
     vehicle = [link for link in inter.links if not link.is_pedestrian]
-    change_s = cfg.steps(max((timing.yellow_s[k.index] for k in vehicle), default=3.0)) + cfg.steps(
-        max((timing.all_red_s[k.index] for k in vehicle), default=1.0)
-    )
-    lost = change_s * len(sequence) if len(sequence) > 1 else 0.0
+    lost = change_lost_time_s(inter, action_set, sequence, cfg)
     ratios = []
     minimums = []
     for a in sequence:
@@ -168,13 +171,32 @@ def webster_plan(
                 clearance = cfg.steps(timing.clearance_s[cw.index])
                 ped_min = max(ped_min, cfg.steps(cfg.min_walk_s) + clearance)
         minimums.append(min(cfg.max_green_s, max(settings.min_green_s, ped_min)))
-    c0 = webster_cycle_s(lost, sum(ratios))
+    # a phase without vehicle flow is lost time to the vehicles, as the changes are
+    no_flow = sum(m for m, y in zip(minimums, ratios, strict=True) if y == 0.0)
+    c0 = webster_cycle_s(lost + no_flow if any(ratios) else lost, sum(ratios))
     cycle = min(settings.max_cycle_s, max(settings.min_cycle_s, c0))
     greens = split_greens(cycle - lost, ratios, minimums)
     rounded = tuple(
         float(min(cfg.max_green_s, max(m, round(g)))) for g, m in zip(greens, minimums, strict=True)
     )
     return FixedPlan(sequence, rounded, cycle, lost, tuple(ratios))
+
+
+def change_lost_time_s(
+    intersection: Intersection, action_set: ActionSet, sequence: Sequence[int], cfg: ShieldConfig
+) -> float:
+    """The change intervals of one cycle through ``sequence``: per change, the yellow and
+    all-red the shield shows for it (whole steps), nothing for a change that ends no green."""
+    if len(sequence) < 2:
+        return 0.0
+    timing = signal_timing(intersection, cfg)
+    lost = 0.0
+    for a, b in zip(sequence, (*sequence[1:], sequence[0]), strict=True):
+        before, after = action_set.actions[a].green, action_set.actions[b].green
+        change = change_interval(intersection, before, after, timing, cfg)
+        if change.yellow_s > 0:
+            lost += cfg.steps(change.yellow_s) + cfg.steps(change.all_red_s)
+    return lost
 
 
 class FixedTime:
@@ -194,6 +216,13 @@ class FixedTime:
         self.shield_options: dict[str, object] = {}  # the shield's defaults, WALK every cycle
         self._given_plans = dict(plans or {})
         self.plans: dict[str, FixedPlan] = {}
+        self.design_flows_counted = False  # lane flows from a counting run (use_design_flows)
+
+    def use_design_flows(self, flows_vph: Mapping[str, float]) -> None:
+        """Time the next day's plans for these stop-line lane flows (veh/h), counted from
+        the day's demand; a lane left out keeps the uniform ``lane_flow_vph``."""
+        self.settings = replace(self.settings, lane_flows_vph=dict(flows_vph))
+        self.design_flows_counted = True
 
     def reset(self, network: NetworkModel, action_sets: Mapping[str, ActionSet], seed: int) -> None:
         del seed  # nothing random
@@ -219,3 +248,27 @@ class FixedTime:
 
     def end_day(self) -> None:
         return None
+
+    def stats(self) -> dict[str, object]:
+        """The plans the day ran (``run.json``'s ``controller_stats``) and where their design
+        flows came from."""
+        flows = self.settings.lane_flows_vph
+        return {
+            "design_flows": (
+                "counted: vehicles crossing each stop line in each intersection's busiest "
+                "hour of the day under the network's own programs"
+                if self.design_flows_counted
+                else f"uniform {self.settings.lane_flow_vph:g} veh/h per lane"
+                + (f", {len(flows)} lanes given" if flows else "")
+            ),
+            "lane_flows_vph": {lane: round(q, 1) for lane, q in sorted(flows.items())},
+            "plans": {
+                tls: {
+                    "sequence": list(plan.sequence),
+                    "greens_s": list(plan.greens_s),
+                    "cycle_s": plan.cycle_s,
+                    "flow_ratios": [round(y, 4) for y in plan.flow_ratios],
+                }
+                for tls, plan in self.plans.items()
+            },
+        }

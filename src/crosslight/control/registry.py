@@ -131,6 +131,7 @@ class ControllerEntry:
     default: bool = False  # the default experiment of `compare` runs it
     order: int = PLUGIN_ORDER  # place in tables and figures (lower first)
     style: FigureStyle | None = None  # None: a spare colour and marker
+    counts_demand: bool = False  # its plan is timed from the day's counted demand (fixed-4)
 
 
 # Okabe & Ito's colour-blind-safe palette (plus grey and brown for the last two), each
@@ -139,7 +140,7 @@ class ControllerEntry:
 # The default experiment runs its controllers in this order.
 _ENTRIES: dict[str, ControllerEntry] = {
     "fixed-4": ControllerEntry(_fixed_4, default=True, order=10,
-                               style=FigureStyle("#999999", "s")),
+                               style=FigureStyle("#999999", "s"), counts_demand=True),
     "actuated-4": ControllerEntry(_actuated(4), default=True, order=20,
                                   style=FigureStyle("#56B4E9", "v", "//")),
     "actuated-6": ControllerEntry(_actuated(6), default=True, order=30,
@@ -242,6 +243,13 @@ def result_families(name: str) -> tuple[OptionsFamily, ...]:
     building it: a controller without an entry takes the run's --actions."""
     found = _ENTRIES.get(name)
     return found.options if found is not None else _SIGNAL
+
+
+def counts_demand(name: str) -> bool:
+    """Whether ``name``'s plan is timed from the day's counted demand (its run id says so),
+    without building it."""
+    found = _ENTRIES.get(name)
+    return found is not None and found.counts_demand
 
 
 def figure_rank(name: str) -> int:

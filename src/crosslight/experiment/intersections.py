@@ -34,7 +34,7 @@ from typing import Final
 import numpy as np
 
 from crosslight.experiment import store
-from crosslight.model.topology import NetworkModel
+from crosslight.model.topology import Intersection, NetworkModel
 
 DETECTORS_XML: Final = store.DETECTORS_XML
 DETECTORS_ADD: Final = "detectors.add.xml"
@@ -70,10 +70,27 @@ def detector_id(kind: str, tls_id: str, index: int) -> str:
     return f"{_PREFIX}.{kind}.{index}.{tls_id}"
 
 
-def write_detectors(out_dir: Path, network: NetworkModel, begin_s: int, end_s: int) -> Path:
-    """The additional file of the stop-line and crosswalk counters; returns its path."""
+def stop_line_lanes(intersection: Intersection) -> tuple[str, ...]:
+    """The lanes entering ``intersection`` at its stop lines, in its links' order: one
+    counter each (:func:`write_detectors` numbers them in this order)."""
+    links = intersection.links
+    return tuple(dict.fromkeys(lk.from_lane for lk in links if lk.turn is not None))
+
+
+def write_detectors(
+    out_dir: Path,
+    network: NetworkModel,
+    begin_s: int,
+    end_s: int,
+    *,
+    period_s: int | None = None,
+    persons: bool = True,
+) -> Path:
+    """The additional file of the stop-line and crosswalk counters; returns its path.
+    ``period_s``: their aggregation interval (None: the whole day in one); ``persons``:
+    the crosswalk counters too."""
     lines = ["<additional>"]
-    period = max(1, end_s - begin_s)
+    period = max(1, period_s if period_s is not None else end_s - begin_s)
 
     def loop(det: str, lane: str, pos: float, extra: str = "") -> str:
         return (
@@ -84,10 +101,9 @@ def write_detectors(out_dir: Path, network: NetworkModel, begin_s: int, end_s: i
 
     for tls_id in network.ids:
         inter = network[tls_id]
-        lanes = dict.fromkeys(lk.from_lane for lk in inter.links if lk.turn is not None)
-        for k, lane in enumerate(lanes):
+        for k, lane in enumerate(stop_line_lanes(inter)):
             lines.append(loop(detector_id("veh", tls_id, k), lane, -STOPLINE_OFFSET_M))
-        for k, crosswalk in enumerate(inter.crosswalks):
+        for k, crosswalk in enumerate(inter.crosswalks if persons else ()):
             lines.append(
                 loop(
                     detector_id("ped", tls_id, k),

@@ -42,6 +42,7 @@ from crosslight.control.base import (
     ReportsStats,
     RunsSumoProgram,
     ShapesShield,
+    TimedByCounts,
 )
 from crosslight.control.failsafe import WatchdogSettings
 from crosslight.control.options import (
@@ -50,7 +51,7 @@ from crosslight.control.options import (
     SignalOptions,
     learner_fields,
 )
-from crosslight.control.registry import make_controller, result_families
+from crosslight.control.registry import counts_demand, make_controller, result_families
 from crosslight.control.signal_monitor import MonitorConfig, MonitorEvent, SignalMonitor
 from crosslight.control.timing import (
     DEFAULT_PED_MAX_WAIT_S,
@@ -60,7 +61,8 @@ from crosslight.control.timing import (
 )
 from crosslight.errors import ConfigError
 from crosslight.experiment import store
-from crosslight.experiment.intersections import write_detectors
+from crosslight.experiment.design_flows import COUNT_INTERVAL_S, design_flows
+from crosslight.experiment.intersections import DETECTORS_XML, write_detectors
 from crosslight.faults.plan import FaultPlan
 from crosslight.model.build import cached_network_model
 from crosslight.model.observe import Observer
@@ -238,6 +240,8 @@ class RunSettings:
             "faults": self.faults.describe() if self.faults is not None else None,
             "failsafe": {**asdict(self.watchdog), "diagnostics": self.detector_diagnostics},
             "versions": {"crosslight": __version__, "sumo": sumo_version()},
+            # fixed-4's plan from counted flows (its runs before that had a uniform one)
+            **({"design_flows": "counted"} if counts_demand(self.controller) else {}),
             # the bound's default is how every run ran since it came (run ids unchanged)
             **(
                 {"ped_max_wait_s": self.ped_max_wait_s}
@@ -662,6 +666,26 @@ def _training_seed(seed: int, day: int) -> int:
     return 1000 * (seed + 1) + day
 
 
+def count_design_flows(
+    scenario: Scenario, network: NetworkModel, settings: RunSettings
+) -> dict[str, float]:
+    """Every stop-line lane's design flow (veh/h) for a plan timed by counts
+    (:class:`~crosslight.control.base.TimedByCounts`): the day simulated once under the
+    network's own programs, its vehicles counted at every stop line
+    (:mod:`crosslight.experiment.design_flows`)."""
+    with tempfile.TemporaryDirectory(prefix="crosslight-counts-") as tmp:
+        folder = Path(tmp)
+        counters = write_detectors(
+            folder, network, scenario.begin_s, scenario.end_s,
+            period_s=COUNT_INTERVAL_S, persons=False,
+        )  # fmt: skip
+        counting = replace(scenario, additional_files=(*scenario.additional_files, counters))
+        programs = make_controller("sumo-static", settings.options)
+        Day(counting, network, programs, settings, day=settings.train_days, out_dir=None,
+            keep_series=False).run()  # fmt: skip
+        return design_flows(folder / DETECTORS_XML, network)
+
+
 def _training_day(
     source: ScenarioSource,
     network: NetworkModel,
@@ -1049,6 +1073,8 @@ def run(
             settings.ped_rate, settings.seed, settings.duration_s, settings.demand_scale
         )
         scenario = source.materialise(demand)
+        if isinstance(controller, TimedByCounts):  # fixed-4: a plan timed for the demand
+            controller.use_design_flows(count_design_flows(scenario, network, settings))
         measured = Day(scenario, network, controller, settings, day=settings.train_days,
                        out_dir=partial, progress=progress)  # fmt: skip
         series = measured.run()

@@ -1,0 +1,73 @@
+"""fixed-4 times its Webster plan from the day's counted demand: the runner counts the day
+under the network's own programs, and the plan's splits follow what was counted."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+import pytest
+
+import crosslight
+from crosslight.control.actions import ActionSet, build_action_set
+from crosslight.control.fixed import FixedTimeSettings, webster_plan
+from crosslight.control.registry import builtin_names, counts_demand
+from crosslight.experiment.intersections import stop_line_lanes
+from crosslight.experiment.runner import RunSettings
+
+pytestmark = pytest.mark.integration
+
+EAST_VPH, NORTH_VPH = 1000, 100
+
+
+def _routes(path: Path) -> Path:
+    """Through the grid's centre B1: heavy eastbound, light northbound."""
+    path.write_text(
+        "<routes>"
+        f'<flow id="east" begin="0" end="900" vehsPerHour="{EAST_VPH}" from="A1B1" to="B1C1"/>'
+        f'<flow id="north" begin="0" end="900" vehsPerHour="{NORTH_VPH}" from="B0B1" to="B1B2"/>'
+        "</routes>",
+        encoding="utf-8",
+    )
+    return path
+
+
+def test_the_plan_follows_the_counted_flows(tmp_path: Path) -> None:
+    routes = [_routes(tmp_path / "two.rou.xml")]
+    result = crosslight.run(
+        "grid", "fixed-4", ped_rate="none", duration_s=900, routes=routes, out=tmp_path / "out"
+    )
+    stats = json.loads((result.folder / "run.json").read_text())["controller_stats"]
+    assert stats["design_flows"].startswith("counted")
+    centre = crosslight.load_network("grid")["B1"]
+    flows = stats["lane_flows_vph"]
+    assert set(stop_line_lanes(centre)) <= set(flows)  # every stop line of B1 counted
+    east = sum(q for lane, q in flows.items() if lane.startswith("A1B1"))
+    north = sum(q for lane, q in flows.items() if lane.startswith("B0B1"))
+    # the counting day's 900 s in veh/h: what crossed B1's stop lines on each flow's approach
+    # (less the first vehicles' time to get there); nothing came from the west or south
+    assert 0.75 * EAST_VPH <= east <= 1.05 * EAST_VPH
+    assert 0.6 * NORTH_VPH <= north <= 1.1 * NORTH_VPH
+    assert sum(q for lane, q in flows.items() if lane.startswith(("C1B1", "B2B1"))) == 0
+    aset = build_action_set(centre, 4)
+    plan = stats["plans"]["B1"]
+    greens = _by_name(aset, plan["sequence"], plan["greens_s"])
+    assert greens["EW-through"] > greens["NS-through"]  # split by the counted flows
+    uniform = webster_plan(centre, aset, FixedTimeSettings())  # 200 veh/h on every lane
+    same = _by_name(aset, uniform.sequence, uniform.greens_s)
+    assert same["EW-through"] == same["NS-through"]
+
+
+def _by_name(aset: ActionSet, sequence: Sequence[int], greens: Sequence[float]) -> dict[str, float]:
+    """Each action's green by the action's name."""
+    return dict(zip([aset.actions[a].name for a in sequence], greens, strict=True))
+
+
+def test_only_a_plan_timed_by_counts_names_them_in_its_run_id() -> None:
+    timed = [name for name in sorted(builtin_names()) if counts_demand(name)]
+    assert timed == ["fixed-4"]
+    fixed = RunSettings(scenario="grid", controller="fixed-4")
+    assert fixed.identity()["design_flows"] == "counted"
+    for other in ("max-pressure", "maql", "actuated-4", "sumo-static"):
+        assert "design_flows" not in RunSettings(scenario="grid", controller=other).identity()
