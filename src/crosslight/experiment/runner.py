@@ -681,7 +681,8 @@ def count_design_flows(
         )  # fmt: skip
         counting = replace(scenario, additional_files=(*scenario.additional_files, counters))
         programs = make_controller("sumo-static", settings.options)
-        Day(counting, network, programs, settings, day=settings.train_days, out_dir=None,
+        quiet = replace(settings, gui=False)  # counted unseen: only the measured day is watched
+        Day(counting, network, programs, quiet, day=settings.train_days, out_dir=None,
             keep_series=False).run()  # fmt: skip
         return design_flows(folder / DETECTORS_XML, network)
 
