@@ -14,7 +14,8 @@ from crosslight.control.actions import ActionSet, build_action_set
 from crosslight.control.fixed import FixedTimeSettings, webster_plan
 from crosslight.control.registry import builtin_names, counts_demand
 from crosslight.experiment.intersections import stop_line_lanes
-from crosslight.experiment.runner import RunSettings
+from crosslight.experiment.runner import RunSettings, StepProgress, run
+from crosslight.scenarios.base import PedRate
 
 pytestmark = pytest.mark.integration
 
@@ -71,3 +72,16 @@ def test_only_a_plan_timed_by_counts_names_them_in_its_run_id() -> None:
     assert fixed.identity()["design_flows"] == "counted"
     for other in ("max-pressure", "maql", "actuated-4", "sumo-static"):
         assert "design_flows" not in RunSettings(scenario="grid", controller=other).identity()
+
+
+def test_the_counting_day_is_shown_and_counted_as_a_day_of_the_run(tmp_path: Path) -> None:
+    settings = RunSettings(scenario="grid", controller="fixed-4", ped_rate=PedRate.NONE,
+                           duration_s=120)  # fmt: skip
+    assert settings.days_simulated == 2  # what compare's ETA and its bar count
+    assert RunSettings(scenario="grid", controller="max-pressure").days_simulated == 1
+    steps: list[StepProgress] = []
+    run(settings, tmp_path, progress=steps.append)
+    shown = [(s.day, s.days) for s in steps]
+    assert shown[0] == (0, 1) and shown[-1] == (1, 1)  # counting first, then the measured day
+    assert shown == sorted(shown) and set(shown) == {(0, 1), (1, 1)}
+    assert max(s.sim_time_s for s in steps if s.day == 0) == pytest.approx(120, abs=1)

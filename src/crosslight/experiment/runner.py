@@ -193,8 +193,11 @@ class RunSettings:
 
     @property
     def days_simulated(self) -> int:
-        """Days this run steps through: training days, plus the measured day of a run."""
-        return self.train_days + (0 if self.role == "train" else 1)
+        """Days this run steps through: training days, plus the measured day of a run, and
+        before it the counting day of a plan timed by counts (fixed-4)."""
+        if self.role == "train":
+            return self.train_days
+        return self.train_days + 1 + (1 if counts_demand(self.controller) else 0)
 
     def result_options(self) -> dict[str, Any]:
         """The controller options that change this controller's result (for the identity)."""
@@ -666,8 +669,24 @@ def _training_seed(seed: int, day: int) -> int:
     return 1000 * (seed + 1) + day
 
 
+def _day_shown(progress: ProgressFn | None, later_by: int) -> ProgressFn | None:
+    """``progress`` of a run with one more day than its settings say (the counting day):
+    each step's day ``later_by`` later, the days one more."""
+    if progress is None:
+        return None
+    shown = progress
+
+    def shifted(step: StepProgress) -> None:
+        shown(replace(step, day=step.day + later_by, days=step.days + 1))
+
+    return shifted
+
+
 def count_design_flows(
-    scenario: Scenario, network: NetworkModel, settings: RunSettings
+    scenario: Scenario,
+    network: NetworkModel,
+    settings: RunSettings,
+    progress: ProgressFn | None = None,
 ) -> dict[str, float]:
     """Every stop-line lane's design flow (veh/h) for a plan timed by counts
     (:class:`~crosslight.control.base.TimedByCounts`): the day simulated once under the
@@ -683,7 +702,7 @@ def count_design_flows(
         programs = make_controller("sumo-static", settings.options)
         quiet = replace(settings, gui=False)  # counted unseen: only the measured day is watched
         Day(counting, network, programs, quiet, day=settings.train_days, out_dir=None,
-            keep_series=False).run()  # fmt: skip
+            progress=progress, keep_series=False).run()  # fmt: skip
         return design_flows(folder / DETECTORS_XML, network)
 
 
@@ -1075,7 +1094,9 @@ def run(
         )
         scenario = source.materialise(demand)
         if isinstance(controller, TimedByCounts):  # fixed-4: a plan timed for the demand
-            controller.use_design_flows(count_design_flows(scenario, network, settings))
+            counted = count_design_flows(scenario, network, settings, _day_shown(progress, 0))
+            controller.use_design_flows(counted)
+            progress = _day_shown(progress, 1)  # the measured day comes after the counting day
         measured = Day(scenario, network, controller, settings, day=settings.train_days,
                        out_dir=partial, progress=progress)  # fmt: skip
         series = measured.run()
