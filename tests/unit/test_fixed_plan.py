@@ -9,13 +9,14 @@ import pytest
 from _hand_made import plus_intersection, snapshot_for
 from _shield_fixtures import plus
 
-from crosslight.control.actions import build_action_set
+from crosslight.control.actions import Action, ActionSet, build_action_set
 from crosslight.control.base import Observation, Stage
 from crosslight.control.fixed import (
     FixedTime,
     FixedTimeSettings,
     change_lost_time_s,
     default_sequence,
+    phase_lane_flows,
     split_greens,
     webster_cycle_s,
     webster_plan,
@@ -134,3 +135,50 @@ def test_a_phase_without_vehicle_flow_counts_as_lost_time() -> None:
     assert plan.webster_cycle_s > webster_cycle_s(plan.lost_time_s, 0.5)
     rest = round(plan.webster_cycle_s - plan.lost_time_s - idle)  # the through gets the rest
     assert plan.greens_s[3] == pytest.approx(min(FixedTimeSettings().shield.max_green_s, rest))
+
+
+def test_a_lane_asks_its_flow_of_the_phases_that_give_it_priority() -> None:
+    """NEMA-4's left lane is protected in the lefts phase and permissive beside the through:
+    the protected phase is sized for it, the through phase for the through lane alone."""
+    inter = plus_intersection()
+    aset = build_action_set(inter, 4)
+    flows = {"N2C_1": 500.0, "N2C_0": 100.0, "S2C_1": 500.0, "S2C_0": 100.0}
+    settings = FixedTimeSettings(lane_flow_vph=50.0, lane_flows_vph=flows)
+    sequence = default_sequence(aset)
+    names = [aset.actions[a].name for a in sequence]
+    asked = dict(zip(names, phase_lane_flows(inter, aset, sequence, settings), strict=True))
+    assert asked["NS-lefts"] == {"N2C_1": 500.0, "S2C_1": 500.0}
+    assert asked["NS-through"] == {"N2C_0": 100.0, "S2C_0": 100.0}  # the lefts only permissive
+    plan = webster_plan(inter, aset, settings)
+    y = dict(zip(names, plan.flow_ratios, strict=True))
+    assert y["NS-lefts"] == pytest.approx(500 / 1800)
+    assert y["NS-through"] == pytest.approx(100 / 1800)
+
+
+def test_a_lane_kept_green_across_two_phases_splits_its_flow_between_them() -> None:
+    """A program whose first two phases both give the west approach's lanes priority (the
+    west road runs on while the east one stops): the west lanes' flow is served over both,
+    so each phase is sized for half of it, not the whole of it twice."""
+    inter = plus_intersection()
+    west = {k.index for k in inter.links if k.from_lane.startswith("W2C")}
+    east = {k.index for k in inter.links if k.from_lane.startswith("E2C")}
+    north = {k.index for k in inter.links if k.from_lane.startswith(("N2C", "S2C"))}
+
+    def state(priority: set[int]) -> str:
+        return "".join("G" if i in priority else "r" for i in range(inter.n_links))
+
+    actions = (
+        Action("EW", state(west | east)),
+        Action("W-only", state(west)),
+        Action("NS", state(north)),
+    )
+    allowed = tuple(tuple(b == a or b == (a + 1) % 3 for b in range(3)) for a in range(3))
+    aset = ActionSet("program", actions, allowed)
+    settings = FixedTimeSettings(
+        lane_flow_vph=0.0, lane_flows_vph={"W2C_0": 600.0, "E2C_0": 200.0, "N2C_0": 300.0}
+    )
+    asked = phase_lane_flows(inter, aset, (0, 1, 2), settings)
+    assert asked[0]["W2C_0"] == asked[1]["W2C_0"] == pytest.approx(300.0)
+    assert asked[0]["E2C_0"] == pytest.approx(200.0) and asked[2]["N2C_0"] == pytest.approx(300)
+    plan = webster_plan(inter, aset, settings)
+    assert plan.flow_ratios == pytest.approx([300 / 1800, 300 / 1800, 300 / 1800])

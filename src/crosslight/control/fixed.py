@@ -8,7 +8,7 @@ yellow and all-red between greens, and the WALK with every green serving a cross
 Default plan: **Webster's optimal cycle** (F. V. Webster, *Traffic Signal Settings*, Road
 Research Technical Paper 39, 1958)::
 
-    C0 = (1.5 L + 5) / (1 - Y),    Y = sum_i y_i,    y_i = max over lanes of phase i of q / s
+    C0 = (1.5 L + 5) / (1 - Y),    Y = sum_i y_i,    y_i = max over lanes of phase i of q_i / s
 
 clamped to ``[min_cycle_s, max_cycle_s]`` (60-120 s), with the vehicles' effective green split
 in proportion to each phase's critical flow ratio ``y_i``. ``L`` is the time per cycle no
@@ -22,12 +22,17 @@ are per stop-line lane, in veh/h: **counted from the day's own demand** when the
 runs through ``crosslight run`` or ``compare`` (:meth:`FixedTime.use_design_flows`: the runner
 first simulates the day under the network's own programs and counts the vehicles crossing each
 stop line in each intersection's busiest hour), else a uniform ``lane_flow_vph`` (default 200
-veh/h/lane) or per-lane values ``lane_flows_vph``; saturation flow ``s`` 1800 veh/h/lane. Each
-green is at least ``min_green_s`` and, when it serves a crosswalk, at least WALK + pedestrian
-clearance (MUTCD §4E.06: the shield would hold the green that long anyway), and at most the
-shield's maximum green. A phase held at its minimum gives up its proportional share, which the
-others split (so minimums do not lengthen the cycle while the others can absorb them); the
-cycle grows only when every phase is at its minimum.
+veh/h/lane) or per-lane values ``lane_flows_vph``; saturation flow ``s`` 1800 veh/h/lane.
+``q_i`` is the flow a lane asks of phase ``i`` (:func:`phase_lane_flows`): a lane with a
+priority green in several phases of the cycle splits its flow equally among them, a lane with a
+priority green somewhere asks nothing of the phases where it is only permissive (a
+protected-permissive left is sized by its protected phase), and a lane that is only ever
+permissive asks its whole flow of each phase it is green in. Each green is at least
+``min_green_s`` and, when it serves a crosswalk, at least WALK + pedestrian clearance (MUTCD
+§4E.06: the shield would hold the green that long anyway), and at most the shield's maximum
+green. A phase held at its minimum gives up its proportional share, which the others split (so
+minimums do not lengthen the cycle while the others can absorb them); the cycle grows only when
+every phase is at its minimum.
 
 A green is ended when it has lasted its split and the shield allows it (``may_switch``):
 without pedestrians on the crosswalks the cycle repeats exactly; a person still crossing
@@ -156,15 +161,13 @@ def webster_plan(
     cfg = settings.shield
     sequence = default_sequence(action_set)
     timing = signal_timing(inter, cfg)
-    vehicle = [link for link in inter.links if not link.is_pedestrian]
     lost = change_lost_time_s(inter, action_set, sequence, cfg)
+    shares = phase_lane_flows(inter, action_set, sequence, settings)
     ratios = []
     minimums = []
-    for a in sequence:
+    for a, flows in zip(sequence, shares, strict=True):
         green = action_set.actions[a].green
-        lanes = {k.from_lane for k in vehicle if green[k.index] in "Gg"}
-        flows = [settings.lane_flows_vph.get(lane, settings.lane_flow_vph) for lane in lanes]
-        ratios.append(max(flows, default=0.0) / settings.saturation_flow_vph)
+        ratios.append(max(flows.values(), default=0.0) / settings.saturation_flow_vph)
         ped_min = 0.0
         for cw in inter.crosswalks:
             if all(green[p] == "G" for p in cw.links):
@@ -180,6 +183,40 @@ def webster_plan(
         float(min(cfg.max_green_s, max(m, round(g)))) for g, m in zip(greens, minimums, strict=True)
     )
     return FixedPlan(sequence, rounded, cycle, lost, tuple(ratios))
+
+
+def phase_lane_flows(
+    intersection: Intersection,
+    action_set: ActionSet,
+    sequence: Sequence[int],
+    settings: FixedTimeSettings,
+) -> list[dict[str, float]]:
+    """Per phase of ``sequence``, the flow (veh/h) each of its green lanes asks of it.
+
+    A lane with a priority green ('G') in several phases of the cycle is served in all of
+    them, so its flow is split equally among them (counted whole in each, a movement kept
+    green across two phases would be sized twice and take two shares of the cycle). A lane
+    with a priority green somewhere asks nothing of the phases where it is only permissive
+    ('g': a protected-permissive left is sized by its protected phase); a lane that is only
+    ever permissive asks its whole flow of each phase it is green in."""
+    vehicle = [link for link in intersection.links if not link.is_pedestrian]
+    greens = [action_set.actions[a].green for a in sequence]
+    priority: dict[str, list[int]] = {}
+    for i, green in enumerate(greens):
+        for lane in dict.fromkeys(k.from_lane for k in vehicle if green[k.index] == "G"):
+            priority.setdefault(lane, []).append(i)
+    shares: list[dict[str, float]] = []
+    for i, green in enumerate(greens):
+        asked: dict[str, float] = {}
+        for lane in dict.fromkeys(k.from_lane for k in vehicle if green[k.index] in "Gg"):
+            flow = settings.lane_flows_vph.get(lane, settings.lane_flow_vph)
+            served_in = priority.get(lane)
+            if served_in is None:
+                asked[lane] = flow
+            elif i in served_in:
+                asked[lane] = flow / len(served_in)
+        shares.append(asked)
+    return shares
 
 
 def change_lost_time_s(
