@@ -114,11 +114,11 @@ def test_lost_time_is_the_change_intervals_the_shield_shows() -> None:
         change = change_interval(inter, aset.actions[a].green, aset.actions[b].green, timing, cfg)
         assert change.yellow_s > 0  # every change of NEMA-4 ends some green
         expected += cfg.steps(change.yellow_s) + cfg.steps(change.all_red_s)
-    assert change_lost_time_s(inter, aset, sequence, cfg) == pytest.approx(expected)
+    assert change_lost_time_s(inter, aset, sequence, timing, cfg) == pytest.approx(expected)
     assert webster_plan(inter, aset, FixedTimeSettings()).lost_time_s == pytest.approx(expected)
     # a change that ends no green shows no yellow and costs nothing; one phase, no change
-    assert change_lost_time_s(inter, aset, (1, 1), cfg) == 0.0
-    assert change_lost_time_s(inter, aset, (1,), cfg) == 0.0
+    assert change_lost_time_s(inter, aset, (1, 1), timing, cfg) == 0.0
+    assert change_lost_time_s(inter, aset, (1,), timing, cfg) == 0.0
 
 
 def test_a_phase_without_vehicle_flow_counts_as_lost_time() -> None:

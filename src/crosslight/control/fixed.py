@@ -47,7 +47,12 @@ from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 from crosslight.control.base import Observation, Stage
-from crosslight.control.timing import ShieldConfig, change_interval, signal_timing
+from crosslight.control.timing import (
+    ShieldConfig,
+    SignalTiming,
+    change_interval,
+    signal_timing,
+)
 from crosslight.errors import ConfigError
 from crosslight.model.topology import Intersection, NetworkModel
 
@@ -161,7 +166,7 @@ def webster_plan(
     cfg = settings.shield
     sequence = default_sequence(action_set)
     timing = signal_timing(inter, cfg)
-    lost = change_lost_time_s(inter, action_set, sequence, cfg)
+    lost = change_lost_time_s(inter, action_set, sequence, timing, cfg)
     shares = phase_lane_flows(inter, action_set, sequence, settings)
     ratios = []
     minimums = []
@@ -220,13 +225,17 @@ def phase_lane_flows(
 
 
 def change_lost_time_s(
-    intersection: Intersection, action_set: ActionSet, sequence: Sequence[int], cfg: ShieldConfig
+    intersection: Intersection,
+    action_set: ActionSet,
+    sequence: Sequence[int],
+    timing: SignalTiming,
+    cfg: ShieldConfig,
 ) -> float:
     """The change intervals of one cycle through ``sequence``: per change, the yellow and
-    all-red the shield shows for it (whole steps), nothing for a change that ends no green."""
+    all-red the shield shows for it (whole steps, from the intersection's ``timing``),
+    nothing for a change that ends no green."""
     if len(sequence) < 2:
         return 0.0
-    timing = signal_timing(intersection, cfg)
     lost = 0.0
     for a, b in zip(sequence, (*sequence[1:], sequence[0]), strict=True):
         before, after = action_set.actions[a].green, action_set.actions[b].green

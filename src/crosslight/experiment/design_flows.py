@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
 
-from crosslight.experiment.intersections import stop_line_lanes
+from crosslight.experiment.intersections import parse_detector_id, stop_line_lanes
 from crosslight.model.topology import NetworkModel
 
 COUNT_INTERVAL_S: Final = 900
@@ -40,19 +40,18 @@ def read_stop_line_counts(path: Path, network: NetworkModel) -> dict[str, list[L
     lanes = {tls: stop_line_lanes(network[tls]) for tls in network.ids}
     counts: dict[str, list[LaneCount]] = {tls: [] for tls in network.ids}
     for _event, elem in ET.iterparse(path):
-        if elem.tag == "interval":
-            parts = elem.get("id", "").split(".", 3)  # crosslight.veh.<k>.<tls id>
-            if len(parts) == 4 and parts[1] == "veh" and parts[3] in lanes and parts[2].isdigit():
-                tls, k = parts[3], int(parts[2])
-                if k < len(lanes[tls]):
-                    counts[tls].append(
-                        LaneCount(
-                            lanes[tls][k],
-                            float(elem.get("begin", "0")),
-                            float(elem.get("end", "0")),
-                            int(float(elem.get("nVehContrib", "0"))),
-                        )
+        found = parse_detector_id(elem.get("id", "")) if elem.tag == "interval" else None
+        if found is not None:
+            kind, k, tls = found
+            if kind == "veh" and tls in lanes and k < len(lanes[tls]):
+                counts[tls].append(
+                    LaneCount(
+                        lanes[tls][k],
+                        float(elem.get("begin", "0")),
+                        float(elem.get("end", "0")),
+                        int(float(elem.get("nVehContrib", "0"))),
                     )
+                )
         elem.clear()
     return counts
 

@@ -70,6 +70,15 @@ def detector_id(kind: str, tls_id: str, index: int) -> str:
     return f"{_PREFIX}.{kind}.{index}.{tls_id}"
 
 
+def parse_detector_id(text: str) -> tuple[str, int, str] | None:
+    """The kind (``veh`` or ``ped``), index and tls id of a :func:`detector_id`; None for
+    any other id."""
+    parts = text.split(".", 3)
+    if len(parts) != 4 or parts[0] != _PREFIX or parts[1] not in ("veh", "ped"):
+        return None
+    return (parts[1], int(parts[2]), parts[3]) if parts[2].isdigit() else None
+
+
 def stop_line_lanes(intersection: Intersection) -> tuple[str, ...]:
     """The lanes entering ``intersection`` at its stop lines, in its links' order: one
     counter each (:func:`write_detectors` numbers them in this order)."""
@@ -124,10 +133,11 @@ def read_served(path: Path) -> dict[str, tuple[int, int]]:
     for _event, elem in ET.iterparse(path):
         if elem.tag != "interval":
             continue
-        parts = elem.get("id", "").split(".", 3)
-        if len(parts) == 4 and parts[0] == _PREFIX and parts[1] in ("veh", "ped"):
-            counts = served.setdefault(parts[3], [0, 0])
-            counts[0 if parts[1] == "veh" else 1] += int(float(elem.get("nVehContrib", "0")))
+        found = parse_detector_id(elem.get("id", ""))
+        if found is not None:
+            kind, _index, tls_id = found
+            counts = served.setdefault(tls_id, [0, 0])
+            counts[0 if kind == "veh" else 1] += int(float(elem.get("nVehContrib", "0")))
         elem.clear()
     return {tls: (veh, ped) for tls, (veh, ped) in served.items()}
 
