@@ -10,9 +10,13 @@ from pathlib import Path
 import pytest
 
 import crosslight
+from crosslight.control import registry
 from crosslight.control.actions import ActionSet, build_action_set
-from crosslight.control.fixed import FixedTimeSettings, webster_plan
-from crosslight.control.registry import builtin_names, counts_demand
+from crosslight.control.fixed import FixedTime, FixedTimeSettings, webster_plan
+from crosslight.control.maxpressure import MaxPressure, MaxPressureSettings
+from crosslight.control.options import ControllerOptions
+from crosslight.control.registry import ControllerEntry, builtin_names, counts_demand
+from crosslight.errors import ConfigError
 from crosslight.experiment.intersections import stop_line_lanes
 from crosslight.experiment.runner import RunSettings, StepProgress, run
 from crosslight.scenarios.base import PedRate
@@ -85,3 +89,38 @@ def test_the_counting_day_is_shown_and_counted_as_a_day_of_the_run(tmp_path: Pat
     assert shown[0] == (0, 1) and shown[-1] == (1, 1)  # counting first, then the measured day
     assert shown == sorted(shown) and set(shown) == {(0, 1), (1, 1)}
     assert max(s.sim_time_s for s in steps if s.day == 0) == pytest.approx(120, abs=1)
+
+
+class _TimedPlugin(FixedTime):
+    """A third party's plan timed from counts: it has use_design_flows, and no entry."""
+
+
+def _timed_plugin(options: ControllerOptions) -> _TimedPlugin:
+    del options
+    return _TimedPlugin(FixedTimeSettings())
+
+
+def test_a_plugin_timed_by_counts_gets_them_its_day_and_its_run_id() -> None:
+    name = f"{__name__}:_timed_plugin"
+    assert counts_demand(name)  # what it makes has use_design_flows
+    settings = RunSettings(scenario="grid", controller=name, ped_rate=PedRate.NONE)
+    assert settings.days_simulated == 2
+    assert settings.identity()["design_flows"] == "counted"
+    assert not counts_demand(f"{__name__}:_untimed_plugin")
+
+
+def _untimed_plugin(options: ControllerOptions) -> MaxPressure:
+    del options
+    return MaxPressure(MaxPressureSettings())
+
+
+def test_an_entry_that_counts_without_taking_the_counts_is_refused_before_work(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    entry = ControllerEntry(_untimed_plugin, counts_demand=True)
+    monkeypatch.setitem(registry._ENTRIES, "counts-nothing", entry)  # this test's only
+    settings = RunSettings(scenario="grid", controller="counts-nothing", ped_rate=PedRate.NONE,
+                           duration_s=60)  # fmt: skip
+    with pytest.raises(ConfigError, match="use_design_flows"):
+        run(settings, tmp_path)
+    assert not (tmp_path / "runs").exists()  # nothing simulated, nothing written

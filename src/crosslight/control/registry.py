@@ -33,7 +33,7 @@ from functools import cache
 from importlib.metadata import entry_points
 from typing import Any, Final
 
-from crosslight.control.base import Controller, Learner
+from crosslight.control.base import Controller, Learner, TimedByCounts
 from crosslight.control.options import (
     ControllerOptions,
     LearnerOptions,
@@ -131,7 +131,9 @@ class ControllerEntry:
     default: bool = False  # the default experiment of `compare` runs it
     order: int = PLUGIN_ORDER  # place in tables and figures (lower first)
     style: FigureStyle | None = None  # None: a spare colour and marker
-    counts_demand: bool = False  # its plan is timed from the day's counted demand (fixed-4)
+    # its plan is timed from the day's counted demand (fixed-4): the runner counts the day
+    # before the run and hands the counts to its TimedByCounts.use_design_flows
+    counts_demand: bool = False
 
 
 # Okabe & Ito's colour-blind-safe palette (plus grey and brown for the last two), each
@@ -175,8 +177,8 @@ def builtin_names() -> frozenset[str]:
 
 def register(name: str, entry: ControllerEntry | Factory) -> None:
     """Add a controller under ``name`` (an entry with its traits, or just a factory: a
-    baseline that takes the run's --actions). ``compare`` passes it on to its workers, so
-    the factory must be importable by name (module-level)."""
+    baseline that takes the run's --actions, learns nothing and counts nothing). ``compare``
+    passes it on to its workers, so the factory must be importable by name (module-level)."""
     made = entry if isinstance(entry, ControllerEntry) else ControllerEntry(entry, options=_SIGNAL)
     _ENTRIES[name] = made
     _REGISTERED[name] = made
@@ -209,8 +211,9 @@ def default_controllers() -> tuple[str, ...]:
 
 def entry(name: str) -> ControllerEntry:
     """The entry of ``name``; a controller from outside crosslight (``module:Name``, an entry
-    point) gets one built from what it makes: it learns if it is a :class:`Learner`, and its
-    result follows the run's --actions. A :class:`ConfigError` if it resolves to nothing."""
+    point) gets one built from what it makes: it learns if it is a :class:`Learner`, its plan
+    is timed from counts if it is a :class:`TimedByCounts`, and its result follows the run's
+    --actions. A :class:`ConfigError` if it resolves to nothing."""
     found = _ENTRIES.get(name)
     return found if found is not None else _plugin_entry(name)
 
@@ -218,8 +221,13 @@ def entry(name: str) -> ControllerEntry:
 @cache
 def _plugin_entry(name: str) -> ControllerEntry:
     factory = resolve_factory(name)
-    learns = isinstance(factory(ControllerOptions()), Learner)
-    return ControllerEntry(factory, learns=learns, options=_SIGNAL)
+    made = factory(ControllerOptions())
+    return ControllerEntry(
+        factory,
+        learns=isinstance(made, Learner),
+        options=_SIGNAL,
+        counts_demand=isinstance(made, TimedByCounts),
+    )
 
 
 def controller_learns(name: str) -> bool:
@@ -246,10 +254,10 @@ def result_families(name: str) -> tuple[OptionsFamily, ...]:
 
 
 def counts_demand(name: str) -> bool:
-    """Whether ``name``'s plan is timed from the day's counted demand (its run id says so),
-    without building it."""
-    found = _ENTRIES.get(name)
-    return found is not None and found.counts_demand
+    """Whether ``name``'s plan is timed from the day's counted demand: the runner counts the
+    day first, the run id says so and the run simulates one day more (its entry says so; a
+    plugin: it is a :class:`TimedByCounts`)."""
+    return entry(name).counts_demand
 
 
 def figure_rank(name: str) -> int:

@@ -1051,6 +1051,21 @@ def _snapshot_days(settings: RunSettings) -> list[int]:
     return [min(first + workers, days) - 1 for first in range(0, days, workers)]
 
 
+def _timed_by_counts(name: str, controller: Controller) -> TimedByCounts | None:
+    """The controller to give the day's counts to, if its entry says its plan is timed from
+    them (the trait that also puts the counts in its run id and the counting day in its
+    days); a :class:`ConfigError` before any work if it cannot take them."""
+    if not counts_demand(name):
+        return None
+    if not isinstance(controller, TimedByCounts):
+        raise ConfigError(
+            f"controller {name!r} is registered with counts_demand but has no "
+            "use_design_flows(flows_vph) to take the counts: add the method or register it "
+            "without counts_demand"
+        )
+    return controller
+
+
 def run(
     settings: RunSettings,
     out_root: Path,
@@ -1069,6 +1084,7 @@ def run(
     network = cached_network_model(source.network(), cache_root() / MODEL_CACHE)
     controller = make_controller(settings.controller, settings.options)
     check_faults(settings, network, controller)
+    timed = _timed_by_counts(settings.controller, controller)
     learner = controller if isinstance(controller, Learner) else None
     if settings.load_policy is not None:
         if learner is None:
@@ -1093,9 +1109,9 @@ def run(
             settings.ped_rate, settings.seed, settings.duration_s, settings.demand_scale
         )
         scenario = source.materialise(demand)
-        if isinstance(controller, TimedByCounts):  # fixed-4: a plan timed for the demand
+        if timed is not None:  # fixed-4: a plan timed for the demand
             counted = count_design_flows(scenario, network, settings, _day_shown(progress, 0))
-            controller.use_design_flows(counted)
+            timed.use_design_flows(counted)
             progress = _day_shown(progress, 1)  # the measured day comes after the counting day
         measured = Day(scenario, network, controller, settings, day=settings.train_days,
                        out_dir=partial, progress=progress)  # fmt: skip
