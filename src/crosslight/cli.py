@@ -360,7 +360,8 @@ def run_result_line(run_dir: Path) -> str:
         f"{_per_trip(m.ped_wait_mean_s, 'pedestrian')}, vehicle delay "
         f"{_per_trip(m.veh_delay_mean_s, 'vehicle')} per trip; "
         f"teleports {m.teleports}, collisions {m.collisions}, shield violations "
-        f"{m.shield_violations}, monitor latches {m.monitor_latches}; files in {run_dir}"
+        f"{m.shield_violations}, monitor latches {m.monitor_latches}, pedestrians cut off "
+        f"{m.ped_cut_offs}; files in {run_dir}"
     )
 
 

@@ -46,7 +46,9 @@ Noise (Fig. 7)
 Safety counters (docs/safety.md)
     ``teleports``, ``collisions`` and ``emergency_stops`` are statistics.xml's totals; shield
     counts come from ``run.json``, and so does ``monitor_latches``: the intersections the
-    signal monitor latched because of what SUMO showed. ``ped_hits_moving`` counts the
+    signal monitor latched because of what SUMO showed, and ``ped_cut_offs``: the times SUMO
+    showed vehicles green across a crossing that people were still on
+    (:mod:`crosslight.control.crossing_watch`, every controller). ``ped_hits_moving`` counts the
     records of ``collisions.xml`` where a vehicle moving at ≥ 0.1 m/s struck a pedestrian; the
     other vehicle–pedestrian records are pedestrians walking through a standing vehicle after
     SUMO's crossing jam time
@@ -113,6 +115,7 @@ class RunMetrics:
     shield_violations: int
     wall_s: float
     monitor_latches: int = 0  # intersections the signal monitor latched (run.json → monitor)
+    ped_cut_offs: int = 0  # greens across an occupied crossing SUMO showed (crossing_watch)
 
     def as_row(self) -> dict[str, Any]:
         return asdict(self)
@@ -223,6 +226,7 @@ def compute_run_metrics(run_dir: Path) -> RunMetrics:
         shield_violations=int(shield.get("violations", 0)),
         wall_s=float(run.get("wall_s", math.nan)),
         monitor_latches=len((run.get("monitor") or {}).get("latches") or ()),
+        ped_cut_offs=int((run.get("crossing_watch") or {}).get("pedestrian_cut_offs", 0)),
     )
 
 

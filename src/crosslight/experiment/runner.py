@@ -44,6 +44,7 @@ from crosslight.control.base import (
     ShapesShield,
     TimedByCounts,
 )
+from crosslight.control.crossing_watch import CrossingWatch
 from crosslight.control.failsafe import WatchdogSettings
 from crosslight.control.options import (
     ControllerOptions,
@@ -425,6 +426,9 @@ class Day:
         # (a scripted simulation has no network file)
         self._right_of_way = right_of_way
         self.monitor = SignalMonitor({}, (), self.monitor_config)  # built when signals start
+        # pedestrians cut off by what SUMO shows, for every controller (SUMO's programs too);
+        # built when the day runs
+        self.crossings: CrossingWatch | None = None
         self.cabinet: Cabinet | None = None  # faults, detector diagnostics, watchdog
 
     def sim_config(self) -> SimConfig:
@@ -471,6 +475,8 @@ class Day:
             result = self.result
             drives = self.controller.drives_signals
             keep = self.keep_series
+            crossings = self.crossings = CrossingWatch(self.network)
+            watch_crossings = crossings.active
             while not sim.is_done():
                 t0 = clock()
                 sim.step()
@@ -487,6 +493,8 @@ class Day:
                     actions = self._control(sim, now, snaps, last_state)
                 t3 = clock()
                 self._check_signals(sim, now)
+                if watch_crossings:
+                    crossings.step(sim.signal_state, observer.persons_on_edges)
                 t4 = clock()
                 result.sumo_s += t1 - t0
                 result.observe_s += t2 - t1
@@ -1153,6 +1161,7 @@ def run(
             "attribution": scenario.attribution,
             "shield": _shield_summary(measured),
             "monitor": measured.monitor.summary(),
+            "crossing_watch": measured.crossings.summary() if measured.crossings else {},
             "failsafe": measured.cabinet.failsafe_summary() if measured.cabinet else {},
             "faults": measured.cabinet.faults_summary() if measured.cabinet else None,
             "emergency_stops_steps": measured.result.emergency_stops,

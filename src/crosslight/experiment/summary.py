@@ -89,6 +89,8 @@ def read_summary(path: Path) -> pd.DataFrame:
         ) from None
     if "monitor_latches" not in frame.columns:  # written before the signal monitor existed
         frame["monitor_latches"] = 0
+    if "ped_cut_offs" not in frame.columns:  # written before the crossing watch existed
+        frame["ped_cut_offs"] = 0
     missing = [c for c in SUMMARY_COLUMNS if c not in frame.columns]
     if missing:
         raise CrosslightError(f"summary {path} lacks columns {', '.join(missing)}: {_REBUILD}")

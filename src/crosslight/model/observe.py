@@ -8,7 +8,7 @@ standing on a walking area (to see which crossing it waits for).
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -179,6 +179,7 @@ class Observer:
                     self._end_owners.setdefault((area, crossing), []).append(position)
                 self._crossing_owners.append((position, crossing))
         self._step_totals: NetworkTotals | None = None
+        self._persons: Mapping[str, tuple[str, ...]] = {}  # this step's, per watched edge
         sim.watch(list(lanes), edges)
 
     def totals(self) -> NetworkTotals:
@@ -188,7 +189,7 @@ class Observer:
         if not self._has_crosswalks:
             return NetworkTotals(queue, [0] * n, [0] * n)
         sim = self._sim
-        persons = sim.edge_persons()
+        persons = self._persons = sim.edge_persons()
         # only the persons standing on walking areas are visited, not every crosswalk end
         ped_waiting = [0] * n
         owners = self._end_owners
@@ -230,7 +231,7 @@ class Observer:
             .tolist()
         )
         if self._has_crosswalks:
-            persons = sim.edge_persons()
+            persons = self._persons = sim.edge_persons()
             waiting_for = self._waiting_for(persons)
         links = _StepLinks(self, halting, vehicles)
         result: dict[str, IntersectionSnapshot] = {}
@@ -259,6 +260,12 @@ class Observer:
             )
         self._step_totals = NetworkTotals(veh_totals, ped_totals, crossing_totals)
         return result
+
+    @property
+    def persons_on_edges(self) -> Mapping[str, tuple[str, ...]]:
+        """The persons on every watched walking area and crossing, as this step's
+        :meth:`observe` or :meth:`totals` read them (empty without crosswalks)."""
+        return self._persons
 
     @property
     def step_totals(self) -> NetworkTotals:

@@ -840,6 +840,7 @@ _SAFETY_COUNTS = (
     "teleports",
     "collisions",
     "ped_hits_moving",
+    "ped_cut_offs",
     "monitor_latches",
     "emergency_stops",
     "veh_unfinished",
@@ -875,6 +876,7 @@ def _safety_section(summary: pd.DataFrame) -> list[Block]:
                 "teleports",
                 "collisions",
                 "moving vehicle hit a pedestrian",
+                "pedestrians cut off",
                 "signal monitor latches",
                 "emergency stops",
                 "vehicles unfinished",
@@ -890,7 +892,12 @@ def _safety_section(summary: pd.DataFrame) -> list[Block]:
             "vehicle hitting a pedestrian, and a signal monitor latch (a conflicting or "
             "yellow-skipping state SUMO showed); most other vehicle–pedestrian records are "
             "pedestrians walking through a vehicle that stands on a crosswalk, after SUMO's "
-            "10 s crossing jam time."
+            "10 s crossing jam time. Pedestrians cut off: the times SUMO showed vehicles a "
+            "green across a crossing that people were still on (a vehicle link over the "
+            "crossing turned G, or g from yellow or red, while the crossing showed no green), "
+            "counted on what SUMO shows for every controller alike; the shield lets it happen "
+            "only when a hold for a person on the crossing reaches its cap, SUMO's own "
+            "programs whenever a crossing outlasts the vehicle yellow."
         ),
     ]
     teleported = summary[summary["teleports"] > 0]
