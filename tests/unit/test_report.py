@@ -533,3 +533,31 @@ def test_the_shield_audit_counts_the_changes_made_at_the_wait_bound(tmp_path: Pa
         if line.startswith(("| maql |", "| fixed-4 |"))
     }
     assert rows == {"| maql": "5", "| fixed-4": "0"}
+
+
+def test_a_controller_that_cut_pedestrians_off_is_named_under_the_results(
+    tmp_path: Path,
+) -> None:
+    """SUMO's programs can look better by taking time from people still on a crossing: the
+    results table says who gave vehicles green across an occupied crossing, how often."""
+
+    def programs(seed: int, cut_offs: int) -> RunMetrics:
+        row = _row("fixed-4", "low", seed)  # its numbers, under the name of SUMO's programs
+        return dataclasses.replace(row, controller="sumo-actuated", ped_cut_offs=cut_offs,
+                                   run_id=f"sumo-actuated_low_{seed}")  # fmt: skip
+
+    rows = [programs(1, 12), programs(2, 3), _row("maql", "low", 1)]
+    _low_rate_results(tmp_path, rows)
+    md = (tmp_path / "report.md").read_text()
+    assert "counted on what SUMO showed): sumo-actuated 7.5 a run; maql: none." in md
+    lines = md.splitlines()
+    header = next(line for line in lines if "| pedestrians cut off |" in line).split(" | ")
+    column = header.index("pedestrians cut off")
+    start = lines.index(" | ".join(header))
+    row = next(line for line in lines[start:] if line.startswith("| grid2 | low | sumo-actuated"))
+    assert row.split(" | ")[column] == "15"  # the safety table's total over the seeds
+
+
+def test_without_a_cut_off_no_note_is_written(tmp_path: Path) -> None:
+    _low_rate_results(tmp_path, [_row("fixed-4", "low", 1), _row("maql", "low", 1)])
+    assert "Pedestrians cut off (" not in (tmp_path / "report.md").read_text()

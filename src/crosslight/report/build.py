@@ -422,7 +422,33 @@ def _results_section(summary: pd.DataFrame, precision: _Precision) -> list[Block
         ]
         if latched:
             blocks.append(Paragraph(_latched_note(latched)))
+        cut_off = _cut_off_note(mine, controllers)
+        if cut_off:
+            blocks.append(Paragraph(cut_off))
     return blocks
+
+
+def _cut_off_note(runs: pd.DataFrame, controllers: Sequence[str]) -> str:
+    """A line under a results table whose runs gave vehicles green across a crossing people
+    were still on (summary rows' ``ped_cut_offs``): who did, how often per run. Empty when
+    none did."""
+    if "ped_cut_offs" not in runs.columns:
+        return ""
+    by_controller = runs.groupby("controller", observed=True)["ped_cut_offs"]
+    totals = {str(c): int(v) for c, v in by_controller.sum().items()}
+    sizes = {str(c): int(v) for c, v in by_controller.size().items()}
+    hit = [c for c in controllers if totals.get(c, 0) > 0]
+    if not hit:
+        return ""
+    parts = [f"{c} {totals[c] / sizes[c]:,.1f} a run" for c in hit]
+    clean = [c for c in controllers if c in totals and c not in hit]
+    rest = f"; {', '.join(clean)}: none" if clean else ""
+    return (
+        "Pedestrians cut off (vehicles shown a green across a crossing people were still on, "
+        f"counted on what SUMO showed): {', '.join(parts)}{rest}. A controller that does it "
+        "takes that time from the people on the crossing: its waits are not bought at the "
+        "same safety (see Safety counters)."
+    )
 
 
 def _latched_runs(runs: pd.DataFrame) -> dict[str, tuple[int, int, int]]:
