@@ -16,7 +16,7 @@ import pytest
 
 from crosslight.errors import CrosslightError
 from crosslight.experiment import store
-from crosslight.experiment.metrics import RunMetrics
+from crosslight.experiment.metrics import NOT_COUNTED, RunMetrics
 from crosslight.experiment.summary import write_summary
 from crosslight.report.build import build_report
 from crosslight.report.figures import controller_colour, ordered_controllers
@@ -561,3 +561,19 @@ def test_a_controller_that_cut_pedestrians_off_is_named_under_the_results(
 def test_without_a_cut_off_no_note_is_written(tmp_path: Path) -> None:
     _low_rate_results(tmp_path, [_row("fixed-4", "low", 1), _row("maql", "low", 1)])
     assert "Pedestrians cut off (" not in (tmp_path / "report.md").read_text()
+
+
+def test_runs_stored_before_cut_offs_were_counted_show_no_count(tmp_path: Path) -> None:
+    """A run stored before the crossing watch existed has no count (-1), not zero: the
+    safety table shows a dash and the note names nobody for it."""
+    old = dataclasses.replace(_row("fixed-4", "low", 1), ped_cut_offs=NOT_COUNTED)
+    _low_rate_results(tmp_path, [old, _row("maql", "low", 1)])
+    md = (tmp_path / "report.md").read_text()
+    lines = md.splitlines()
+    header = next(line for line in lines if "| pedestrians cut off |" in line).split(" | ")
+    column = header.index("pedestrians cut off")
+    start = lines.index(" | ".join(header))
+    rows = {line.split(" | ")[2]: line.split(" | ")[column] for line in lines[start + 2 :]
+            if line.startswith("| grid2 | low |")}  # fmt: skip
+    assert rows == {"fixed-4": "–", "maql": "0"}
+    assert "Pedestrians cut off (" not in md  # nobody counted did it

@@ -48,7 +48,8 @@ Safety counters (docs/safety.md)
     counts come from ``run.json``, and so does ``monitor_latches``: the intersections the
     signal monitor latched because of what SUMO showed, and ``ped_cut_offs``: the times SUMO
     showed vehicles green across a crossing that people were still on
-    (:mod:`crosslight.control.crossing_watch`, every controller). ``ped_hits_moving`` counts the
+    (:mod:`crosslight.control.crossing_watch`, every controller; -1 for a run stored before it
+    was counted). ``ped_hits_moving`` counts the
     records of ``collisions.xml`` where a vehicle moving at ≥ 0.1 m/s struck a pedestrian; the
     other vehicle–pedestrian records are pedestrians walking through a standing vehicle after
     SUMO's crossing jam time
@@ -62,7 +63,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 from crosslight.errors import CrosslightError
 from crosslight.experiment import store
@@ -226,8 +227,20 @@ def compute_run_metrics(run_dir: Path) -> RunMetrics:
         shield_violations=int(shield.get("violations", 0)),
         wall_s=float(run.get("wall_s", math.nan)),
         monitor_latches=len((run.get("monitor") or {}).get("latches") or ()),
-        ped_cut_offs=int((run.get("crossing_watch") or {}).get("pedestrian_cut_offs", 0)),
+        ped_cut_offs=_cut_offs(run),
     )
+
+
+NOT_COUNTED: Final = -1  # ``ped_cut_offs`` of a run stored before the crossing watch existed
+
+
+def _cut_offs(run: Mapping[str, Any]) -> int:
+    """``run.json`` → ``crossing_watch``'s count, or :data:`NOT_COUNTED` for a run stored
+    before it was counted (not a zero: nobody looked)."""
+    watch = run.get("crossing_watch")
+    if not isinstance(watch, Mapping):
+        return NOT_COUNTED
+    return int(watch.get("pedestrian_cut_offs", 0))
 
 
 def read_tripinfo(path: Path, end_s: float) -> tuple[VehicleTotals, PersonTotals]:

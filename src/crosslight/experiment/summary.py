@@ -19,7 +19,7 @@ import pandas as pd
 
 from crosslight.errors import CrosslightError, error_line
 from crosslight.experiment import store
-from crosslight.experiment.metrics import RunMetrics, compute_run_metrics
+from crosslight.experiment.metrics import NOT_COUNTED, RunMetrics, compute_run_metrics
 
 _TYPE_TO_DTYPE: Final = {str: "string", int: "int64", float: "float64"}
 
@@ -90,7 +90,7 @@ def read_summary(path: Path) -> pd.DataFrame:
     if "monitor_latches" not in frame.columns:  # written before the signal monitor existed
         frame["monitor_latches"] = 0
     if "ped_cut_offs" not in frame.columns:  # written before the crossing watch existed
-        frame["ped_cut_offs"] = 0
+        frame["ped_cut_offs"] = NOT_COUNTED
     missing = [c for c in SUMMARY_COLUMNS if c not in frame.columns]
     if missing:
         raise CrosslightError(f"summary {path} lacks columns {', '.join(missing)}: {_REBUILD}")

@@ -435,7 +435,8 @@ def _cut_off_note(runs: pd.DataFrame, controllers: Sequence[str]) -> str:
     if "ped_cut_offs" not in runs.columns:
         return ""
     by_controller = runs.groupby("controller", observed=True)["ped_cut_offs"]
-    totals = {str(c): int(v) for c, v in by_controller.sum().items()}
+    uncounted = {str(c) for c, v in by_controller.min().items() if int(v) < 0}  # stored before
+    totals = {str(c): int(v) for c, v in by_controller.sum().items() if str(c) not in uncounted}
     sizes = {str(c): int(v) for c, v in by_controller.size().items()}
     hit = [c for c in controllers if totals.get(c, 0) > 0]
     if not hit:
@@ -875,21 +876,28 @@ _SAFETY_COUNTS = (
 
 
 def _safety_section(summary: pd.DataFrame) -> list[Block]:
-    totals = (
-        summary.groupby(["scenario", "controller", "ped_rate"], observed=True)[list(_SAFETY_COUNTS)]
-        .sum()
-        .reset_index()
+    keys = ["scenario", "controller", "ped_rate"]
+    totals = summary.groupby(keys, observed=True)[list(_SAFETY_COUNTS)].sum().reset_index()
+    # a row with a run stored before pedestrians cut off were counted has no total of them
+    uncounted = (
+        summary.assign(uncounted=summary["ped_cut_offs"] < 0)
+        .groupby(keys, observed=True)["uncounted"]
+        .any()
     )
     rows = []
     for (scenario, rate), group in _by_scenario_rate(totals):
         for controller in ordered_controllers(group["controller"]):
             r = group[group["controller"] == controller].iloc[0]
+            unknown = bool(uncounted.get((scenario, controller, rate), False))
             rows.append(
                 (
                     str(scenario),
                     rate,
                     controller,
-                    *(str(int(r[c])) for c in _SAFETY_COUNTS),
+                    *(
+                        "–" if c == "ped_cut_offs" and unknown else str(int(r[c]))
+                        for c in _SAFETY_COUNTS
+                    ),
                 )
             )
     blocks: list[Block] = [
