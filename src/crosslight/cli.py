@@ -30,6 +30,7 @@ from crosslight.errors import ConfigError, CrosslightError, Stopped
 
 if TYPE_CHECKING:
     from crosslight.model.build import NetworkFeatures
+    from crosslight.model.topology import Intersection
 
 app = typer.Typer(
     name="crosslight",
@@ -66,6 +67,16 @@ def scenario_list() -> None:
             markup=False,
             highlight=False,
         )
+
+
+def shape_label(inter: Intersection) -> str:
+    """The intersection's shape as ``scenario show`` prints it: + and T are read from the
+    compass sides roads come from, so where two roads come in from one side (a five-leg
+    junction reads as +) the label says how many roads come in."""
+    sides = {a.compass for a in inter.approaches}
+    if len(sides) < len(inter.approaches):
+        return f"{inter.shape.value} ({len(inter.approaches)} roads in)"
+    return inter.shape.value
 
 
 @scenario_app.command("show")
@@ -117,7 +128,7 @@ def scenario_show(
             for a in inter.approaches
         )
         crosswalks = f"{len(inter.crosswalks)} ({sum(c.length_m for c in inter.crosswalks):.0f} m)"
-        table.add_row(tls_id, inter.shape.value, approaches, crosswalks,
+        table.add_row(tls_id, shape_label(inter), approaches, crosswalks,
                       ", ".join(inter.neighbours) or "-")  # fmt: skip
     console.print(table)
     console.print(f"action sets (--actions {actions}):", soft_wrap=True)
