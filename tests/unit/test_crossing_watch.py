@@ -26,8 +26,7 @@ def _state(**letters: str) -> str:
 def _watch(states: list[str], people: list[int], crossing: str = ":C_c0") -> CrossingWatch:
     watch = CrossingWatch(NetworkModel("hand-made", {"C": C}))
     for state, n in zip(states, people, strict=True):
-        shown = {"C": state}
-        watch.step(shown.__getitem__, {crossing: tuple(f"p{k}" for k in range(n))})
+        watch.step({"C": state}, {crossing: tuple(f"p{k}" for k in range(n))})
     return watch
 
 

@@ -18,9 +18,10 @@ longer than that; under the shield such an event is a hold that reached its cap
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 
+from crosslight.control.shield_check import gains_green
 from crosslight.model.topology import Intersection, NetworkModel
 
 _GREEN = frozenset("Gg")
@@ -34,18 +35,9 @@ class _Crossing:
 
 
 def _crossings(inter: Intersection) -> tuple[_Crossing, ...]:
-    pedestrian = [link.is_pedestrian for link in inter.links]
     return tuple(
-        _Crossing(
-            c.edge,
-            c.links,
-            tuple(
-                j
-                for j in range(inter.n_links)
-                if not pedestrian[j] and any(inter.foes[j][p] for p in c.links)
-            ),
-        )
-        for c in inter.crosswalks
+        _Crossing(c.edge, c.links, crossers)
+        for c, crossers in zip(inter.crosswalks, inter.crossing_vehicle_links, strict=True)
     )
 
 
@@ -68,16 +60,12 @@ class CrossingWatch:
         """Whether any intersection has a crosswalk that vehicles cross."""
         return bool(self._plans)
 
-    def step(
-        self,
-        signal_state: Callable[[str], str],
-        persons: Mapping[str, tuple[str, ...]],
-    ) -> None:
-        """One step: the states SUMO shows (read per intersection) and the persons on every
-        crossing edge this step."""
+    def step(self, shown: Mapping[str, str], persons: Mapping[str, tuple[str, ...]]) -> None:
+        """One step: the state SUMO shows at each intersection (as the signal monitor read
+        it back, :attr:`SignalMonitor.shown`) and the persons on every crossing edge."""
         last = self._last
         for tls_id, crossings in self._plans.items():
-            state = signal_state(tls_id)
+            state = shown[tls_id]
             before = last.get(tls_id)
             last[tls_id] = state
             if before is None or before == state:
@@ -105,10 +93,4 @@ def _cuts_off(crossing: _Crossing, before: str, state: str) -> bool:
     n = len(state)
     if any(p < n and state[p] in _GREEN for p in crossing.links):
         return False
-    for j in crossing.foes:
-        if j >= n or j >= len(before):
-            continue
-        now, was = state[j], before[j]
-        if (now == "G" and was != "G") or (now == "g" and was not in _GREEN):
-            return True
-    return False
+    return any(gains_green(before[j], state[j]) for j in crossing.foes if j < n and j < len(before))

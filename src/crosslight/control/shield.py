@@ -191,10 +191,8 @@ class Shield:
         served_b = set(self._served[b])
         lose = tuple(sorted(served_a - served_b))
         guard_always, guard_walk = set(lose), set()
-        for cw in inter.crosswalks:
-            for j, link in enumerate(inter.links):
-                if link.is_pedestrian or not any(inter.foes[j][p] for p in cw.links):
-                    continue
+        for cw, crossers in zip(inter.crosswalks, inter.crossing_vehicle_links, strict=True):
+            for j in crossers:
                 gains_g = after[j] == "G" and before[j] != "G"
                 gains_p = (after[j] == "g" and before[j] == "r") or (
                     j in change.ending and after[j] == "g"

@@ -40,6 +40,13 @@ class ViolationKind(StrEnum):
     PED_CUT_OFF = "pedestrian_cut_off"  # I6 (an MMU sees no people)
 
 
+def gains_green(was: str, now: str) -> bool:
+    """Whether a vehicle link's change of letter lets it go on: priority green from anything
+    else, or permissive green from yellow or red (the cut-off test of I6: people still on a
+    crossing it crosses are cut off)."""
+    return (now == "G" and was != "G") or (now == "g" and was not in "Gg")
+
+
 @dataclass(frozen=True, slots=True)
 class Violation:
     time: float
@@ -78,13 +85,9 @@ class ShieldCheck:
         )
         self._min_all_red = tuple(min(self.timing.all_red_s[i], 1.0) - EPS for i in range(n))
         # per vehicle link: crosswalks it crosses, with their links
+        across = tuple(zip(inter.crosswalks, inter.crossing_vehicle_links, strict=True))
         self._crosswalks_of = tuple(
-            tuple(
-                c.index
-                for c in inter.crosswalks
-                if not self._ped[i] and any(inter.foes[i][p] for p in c.links)
-            )
-            for i in range(n)
+            tuple(c.index for c, crossers in across if i in crossers) for i in range(n)
         )
         self._cw_links = tuple(c.links for c in inter.crosswalks)
         self.counts: dict[str, int] = {}
@@ -184,7 +187,7 @@ class ShieldCheck:
                 for i in self._foes_of[j]:
                     if prev[i] == "G" and state[i] == "g":
                         found.append(Violation(time, ViolationKind.NO_ALL_RED, (i, j)))
-            if occ and not ped[j] and (s == "G" or (s == "g" and p not in "Gg")):
+            if occ and not ped[j] and gains_green(p, s):
                 for c in self._crosswalks_of[j]:
                     if occ[c] > 0 and not any(state[q] in "Gg" for q in self._cw_links[c]):
                         cut.add(c)

@@ -333,6 +333,9 @@ class SignalMonitor:
         self._latched: dict[str, SignalHeadMonitor] = {}
         self.checked = 0  # states checked (changes)
         self.steps = 0
+        # the state each signal showed when last read back, by tls id (the crossing watch
+        # counts on it too: one read of SUMO per signal and step)
+        self.shown: dict[str, str] = {}
 
     @classmethod
     def for_network(
@@ -359,8 +362,9 @@ class SignalMonitor:
     def _read(self, display: SignalDisplay, time: float) -> list[MonitorEvent]:
         new: list[MonitorEvent] = []
         latched = self._latched
+        states = self.shown
         for tls_id, head in self.heads.items():
-            shown = display.signal_state(tls_id)
+            shown = states[tls_id] = display.signal_state(tls_id)
             if tls_id not in latched:
                 if shown == head.last_state:
                     continue

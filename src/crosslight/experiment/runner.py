@@ -494,7 +494,7 @@ class Day:
                 t3 = clock()
                 self._check_signals(sim, now)
                 if watch_crossings:
-                    crossings.step(sim.signal_state, observer.persons_on_edges)
+                    crossings.step(self.monitor.shown, observer.persons_on_edges)
                 t4 = clock()
                 result.sumo_s += t1 - t0
                 result.observe_s += t2 - t1

@@ -194,6 +194,20 @@ class Intersection:
         return legs if legs is not None else max(1, len(self.approaches))
 
     @cached_property
+    def crossing_vehicle_links(self) -> tuple[tuple[int, ...], ...]:
+        """Per crosswalk (in ``crosswalks`` order), the vehicle links that cross it: foes of
+        one of its signal links, in link order."""
+        links = self.links
+        return tuple(
+            tuple(
+                j
+                for j, link in enumerate(links)
+                if not link.is_pedestrian and any(self.foes[j][p] for p in cw.links)
+            )
+            for cw in self.crosswalks
+        )
+
+    @cached_property
     def outgoing_index(self) -> dict[str, int]:
         """Position of each outgoing lane in ``outgoing_lanes`` (do not modify)."""
         return {lane: k for k, lane in enumerate(self.outgoing_lanes)}
