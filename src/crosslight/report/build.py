@@ -432,8 +432,6 @@ def _cut_off_note(runs: pd.DataFrame, controllers: Sequence[str]) -> str:
     """A line under a results table whose runs gave vehicles green across a crossing people
     were still on (summary rows' ``ped_cut_offs``): who did, how often per run. Empty when
     none did."""
-    if "ped_cut_offs" not in runs.columns:
-        return ""
     by_controller = runs.groupby("controller", observed=True)["ped_cut_offs"]
     uncounted = {str(c) for c, v in by_controller.min().items() if int(v) < 0}  # stored before
     totals = {str(c): int(v) for c, v in by_controller.sum().items() if str(c) not in uncounted}
