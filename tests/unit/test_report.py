@@ -550,12 +550,8 @@ def test_a_controller_that_cut_pedestrians_off_is_named_under_the_results(
     _low_rate_results(tmp_path, rows)
     md = (tmp_path / "report.md").read_text()
     assert "counted on what SUMO showed): sumo-actuated 7.5 a run; maql: none." in md
-    lines = md.splitlines()
-    header = next(line for line in lines if "| pedestrians cut off |" in line).split(" | ")
-    column = header.index("pedestrians cut off")
-    start = lines.index(" | ".join(header))
-    row = next(line for line in lines[start:] if line.startswith("| grid2 | low | sumo-actuated"))
-    assert row.split(" | ")[column] == "15"  # the safety table's total over the seeds
+    # the safety table's total over the seeds
+    assert _safety_cut_offs(md) == {"sumo-actuated": "15", "maql": "0"}
 
 
 def test_without_a_cut_off_no_note_is_written(tmp_path: Path) -> None:
@@ -569,11 +565,18 @@ def test_runs_stored_before_cut_offs_were_counted_show_no_count(tmp_path: Path) 
     old = dataclasses.replace(_row("fixed-4", "low", 1), ped_cut_offs=NOT_COUNTED)
     _low_rate_results(tmp_path, [old, _row("maql", "low", 1)])
     md = (tmp_path / "report.md").read_text()
+    assert _safety_cut_offs(md) == {"fixed-4": "–", "maql": "0"}
+    assert "Pedestrians cut off (" not in md  # nobody counted did it
+
+
+def _safety_cut_offs(md: str) -> dict[str, str]:
+    """The safety table's "pedestrians cut off" cell of each controller (grid2, low rate)."""
     lines = md.splitlines()
     header = next(line for line in lines if "| pedestrians cut off |" in line).split(" | ")
     column = header.index("pedestrians cut off")
     start = lines.index(" | ".join(header))
-    rows = {line.split(" | ")[2]: line.split(" | ")[column] for line in lines[start + 2 :]
-            if line.startswith("| grid2 | low |")}  # fmt: skip
-    assert rows == {"fixed-4": "–", "maql": "0"}
-    assert "Pedestrians cut off (" not in md  # nobody counted did it
+    return {
+        line.split(" | ")[2]: line.split(" | ")[column]
+        for line in lines[start + 2 :]
+        if line.startswith("| grid2 | low |")
+    }
