@@ -5,14 +5,15 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.crosslight-installed
 DEMO_OUT ?= demo-results
 
-.PHONY: demo test lint typecheck unit integration benchmark bytecode clean
+.PHONY: demo test lint typecheck unit integration benchmark bytecode compile clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py
 	@echo "Setting up $(VENV): crosslight and its dependencies from PyPI (SUMO, numpy, pandas,"
 	@echo "matplotlib, ...; about 2 minutes the first time, pip is quiet meanwhile)"
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[dev,resco,rl,ray]"
+	$(MAKE) --no-print-directory compile
 	$(MAKE) --no-print-directory bytecode
 	touch $(STAMP)
 	@echo "$(VENV) ready: $(BIN)/crosslight"
@@ -42,6 +43,16 @@ unit: $(STAMP)
 integration: $(STAMP)
 	$(PYTEST) tests/integration -q
 
+## make compile: the modules every simulated step runs (crosslight/_native.py) compiled with
+## mypyc into C extensions beside their sources (about 5 minutes); they run only while they
+## match their sources, so an edited module runs as Python until the next make compile
+compile:
+	@echo "Compiling crosslight's per-step modules with mypyc (about 5 minutes)"
+	$(BIN)/python -m pip install --quiet "setuptools>=77"
+	CROSSLIGHT_COMPILE=1 $(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e . \
+		|| echo "crosslight: compiling failed; it runs as pure Python (the same results, slower)"
+	@$(BIN)/python -c "import crosslight; print('crosslight: %d compiled modules in use' % len(crosslight.COMPILED_IN_USE))"
+
 ## make bytecode: compile src/ once, as pip does for a wheel (an editable install is not
 ## compiled, and with PYTHONDONTWRITEBYTECODE set every start compiles it again: ~0.15 s)
 bytecode:
@@ -53,4 +64,6 @@ benchmark: $(STAMP)
 	$(BIN)/python benchmarks/bench_learner.py
 
 clean:
-	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache $(DEMO_OUT)
+	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache $(DEMO_OUT) build
+	find src -name '*.so' -delete
+	rm -f src/crosslight/_compiled.json

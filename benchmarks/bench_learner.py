@@ -9,6 +9,9 @@ one invocation, whole processes alternating run by run:
   write the training run's checkpoint, policy and ``training.csv``. SUMO runs with
   crosslight's settings for a day without outputs (teleport after 300 s, collisions warned;
   no emissions device and no junction collision checks, which only feed the outputs).
+- **crosslight maql, as Python** (only when crosslight's per-step modules run compiled,
+  ``make compile``): the same day with ``CROSSLIGHT_PURE_PYTHON=1``, every module from its
+  source.
 - **sumo-rl QL, one episode**: the loop of sumo-rl's own tabular Q-learning example
   (``SumoEnvironment`` through libsumo, ``LIBSUMO_AS_TRACI=1``; one ``QLAgent`` per traffic
   light with ``EpsilonGreedy``; ``delta_time`` 5, ``min_green`` 5, its default reward and
@@ -33,6 +36,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import resource
 import statistics
 import subprocess
@@ -44,6 +48,8 @@ from pathlib import Path
 
 from bench_run import parse_timing_args, timing_parser
 
+from crosslight import COMPILED_IN_USE
+from crosslight._native import PURE_PYTHON_ENV
 from crosslight.scenarios.resco import resco_files
 from crosslight.sim.sumo_home import sumo_home, sumo_version
 
@@ -127,12 +133,14 @@ def _cpu_of_children() -> float:
 
 def timed(name: str, cmd: list[str], *, sumo_steps: bool = False) -> tuple[float, float]:
     """Wall and CPU seconds (user + system) of one whole process, start-up included. CPU
-    time moves less than wall time when other jobs share the cores. A command starting
-    with ``PYTHONPATH=DIR`` runs with that crosslight source tree. ``sumo_steps``: the
+    time moves less than wall time when other jobs share the cores. Leading ``NAME=VALUE``
+    words set the process's environment (``PYTHONPATH=DIR``: that crosslight source tree;
+    ``CROSSLIGHT_PURE_PYTHON=1``: the compiled modules run as Python). ``sumo_steps``: the
     process times SUMO's steps, and the second number is their seconds instead."""
     env = dict(os.environ)
-    if cmd[0].startswith("PYTHONPATH="):
-        env["PYTHONPATH"] = cmd[0].removeprefix("PYTHONPATH=")
+    while cmd and re.fullmatch(r"[A-Z_]+=.*", cmd[0]):
+        key, _, value = cmd[0].partition("=")
+        env[key] = value
         cmd = cmd[1:]
     if sumo_steps:
         env[TIME_SUMO_STEPS] = "1"
@@ -159,6 +167,8 @@ def commands(
         SUMO_RL: [sys.executable, "-c", _SUMO_RL_CHILD, timer, str(files.net_file), routes,
                   str(files.begin_s), str(duration), str(seed)],
     }  # fmt: skip
+    if COMPILED_IN_USE:  # the same code as Python, alternating with the compiled build
+        cmds[f"{CROSSLIGHT}, as Python"] = [f"{PURE_PYTHON_ENV}=1", *crosslight]
     if other_src is not None:  # e.g. the code before a change, alternating with this one
         cmds[f"{CROSSLIGHT}, {other_src}"] = [f"PYTHONPATH={other_src}", *crosslight]
     return cmds
@@ -196,7 +206,8 @@ def main() -> None:
     bad = [s for s in scenarios if not s.startswith("resco:")]
     if bad:
         parser.exit(2, f"error: {', '.join(bad)}: sumo-rl runs RESCO maps only (resco:NAME)\n")
-    print(f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, SUMO {sumo_version()}, "
+    build = f"{len(COMPILED_IN_USE)} compiled modules" if COMPILED_IN_USE else "pure Python"
+    print(f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, SUMO {sumo_version()}, crosslight {build}, "
           f"load average {os.getloadavg()[0]:.1f} at the start")  # fmt: skip
     print(
         "| map | variant | median wall time | ratio to sumo-rl | runs | median CPU time | "

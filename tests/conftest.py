@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -39,3 +41,24 @@ def _scenario_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     os.environ["CROSSLIGHT_CACHE"] = str(path)
     yield path
     del os.environ["CROSSLIGHT_CACHE"]
+
+
+def pytest_pyfunc_call(pyfuncitem: pytest.Function) -> bool | None:
+    """A test marked ``sources`` monkeypatches crosslight's own functions, and compiled
+    callers do not see a patch: in a compiled build (crosslight._native) it runs again in a
+    fresh pytest process on the sources (CROSSLIGHT_PURE_PYTHON=1), and passes or fails as
+    it does there."""
+    import crosslight
+
+    if pyfuncitem.get_closest_marker("sources") is None or not crosslight.COMPILED_IN_USE:
+        return None
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_")}
+    env["CROSSLIGHT_PURE_PYTHON"] = "1"
+    command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", pyfuncitem.nodeid]
+    done = subprocess.run(
+        command, cwd=pyfuncitem.config.rootpath, env=env, capture_output=True, text=True,
+        check=False, timeout=900,
+    )  # fmt: skip
+    if done.returncode != 0:
+        pytest.fail(f"on the sources (CROSSLIGHT_PURE_PYTHON=1):\n{done.stdout[-4000:]}")
+    return True

@@ -11,7 +11,12 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from crosslight import _native
+
 __version__ = "0.1.0"
+
+# the compiled modules (make compile) run only while they match their sources
+COMPILED_IN_USE = tuple(_native.use_sources_if_stale())
 
 # public name -> module that defines it
 _EXPORTS: dict[str, str] = {

@@ -47,6 +47,7 @@ def _run(
     ],
     ids=["defaults", "weights-per-person", "failing-agents"],
 )
+@pytest.mark.sources  # switches the direct messages off on the class
 def test_reading_the_status_in_place_is_the_bus_run(
     tmp_path: Path,
     monkeypatch: pytest.MonkeyPatch,

@@ -26,6 +26,7 @@ needs_resco = pytest.mark.skipif(
 )
 
 
+@pytest.mark.sources
 @pytest.mark.parametrize(
     ("scenario", "ped_rate"),
     [("grid", PedRate.HIGH), pytest.param("resco:cologne8", PedRate.NONE, marks=needs_resco)],
@@ -67,6 +68,7 @@ def test_the_encoder_chooses_what_encode_choices_does(
     assert any(any(p != 0.0 for p in c.pressures) for c in compared)
 
 
+@pytest.mark.sources
 def test_a_snapshot_it_was_not_made_for_goes_to_choices_with_loads(
     grid_model: NetworkModel, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -20,6 +20,7 @@ pytestmark = pytest.mark.integration
 @pytest.mark.skipif(
     importlib.util.find_spec("sumo_rl") is None, reason="needs the resco extra (sumo-rl)"
 )
+@pytest.mark.sources  # switches the short way off on the class
 @pytest.mark.parametrize("controller", ["maql", "max-pressure", "actuated-4"])
 def test_short_quiet_steps_change_nothing(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, controller: str

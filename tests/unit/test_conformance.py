@@ -30,7 +30,19 @@ def test_every_registered_controller_conforms(name: str) -> None:
     controller = make_controller(name, ControllerOptions())
     network = _network()
     n = getattr(controller, "n_actions", None) or ControllerOptions().actions
-    check_controller(controller, network, _action_sets(network, n), steps=150)
+    # a fresh one from the factory is a fresh one's twin (compiled learners do not deep-copy)
+    twin = make_controller(name, ControllerOptions())
+    check_controller(controller, network, _action_sets(network, n), steps=150, twin=twin)
+
+
+def test_a_controller_that_cannot_be_copied_is_told_to_pass_a_twin() -> None:
+    class Uncopyable(_Rogue):
+        def __deepcopy__(self, memo: object) -> Uncopyable:
+            raise TypeError("__init__() missing required argument 'name' (pos 1)")
+
+    network = _network()
+    with pytest.raises(ConformanceError, match="twin="):
+        check_controller(Uncopyable("fine"), network, _action_sets(network, 4), steps=20)
 
 
 _UNSEEDED = np.random.default_rng()  # shared, never reseeded: a controller that ignores seeds

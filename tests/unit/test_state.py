@@ -82,7 +82,7 @@ def test_a_lane_feeding_two_links_of_one_movement_is_counted_once() -> None:
         foes=(*((*r, False) for r in PLUS.foes), row),
     )
     snapshot = snapshot_for(bigger, lane_queues={"N2C_0": 5})
-    encoder = StateEncoder(grouping="movement", pedestrians=False, include_action=False)  # type: ignore[arg-type]
+    encoder = StateEncoder(grouping=QueueGrouping.MOVEMENT, pedestrians=False, include_action=False)
     assert encoder.vehicle_queues(bigger, snapshot)[:3] == (5, 5, 0)
 
 

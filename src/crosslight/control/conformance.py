@@ -131,6 +131,7 @@ def check_controller(
     *,
     steps: int = 200,
     seed: int = 7,
+    twin: Controller | None = None,
 ) -> None:
     """Raise :class:`ConformanceError` if ``controller`` breaks the controller contract.
 
@@ -139,6 +140,10 @@ def check_controller(
     observed intersection and an action of its set within ``signal.legal_next``, none is made
     while ``may_switch`` is False unless it is the current action, and a deep copy of the
     controller run with the same seed gives the same proposals; ``end_day`` is callable.
+
+    ``twin``: a controller in the same state to compare with instead of the deep copy, for
+    one that cannot be deep-copied (a compiled one: crosslight's learners when built with
+    ``make compile``; a fresh one from the same factory is the twin of a fresh one).
     """
     _need(isinstance(controller, Controller), "not a Controller (name, drives_signals, ...)")
     _need(isinstance(controller.name, str) and controller.name != "", "name must be a string")
@@ -174,7 +179,14 @@ def check_controller(
         return
     # a twin in the controller's present state: a learning controller keeps what it learned
     # across reset(), so determinism means "same state + same seed -> same proposals"
-    twin = copy.deepcopy(controller)
+    if twin is None:
+        try:
+            twin = copy.deepcopy(controller)
+        except TypeError as exc:  # e.g. a compiled class: it copies only through its __init__
+            raise ConformanceError(
+                f"cannot deep-copy the controller ({exc}); pass twin= a controller in the "
+                "same state, e.g. a fresh one from the same factory"
+            ) from exc
     first = _episode(controller, network, action_sets, seed, steps)
     second = _episode(twin, network, action_sets, seed, steps)
     _need(first == second, "two runs with the same seed from the same state differ")

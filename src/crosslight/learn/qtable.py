@@ -9,7 +9,7 @@ N(s, a); a state never updated reads as all zeros (the paper's initialisation Qâ
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -19,11 +19,11 @@ FloatArray = npt.NDArray[np.float64]
 CountArray = npt.NDArray[np.int64]
 
 
-_Row = TypeVar("_Row", FloatArray, CountArray)
+_Row = TypeVar("_Row", bound=np.ndarray[Any, Any])  # a FloatArray or a CountArray
 
 
 def _read_only(array: _Row) -> _Row:
-    view: _Row = array.view()
+    view = array.view()
     view.flags.writeable = False
     return view
 

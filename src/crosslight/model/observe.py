@@ -43,7 +43,7 @@ class _Plan:
     """Precomputed index arrays of one intersection, in snapshot order."""
 
     inter: Intersection
-    approaches: slice  # its rows in the per-step approach-queue array
+    approaches: tuple[int, int]  # its rows (start, stop) in the per-step approach-queue array
     link_lanes: npt.NDArray[np.int64]  # lane index per signal link, -1 for crossing links
     feeder_links: npt.NDArray[np.int64]  # (link, feeder lane) pairs: the link's position
     feeder_lanes: npt.NDArray[np.int64]  # ... and the feeder's lane index
@@ -98,7 +98,7 @@ class Observer:
             plans.append(
                 _Plan(
                     inter=inter,
-                    approaches=slice(first, group),
+                    approaches=(first, group),
                     link_lanes=np.array([_link_lane(lk, index) for lk in inter.links], np.int64),
                     feeder_links=np.array([p[0] for p in pairs], dtype=np.int64),
                     feeder_lanes=np.array([p[1] for p in pairs], dtype=np.int64),
@@ -131,7 +131,7 @@ class Observer:
         self._has_crosswalks = any(self._crosswalks)
         # what observe() reads of each plan every step, in one tuple
         self._step_plans = tuple(
-            (p.inter.id, p.approaches, crosswalks)
+            (p.inter.id, slice(*p.approaches), crosswalks)
             for p, crosswalks in zip(plans, self._crosswalks, strict=True)
         )
         # Every intersection's per-link and per-outgoing-lane index arrays joined into one,
@@ -140,6 +140,7 @@ class Observer:
         n_lanes = len(lanes)
         link_starts = np.cumsum([0, *(len(p.link_lanes) for p in plans)])
         out_starts = np.cumsum([0, *(len(p.outgoing) for p in plans)])
+        self._approach_slices = tuple(slice(*p.approaches) for p in plans)
         self._link_slices = tuple(slice(int(a), int(b)) for a, b in itertools.pairwise(link_starts))
         self._out_slices = tuple(slice(int(a), int(b)) for a, b in itertools.pairwise(out_starts))
         self._n_links = int(link_starts[-1])
@@ -308,13 +309,13 @@ class Observer:
         """The intersection at ``position``'s slices of :meth:`link_lists`, as
         :data:`~crosslight.model.snapshot.LINK_FIELDS` orders them."""
         present, queue_by_link, present_by_link, upstream_by_link, down_queue, down_present = lists
-        plan, at_links, at_out = (
-            self._plans[position],
+        at_approaches, at_links, at_out = (
+            self._approach_slices[position],
             self._link_slices[position],
             self._out_slices[position],
         )
         return (
-            tuple(present[plan.approaches]),
+            tuple(present[at_approaches]),
             tuple(queue_by_link[at_links]),
             tuple(down_queue[at_out]),
             tuple(present_by_link[at_links]),
