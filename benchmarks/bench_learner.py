@@ -29,7 +29,15 @@ imports): a second table gives their seconds and the rest of the whole process (
 imports, the controller's Python, tear-down). The two sides' controllers make different
 traffic, and SUMO's own work moves with it: the split shows how much of a ratio is SUMO's.
 
+With ``--instructions``, each variant runs once more under valgrind's callgrind (Debian's
+``valgrind``), which counts the instructions the whole process executes: the same count
+for the same work whatever else the machine does (sumo-rl's exploration is not seeded, so
+its count moves a little from run to run), where wall times here drift by 20-60 %. Counts
+are not seconds (an instruction of the Python interpreter and one of SUMO's C++ need not
+take the same time), so they complement the times, never replace them.
+
     .venv/bin/python benchmarks/bench_learner.py --repeat 5
+    .venv/bin/python benchmarks/bench_learner.py --repeat 1 --split 0 --instructions
 """
 
 from __future__ import annotations
@@ -38,6 +46,7 @@ import json
 import os
 import re
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -154,6 +163,33 @@ def timed(name: str, cmd: list[str], *, sumo_steps: bool = False) -> tuple[float
     return wall, _cpu_of_children() - cpu
 
 
+def instructions(name: str, cmd: list[str]) -> int:
+    """Instructions one whole process executes (valgrind --tool=callgrind)."""
+    env = dict(os.environ)
+    while cmd and re.fullmatch(r"[A-Z_]+=.*", cmd[0]):
+        key, _, value = cmd[0].partition("=")
+        env[key] = value
+        cmd = cmd[1:]
+    done = subprocess.run(
+        ["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", *cmd],
+        check=False, capture_output=True, text=True, env=env,
+    )  # fmt: skip
+    found = re.search(r"Collected : (\d+)", done.stderr)
+    if done.returncode != 0 or found is None:
+        raise SystemExit(f"error: {name} under valgrind failed: {done.stderr[-2000:]}")
+    return int(found.group(1))
+
+
+def print_instructions(counts: dict[str, dict[str, int]]) -> None:
+    print()
+    print("| map | variant | instructions (whole process) | ratio to sumo-rl |")
+    print("|---|---|---|---|")
+    for scenario, by_variant in counts.items():
+        base = by_variant[SUMO_RL]
+        for name, n in by_variant.items():
+            print(f"| {scenario} | {name} | {n / 1e9:.2f} G | {n / base:.2f}x |", flush=True)
+
+
 def commands(
     scenario: str, duration: int, seed: int, work: Path, other_src: Path | None = None
 ) -> dict[str, list[str]]:
@@ -198,9 +234,15 @@ def main() -> None:
         "--split", type=int, default=3,
         help="runs more of each variant timing SUMO's steps apart (0: none)",
     )  # fmt: skip
+    parser.add_argument(
+        "--instructions", action="store_true",
+        help="also count each variant's instructions once, under valgrind's callgrind",
+    )  # fmt: skip
     args = parse_timing_args(parser)
     if args.split < 0:
         parser.exit(2, "error: --split must be 0 or more\n")
+    if args.instructions and shutil.which("valgrind") is None:
+        parser.exit(2, "error: --instructions needs valgrind (apt-get install valgrind)\n")
     os.environ["SUMO_HOME"] = str(sumo_home())  # sumo-rl needs it; crosslight finds it itself
     scenarios = [s for s in args.scenarios.split(",") if s]
     bad = [s for s in scenarios if not s.startswith("resco:")]
@@ -216,6 +258,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|")
     raw: dict[str, dict[str, list[tuple[float, float]]]] = {}
     splits: dict[str, dict[str, list[tuple[float, float]]]] = {}
+    counts: dict[str, dict[str, int]] = {}
     for scenario in scenarios:
         with tempfile.TemporaryDirectory(prefix="crosslight-bench-learner-") as tmp:
             (Path(tmp) / "crosslight").mkdir()
@@ -223,6 +266,8 @@ def main() -> None:
             times = bench(cmds, args.repeat)
             if args.split:
                 splits[scenario] = bench(cmds, args.split, sumo_steps=True)
+            if args.instructions:
+                counts[scenario] = {name: instructions(name, cmd) for name, cmd in cmds.items()}
         raw[scenario] = times
         base = statistics.median(w for w, _ in times[SUMO_RL])
         base_cpu = statistics.median(c for _, c in times[SUMO_RL])
@@ -234,9 +279,13 @@ def main() -> None:
                   flush=True)  # fmt: skip
     if splits:
         print_split(splits)
+    if counts:
+        print_instructions(counts)
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
     if args.json is not None:
-        args.json.write_text(json.dumps({"runs": raw, "split": splits}, indent=1))
+        args.json.write_text(
+            json.dumps({"runs": raw, "split": splits, "instructions": counts}, indent=1)
+        )
 
 
 def print_split(splits: dict[str, dict[str, list[tuple[float, float]]]]) -> None:

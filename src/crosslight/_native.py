@@ -3,10 +3,11 @@
 ``make`` compiles the modules that run at every simulated step (the shield, the signal
 monitor, the observation, the learner's state, tables and updates) with mypyc, the compiler
 of mypy, into C extensions beside their ``.py`` files (``setup.py``; the code is the same
-typed Python). The build records a hash of each source it compiled in ``_compiled.json``.
+typed Python). The build records a hash of each source it compiled, and of each crosslight
+module those import, in ``_compiled.json``.
 
 At import, :func:`use_sources_if_stale` compares those hashes with the sources now: if one
-module was edited since the build (or ``CROSSLIGHT_PURE_PYTHON=1`` is set), every compiled
+of them was edited since the build (or ``CROSSLIGHT_PURE_PYTHON=1`` is set), every compiled
 module is loaded from its source instead, so an edit never runs stale code. All of them,
 not only the edited one, because compiled modules call each other directly, past the
 Python-level import. ``make compile`` builds them again.
@@ -40,7 +41,9 @@ COMPILED = (
     "crosslight.learn.semi_mdp",
     "crosslight.model.observe",
 )
-MANIFEST = "_compiled.json"  # {module name: sha256 of the source it was compiled from}
+# {module name: sha256 of its source}: the compiled modules' and those of the crosslight
+# modules they import (mypyc may build an imported value into the code)
+MANIFEST = "_compiled.json"
 PURE_PYTHON_ENV = "CROSSLIGHT_PURE_PYTHON"  # "1": run every module from its source
 
 _PACKAGE = Path(__file__).resolve().parent
@@ -101,7 +104,7 @@ def use_sources_if_stale(package_dir: Path = _PACKAGE) -> list[str]:
     that failed) an extension left beside a source is never loaded either."""
     recorded = read_manifest(package_dir)
     pure = os.environ.get(PURE_PYTHON_ENV) == "1"
-    if pure or set(recorded) != set(COMPILED) or stale_modules(recorded, package_dir):
+    if pure or not set(COMPILED) <= set(recorded) or stale_modules(recorded, package_dir):
         sys.meta_path.insert(0, _SourceFinder(COMPILED, package_dir))
         return []
     return list(COMPILED)

@@ -138,3 +138,21 @@ def test_the_finder_loads_a_module_from_its_source(tmp_path: Path) -> None:
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     assert module.VALUE == 42
+
+
+def test_an_edited_module_the_compiled_ones_import_makes_the_build_stale(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """mypyc may build a value of an imported module into the code (a Final constant): the
+    manifest lists those modules too, and an edit of one sends every compiled module to its
+    source."""
+    monkeypatch.delenv(_native.PURE_PYTHON_ENV, raising=False)
+    imported = "crosslight.model.topology"
+    root = _package(tmp_path, {m: f"NAME = {m!r}\n" for m in (*_native.COMPILED, imported)})
+    _manifest(root, [*_native.COMPILED, imported])
+    in_use, _ = _finders_added(monkeypatch, root)
+    assert in_use == list(_native.COMPILED)
+    _native.source_path(imported, root).write_text("TURNAROUNDS = 1\n")
+    in_use, finders = _finders_added(monkeypatch, root)
+    assert in_use == []
+    assert len(finders) == 1
