@@ -60,7 +60,8 @@ def source_hash(path: Path) -> str:
 
 
 def read_manifest(package_dir: Path = _PACKAGE) -> dict[str, str]:
-    """The compiled modules and their sources' hashes at build time; {} for a pure build."""
+    """The hashes of the sources the build read (the compiled modules and the crosslight
+    modules they import), by module; {} for a pure build."""
     path = package_dir / MANIFEST
     try:
         recorded = json.loads(path.read_text(encoding="utf-8"))
