@@ -140,17 +140,24 @@ def _cpu_of_children() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
+def _environment(cmd: list[str]) -> tuple[dict[str, str], list[str]]:
+    """The environment a variant runs in (its leading ``NAME=VALUE`` words on top of this
+    process's) and the command after them."""
+    env = dict(os.environ)
+    while cmd and re.fullmatch(r"[A-Z_]+=.*", cmd[0]):
+        key, _, value = cmd[0].partition("=")
+        env[key] = value
+        cmd = cmd[1:]
+    return env, cmd
+
+
 def timed(name: str, cmd: list[str], *, sumo_steps: bool = False) -> tuple[float, float]:
     """Wall and CPU seconds (user + system) of one whole process, start-up included. CPU
     time moves less than wall time when other jobs share the cores. Leading ``NAME=VALUE``
     words set the process's environment (``PYTHONPATH=DIR``: that crosslight source tree;
     ``CROSSLIGHT_PURE_PYTHON=1``: the compiled modules run as Python). ``sumo_steps``: the
     process times SUMO's steps, and the second number is their seconds instead."""
-    env = dict(os.environ)
-    while cmd and re.fullmatch(r"[A-Z_]+=.*", cmd[0]):
-        key, _, value = cmd[0].partition("=")
-        env[key] = value
-        cmd = cmd[1:]
+    env, cmd = _environment(cmd)
     if sumo_steps:
         env[TIME_SUMO_STEPS] = "1"
     cpu, start = _cpu_of_children(), time.perf_counter()
@@ -165,11 +172,7 @@ def timed(name: str, cmd: list[str], *, sumo_steps: bool = False) -> tuple[float
 
 def instructions(name: str, cmd: list[str]) -> int:
     """Instructions one whole process executes (valgrind --tool=callgrind)."""
-    env = dict(os.environ)
-    while cmd and re.fullmatch(r"[A-Z_]+=.*", cmd[0]):
-        key, _, value = cmd[0].partition("=")
-        env[key] = value
-        cmd = cmd[1:]
+    env, cmd = _environment(cmd)
     done = subprocess.run(
         ["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", *cmd],
         check=False, capture_output=True, text=True, env=env,

@@ -110,7 +110,6 @@ class Observer:
             for c in inter.crosswalks:
                 edges.append(c.edge)
                 edges.extend(e for e in (c.left_area, c.right_area) if e)
-        self._plans = tuple(plans)
         self._groups = np.array(group_of, dtype=np.int64)
         self._group_lanes = np.array(lane_of, dtype=np.int64)
         self._n_groups = group
