@@ -23,6 +23,14 @@ simulation), one warm-up round not counted, the median of ``--repeat`` runs each
 is crosslight's median over sumo-rl's, both measured in the same invocation. The same for
 each process's CPU time (user + system), which moves less when other jobs share the cores.
 
+Runs alternate, so each round's run of a variant and sumo-rl's run of the same round share
+the machine's state of that minute: a second table gives the ratio round by round (wall time
+over sumo-rl's), its median, a 95 % interval for that median from the order statistics
+(distribution-free: no assumption on how the machine's noise is shaped), and in how many
+rounds the variant was the faster. Where the machine's speed drifts by tens of per cent from
+run to run, this paired ratio is the figure to read; it needs ``--repeat`` 6 or more for an
+interval (with fewer rounds no interval reaches 95 %).
+
 Then ``--split`` more runs of each side (default 3, alternating) time SUMO's steps inside
 the process (a wrapper around libsumo's ``simulationStep``, on both sides, set up after the
 imports): a second table gives their seconds and the rest of the whole process (start-up,
@@ -59,6 +67,7 @@ from bench_run import parse_timing_args, timing_parser
 
 from crosslight import COMPILED_IN_USE
 from crosslight._native import PURE_PYTHON_ENV
+from crosslight.experiment.summary import median_interval
 from crosslight.scenarios.resco import resco_files
 from crosslight.sim.sumo_home import sumo_home, sumo_version
 
@@ -183,6 +192,26 @@ def instructions(name: str, cmd: list[str]) -> int:
     return int(found.group(1))
 
 
+def print_paired(raw: dict[str, dict[str, list[tuple[float, float]]]]) -> None:
+    """Each variant's wall time over sumo-rl's in the same round (the runs alternate)."""
+    print()
+    print("| map | variant | paired ratio to sumo-rl (median) | 95 % interval | "
+          "rounds faster than sumo-rl |")  # fmt: skip
+    print("|---|---|---|---|---|")
+    for scenario, times in raw.items():
+        base = [w for w, _ in times[SUMO_RL]]
+        for name, runs in times.items():
+            if name == SUMO_RL:
+                continue
+            ratios = [w / b for (w, _), b in zip(runs, base, strict=True)]
+            interval = median_interval(ratios)
+            shown = "too few rounds" if interval is None else (
+                f"{interval[0]:.2f}–{interval[1]:.2f}x")  # fmt: skip
+            faster = sum(r < 1.0 for r in ratios)
+            print(f"| {scenario} | {name} | {statistics.median(ratios):.2f}x | {shown} | "
+                  f"{faster} of {len(ratios)} |", flush=True)  # fmt: skip
+
+
 def print_instructions(counts: dict[str, dict[str, int]]) -> None:
     print()
     print("| map | variant | instructions (whole process) | ratio to sumo-rl |")
@@ -280,6 +309,7 @@ def main() -> None:
             print(f"| {scenario} | {name} | {med:.2f} s | {med / base:.2f}x | "
                   f"{min(wall):.2f}–{max(wall):.2f} s | {cpu:.2f} s | {cpu / base_cpu:.2f}x |",
                   flush=True)  # fmt: skip
+    print_paired(raw)
     if splits:
         print_split(splits)
     if counts:

@@ -6,6 +6,7 @@ import dataclasses
 import math
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -15,6 +16,7 @@ from crosslight.experiment.summary import (
     SUMMARY_COLUMNS,
     aggregate,
     improvement,
+    median_interval,
     read_summary,
     t_quantile_975,
     write_summary,
@@ -130,6 +132,26 @@ def test_t_quantiles_match_tables() -> None:
     assert t_quantile_975(40) == pytest.approx(2.0211, abs=2e-4)
     assert t_quantile_975(120) == pytest.approx(1.9799, abs=2e-4)
     assert math.isnan(t_quantile_975(0))
+
+
+def test_median_interval_takes_the_sign_test_ranks() -> None:
+    # Ranks of the 95 % interval for a median from any table of the sign test.
+    for n, (low, high) in {6: (1, 6), 9: (2, 8), 15: (4, 12), 20: (6, 15), 50: (18, 33)}.items():
+        assert median_interval([float(v) for v in range(n, 0, -1)]) == (low, high)
+    assert median_interval([1.0, 2.0, 3.0, 4.0, 5.0]) is None
+    assert median_interval([]) is None
+    assert median_interval([3.0] * 8, confidence=0.99) == (3.0, 3.0)
+
+
+def test_median_interval_covers_a_skewed_median_at_least_95_percent_of_the_time() -> None:
+    rng = np.random.default_rng(7)
+    samples = rng.exponential(size=(4000, 15))  # the median of Exp(1) is ln 2
+    covered = 0
+    for sample in samples:
+        interval = median_interval(sample.tolist())
+        assert interval is not None
+        covered += interval[0] <= math.log(2) <= interval[1]
+    assert 0.95 <= covered / len(samples) < 0.99  # 96.5 % exactly for n = 15
 
 
 def test_aggregate_mean_std_and_ci_on_hand_data() -> None:

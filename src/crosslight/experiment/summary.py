@@ -57,6 +57,24 @@ def t_quantile_975(df: int) -> float:
     return z + g1 / df + g2 / df**2 + g3 / df**3 + g4 / df**4
 
 
+def median_interval(
+    values: Sequence[float], confidence: float = 0.95
+) -> tuple[float, float] | None:
+    """A distribution-free interval for the median of ``values`` (the sign test's): the k-th
+    smallest and the k-th largest value, k the largest rank with
+    P(Binomial(n, 1/2) < k) <= (1 - confidence) / 2, so it covers the median with at least
+    ``confidence`` whatever the values' distribution. None when there are too few values for
+    any interval to reach ``confidence`` (fewer than 6 at 95 %)."""
+    n, ordered = len(values), sorted(values)
+    tail, k = 0.0, 0
+    while True:
+        tail += math.comb(n, k) / 2**n  # P(Binomial(n, 1/2) <= k)
+        if tail > (1 - confidence) / 2:
+            break
+        k += 1
+    return None if k == 0 else (ordered[k - 1], ordered[n - k])
+
+
 def write_summary(rows: Iterable[RunMetrics], path: Path) -> Path:
     """Write ``summary.csv`` (columns in :data:`SUMMARY_COLUMNS` order, atomically) and return
     its path."""
