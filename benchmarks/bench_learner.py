@@ -29,7 +29,7 @@ over sumo-rl's), its median, a 95 % interval for that median from the order stat
 (distribution-free: no assumption on how the machine's noise is shaped), and in how many
 rounds the variant was the faster. Where the machine's speed drifts by tens of per cent from
 run to run, this paired ratio is the figure to read; it needs ``--repeat`` 6 or more for an
-interval (with fewer rounds no interval reaches 95 %).
+interval (with fewer rounds no interval reaches 95 %), and ``--repeat`` is 11 unless given.
 
 Then ``--split`` more runs of each side (default 3, alternating) time SUMO's steps inside
 the process (a wrapper around libsumo's ``simulationStep``, on both sides, set up after the
@@ -44,7 +44,8 @@ its count moves a little from run to run), where wall times here drift by 20-60 
 are not seconds (an instruction of the Python interpreter and one of SUMO's C++ need not
 take the same time), so they complement the times, never replace them.
 
-    .venv/bin/python benchmarks/bench_learner.py --repeat 5
+    .venv/bin/python benchmarks/bench_learner.py
+    .venv/bin/python benchmarks/bench_learner.py --scenarios resco:ingolstadt7 --repeat 15 --split 0
     .venv/bin/python benchmarks/bench_learner.py --repeat 1 --split 0 --instructions
 """
 
@@ -261,6 +262,7 @@ def bench(
 
 def main() -> None:
     parser = timing_parser(__doc__, DEFAULT_SCENARIOS)
+    parser.set_defaults(repeat=11)  # enough rounds for the paired ratio's interval
     parser.add_argument("--json", type=Path, help="also write the raw times here")
     parser.add_argument(
         "--split", type=int, default=3,
