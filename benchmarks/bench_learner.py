@@ -24,7 +24,7 @@ is crosslight's median over sumo-rl's, both measured in the same invocation. The
 each process's CPU time (user + system), which moves less when other jobs share the cores.
 
 Runs alternate, so each round's run of a variant and sumo-rl's run of the same round share
-the machine's state of that minute: a second table gives the ratio round by round (wall time
+the machine's state of that minute: a table of its own gives the ratio round by round (wall time
 over sumo-rl's), its median, a 95 % interval for that median from the order statistics
 (distribution-free: no assumption on how the machine's noise is shaped), and in how many
 rounds the variant was the faster. Where the machine's speed drifts by tens of per cent from
@@ -33,7 +33,7 @@ interval (with fewer rounds no interval reaches 95 %), and ``--repeat`` is 11 un
 
 Then ``--split`` more runs of each side (default 3, alternating) time SUMO's steps inside
 the process (a wrapper around libsumo's ``simulationStep``, on both sides, set up after the
-imports): a second table gives their seconds and the rest of the whole process (start-up,
+imports): one more table gives their seconds and the rest of the whole process (start-up,
 imports, the controller's Python, tear-down). The two sides' controllers make different
 traffic, and SUMO's own work moves with it: the split shows how much of a ratio is SUMO's.
 
