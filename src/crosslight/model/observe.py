@@ -128,10 +128,14 @@ class Observer:
             for p in plans
         )
         self._has_crosswalks = any(self._crosswalks)
+        # each intersection's rows in the per-step approach arrays
+        self._approach_slices = tuple(slice(*p.approaches) for p in plans)
         # what observe() reads of each plan every step, in one tuple
         self._step_plans = tuple(
-            (p.inter.id, slice(*p.approaches), crosswalks)
-            for p, crosswalks in zip(plans, self._crosswalks, strict=True)
+            (p.inter.id, rows, crosswalks)
+            for p, rows, crosswalks in zip(
+                plans, self._approach_slices, self._crosswalks, strict=True
+            )
         )
         # Every intersection's per-link and per-outgoing-lane index arrays joined into one,
         # so a step gathers each quantity with one numpy call, not one per intersection;
@@ -139,7 +143,6 @@ class Observer:
         n_lanes = len(lanes)
         link_starts = np.cumsum([0, *(len(p.link_lanes) for p in plans)])
         out_starts = np.cumsum([0, *(len(p.outgoing) for p in plans)])
-        self._approach_slices = tuple(slice(*p.approaches) for p in plans)
         self._link_slices = tuple(slice(int(a), int(b)) for a, b in itertools.pairwise(link_starts))
         self._out_slices = tuple(slice(int(a), int(b)) for a, b in itertools.pairwise(out_starts))
         self._n_links = int(link_starts[-1])
